@@ -4,7 +4,7 @@
 use crate::output::{num, write_atomic, Csv};
 use crate::plot::{self, Line, RegimePanel};
 use capflow_core::{registry, Family};
-use capflow_scenario::{Case, ScenarioError, ScenarioFile, TheoryCase};
+use capflow_scenario::{Case, ScenarioError, ScenarioFile, SimulationCase, TheoryCase};
 use capflow_theory::{solve, Summary};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
@@ -202,6 +202,7 @@ pub fn check(path: &Path) -> Result<String, CommandError> {
             let _ = writeln!(out, "  theory    not applicable: {e}");
         }
     }
+    simulation_report(&mut out, path, &file, first)?;
     if let Some(note) = theory_note {
         let _ = writeln!(out, "theory: {note}");
     } else {
@@ -212,6 +213,73 @@ pub fn check(path: &Path) -> Result<String, CommandError> {
         );
     }
     Ok(out)
+}
+
+/// The lattice numbers of the full simulation (`capflow run`) of `sc`. A file with a
+/// `[simulation]` table asks for a simulation: what cannot work is refused (exit 2).
+/// Without one, the defaults are reported and a problem is only noted.
+fn simulation_report(
+    out: &mut String,
+    path: &Path,
+    file: &ScenarioFile,
+    sc: &capflow_scenario::Scenario,
+) -> Result<(), CommandError> {
+    match SimulationCase::new(path, sc) {
+        Ok(c) => {
+            let origin = if sc.simulation.is_some() {
+                "[simulation]"
+            } else {
+                "defaults, no [simulation] table"
+            };
+            let _ = writeln!(out, "simulation ({origin}):");
+            let _ = writeln!(
+                out,
+                "  lattice   {} x {} x {} sites ({:.2} M), R0 = {} cells, about {:.0} MiB (f64: two population arrays, force and velocity fields)",
+                c.dims[0],
+                c.dims[1],
+                c.dims[2],
+                c.sites() as f64 * 1e-6,
+                c.r0,
+                (c.sites() * (19 * 8 * 2 + 48)) as f64 / (1u64 << 20) as f64
+            );
+            let _ = writeln!(
+                out,
+                "  fluid     tau = {}, nu = {:.6}, strain rate s = {:.6e} per step, 2s = {:.6e}",
+                c.tau,
+                c.nu,
+                c.strain_rate,
+                c.dt_seed()
+            );
+            let _ = writeln!(
+                out,
+                "  membrane  E = {:.6e} (lattice), capillary = {:.6}, membrane number E dt/(mu dx) = {:.4}",
+                c.modulus, c.capillary, c.membrane_number
+            );
+            let _ = writeln!(
+                out,
+                "  limits    corner Mach {:.4} (limit {}), box half-width {:.1} >= {:.1} needed",
+                c.corner_mach,
+                capflow_scenario::MACH_LIMIT,
+                (c.dims[0] as f64 - 1.0) / 2.0,
+                capflow_scenario::ROOM_FACTOR * c.max_semi_axis + c.kernel_half_width as f64 + 1.0
+            );
+            let _ = writeln!(
+                out,
+                "  run       {} steps to T = {}, {:.3e} site updates; rows every {} steps, VTK every {}",
+                c.steps,
+                sc.run.t_end,
+                c.steps as f64 * c.sites() as f64,
+                c.timeseries_every,
+                c.vtk_every
+            );
+            Ok(())
+        }
+        Err(e) if sc.simulation.is_some() && file.sweep.is_none() => Err(e.into()),
+        Err(e) => {
+            let _ = writeln!(out, "simulation: not possible as set up: {e}");
+            Ok(())
+        }
+    }
 }
 
 /// Options of `capflow theory`.

@@ -13,7 +13,7 @@
 //! - [`engine`]: the immersed-boundary time loop coupling fluid, membrane and kernel;
 //! - [`membrane`]: surface meshes, geometry and shape measures, finite-element forces;
 //! - [`flows`], [`laws`], [`kernels`]: built-in plugins;
-//! - [`commands`], [`output`], [`plot`]: what the `capflow` binary does.
+//! - [`commands`], [`run`], [`output`], [`plot`], [`vtk`]: what the `capflow` binary does.
 #![warn(missing_docs)]
 
 pub use capflow_core as core;
@@ -30,6 +30,8 @@ pub mod bench;
 pub mod commands;
 pub mod output;
 pub mod plot;
+pub mod run;
+pub mod vtk;
 
 /// Names of the built-in plugin crates' types, referenced so that the linker keeps
 /// those crates (and their `inventory` registrations) in every binary using the facade.

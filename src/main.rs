@@ -5,6 +5,7 @@
 
 use capflow::bench::{self, LbmBench, MembraneBench};
 use capflow::commands::{self, CommandError, TheoryOptions};
+use capflow::run::{self, RunOptions};
 use clap::{Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -38,6 +39,32 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
         /// Worker threads for sweeps (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Run the full capsule simulation of a scenario (fluid + membrane + kernel).
+    Run {
+        /// The scenario file (TOML); not with --resume.
+        #[arg(required_unless_present = "resume")]
+        file: Option<PathBuf>,
+        /// Output directory (created if missing).
+        #[arg(long, required_unless_present = "resume")]
+        out: Option<PathBuf>,
+        /// Continue the run whose checkpoint is in this output directory.
+        #[arg(long, conflicts_with_all = ["file", "out"])]
+        resume: Option<PathBuf>,
+        /// Worker threads (default: all cores). Results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Run the simulation and the reduced-order theory on one scenario; plot both.
+    Compare {
+        /// The scenario file (TOML).
+        file: PathBuf,
+        /// Output directory (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
     },
@@ -111,6 +138,14 @@ fn main() -> ExitCode {
     }
 }
 
+fn print_report(report: &run::RunReport) {
+    print!("{}", report.text);
+    println!("wrote:");
+    for f in &report.files {
+        println!("  {}", f.display());
+    }
+}
+
 fn run(cli: Cli) -> Result<(), CommandError> {
     match cli.command {
         Command::Plugins { tag } => print!("{}", commands::plugins(tag.as_deref())?),
@@ -126,6 +161,37 @@ fn run(cli: Cli) -> Result<(), CommandError> {
             for f in &report.files {
                 println!("  {}", f.display());
             }
+        }
+        Command::Run {
+            file,
+            out,
+            resume,
+            threads,
+        } => {
+            let opts = RunOptions {
+                threads,
+                progress: std::io::stderr().is_terminal(),
+                ..RunOptions::default()
+            };
+            let report = match (resume, file, out) {
+                (Some(dir), _, _) => run::resume(&dir, opts)?,
+                (None, Some(f), Some(o)) => run::run(&f, &o, opts)?,
+                _ => {
+                    return Err(CommandError::Input(
+                        "run: give FILE and --out DIR, or --resume DIR".into(),
+                    ))
+                }
+            };
+            print_report(&report);
+        }
+        Command::Compare { file, out, threads } => {
+            let opts = RunOptions {
+                threads,
+                progress: std::io::stderr().is_terminal(),
+                ..RunOptions::default()
+            };
+            let (report, _) = run::compare(&file, &out, opts)?;
+            print_report(&report);
         }
         Command::Bench { target } => match target {
             BenchTarget::Lbm {

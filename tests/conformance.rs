@@ -312,6 +312,11 @@ fn kernel_conformance() {
                 let m: f64 = w.iter().zip(&offsets).map(|(wi, r)| wi * r).sum();
                 assert!(m.abs() < 1e-14, "{}: first moment {m} at {frac}", d.tag);
             }
+            assert!(
+                p.membrane_number_limit.is_finite() && p.membrane_number_limit > 0.0,
+                "{}: a positive membrane-number limit",
+                d.tag
+            );
             if let Some(q) = p.sum_of_squares {
                 let s2: f64 = w.iter().map(|v| v * v).sum();
                 assert!(

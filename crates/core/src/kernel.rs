@@ -21,6 +21,13 @@ pub struct KernelProperties {
     pub first_moment: bool,
     /// sum_k phi(x - k)^2, if it is the same constant for every x.
     pub sum_of_squares: Option<f64>,
+    /// The largest membrane number E dt / (mu dx) (membrane modulus over viscosity, per
+    /// step and grid spacing) at which the explicit immersed-boundary coupling is
+    /// accepted with this kernel: half the largest value measured stable (a spherical
+    /// neo-Hookean capsule in shear, R0 = 4, meshes of 512 to 8192 elements; the
+    /// onset lies between that value and twice it; docs/capsule.md). Narrow kernels
+    /// couple a node more strongly to itself and need softer membranes or smaller steps.
+    pub membrane_number_limit: f64,
 }
 
 /// A 1-D kernel phi(r), r in grid spacings, with support |r| < `half_width()`.

@@ -15,6 +15,11 @@
 //! a full `capflow run` build on it.
 #![warn(missing_docs)]
 
+pub mod observe;
+pub mod regime;
+
+pub use observe::{Observer, Sample};
+
 use capflow_core::glam::DVec3;
 use capflow_core::{ConstitutiveLaw, CoreError, DeltaKernel, FluidSolver};
 use capflow_membrane::{Membrane, Mesh, Parallelism, ShapeMeasures};
@@ -72,6 +77,28 @@ impl Capsule {
     /// Triangles of the mesh.
     pub fn triangles(&self) -> &[[u32; 3]] {
         &self.reference.triangles
+    }
+
+    /// The node velocities interpolated in the last step.
+    pub fn velocities(&self) -> &[DVec3] {
+        &self.velocities
+    }
+
+    /// Principal stretches (l1 >= l2) of every element, in triangle order.
+    pub fn element_stretches(&self) -> Vec<(f64, f64)> {
+        self.membrane.element_stretches(&self.positions)
+    }
+
+    /// Cauchy principal tensions (per deformed length) of every element:
+    /// (dW/dl1 / l2, dW/dl2 / l1).
+    pub fn element_tensions(&self) -> Vec<(f64, f64)> {
+        self.element_stretches()
+            .into_iter()
+            .map(|(l1, l2)| {
+                let (t1, t2) = self.law.tensions(l1, l2);
+                (t1 / l2, t2 / l1)
+            })
+            .collect()
     }
 }
 
@@ -159,6 +186,69 @@ impl Simulation {
                 });
             }
         }
+        Ok(())
+    }
+}
+
+/// First bytes of a simulation state written by [`Simulation::checkpoint`].
+const STATE_MAGIC: &[u8; 8] = b"CFSIM01\n";
+
+impl Simulation {
+    /// Write the complete state (step count, node positions, the fluid's state) so
+    /// that [`Simulation::restore`] continues bit for bit. Forces and node velocities
+    /// are recomputed by the next step and are not stored.
+    pub fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
+        out.write_all(STATE_MAGIC)?;
+        out.write_all(&self.steps.to_le_bytes())?;
+        let p = &self.capsule.positions;
+        out.write_all(&(p.len() as u64).to_le_bytes())?;
+        for x in p {
+            for v in x.to_array() {
+                out.write_all(&v.to_bits().to_le_bytes())?;
+            }
+        }
+        self.fluid.checkpoint(out)
+    }
+
+    /// Restore a state written by [`Simulation::checkpoint`] into a simulation built
+    /// from the same scenario.
+    pub fn restore(&mut self, input: &mut dyn std::io::Read) -> std::io::Result<()> {
+        use std::io::{Error, ErrorKind};
+        let mut magic = [0u8; 8];
+        input.read_exact(&mut magic)?;
+        if &magic != STATE_MAGIC {
+            return Err(Error::new(
+                ErrorKind::InvalidData,
+                "not a capflow simulation state",
+            ));
+        }
+        let mut b = [0u8; 8];
+        let mut u64_ = |input: &mut dyn std::io::Read| -> std::io::Result<u64> {
+            input.read_exact(&mut b)?;
+            Ok(u64::from_le_bytes(b))
+        };
+        let steps = u64_(input)?;
+        let n = u64_(input)? as usize;
+        if n != self.capsule.positions.len() {
+            return Err(Error::new(
+                ErrorKind::InvalidData,
+                format!(
+                    "the state has {n} membrane nodes, the scenario's mesh {}",
+                    self.capsule.positions.len()
+                ),
+            ));
+        }
+        let mut positions = Vec::with_capacity(n);
+        for _ in 0..n {
+            let mut x = [0.0; 3];
+            for v in &mut x {
+                *v = f64::from_bits(u64_(input)?);
+            }
+            positions.push(DVec3::from_array(x));
+        }
+        self.fluid.restore(input)?;
+        self.capsule.positions = positions;
+        self.steps = steps;
         Ok(())
     }
 }

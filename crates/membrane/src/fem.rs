@@ -227,6 +227,28 @@ impl Membrane {
     }
 }
 
+impl Membrane {
+    /// Principal stretches (l1 >= l2) of every element at `positions`, in triangle
+    /// order (Eq. 13): for output (tensions, strain maps), not for the time step.
+    pub fn element_stretches(&self, positions: &[DVec3]) -> Vec<(f64, f64)> {
+        let mut out = Vec::with_capacity(self.elements);
+        for b in &self.blocks {
+            for l in 0..LANES {
+                if out.len() == self.elements {
+                    break;
+                }
+                let [x0, x1, x2] = b.nodes[l].map(|i| positions[i as usize]);
+                let (e1, e2) = (x1 - x0, x2 - x0);
+                let f1 = e1 * b.q[0][l] + e2 * b.q[2][l];
+                let f2 = e1 * b.q[1][l] + e2 * b.q[3][l];
+                let (l1, l2, _, _) = principal((f1.dot(f1), f1.dot(f2), f2.dot(f2)));
+                out.push((l1, l2));
+            }
+        }
+        out
+    }
+}
+
 /// Principal stretches l1 >= l2 of C = (c11, c12, c22) (Eq. 13), and the eigenvalues.
 #[inline]
 fn principal((c11, c12, c22): (f64, f64, f64)) -> (f64, f64, f64, f64) {

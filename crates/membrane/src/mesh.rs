@@ -125,14 +125,20 @@ impl Mesh {
     /// volume with a2/a1 = `r2`, a3/a1 = `r3`, radius `r0`, then turned by `theta0`
     /// about the vorticity axis x3.
     pub fn capsule(n: u32, r0: f64, r2: f64, r3: f64, theta0: f64) -> Self {
+        Self::octahedron_sphere(n).shaped(r0, r2, r3, theta0)
+    }
+
+    /// A unit-sphere mesh (octahedral or icosahedral) scaled to the ellipsoid of equal
+    /// volume with a2/a1 = `r2`, a3/a1 = `r3`, radius `r0`, and turned by `theta0`
+    /// about x3: semi-axes (a1, a2, a3) = r0 (1, r2, r3) / (r2 r3)^(1/3).
+    pub fn shaped(mut self, r0: f64, r2: f64, r3: f64, theta0: f64) -> Self {
         let c = (r2 * r3).cbrt();
         let a = DVec3::new(1.0, r2, r3) * (r0 / c);
-        let mut m = Self::octahedron_sphere(n);
         let rot = DMat3::from_rotation_z(theta0);
-        for x in &mut m.nodes {
+        for x in &mut self.nodes {
             *x = rot * (*x * a);
         }
-        m
+        self
     }
 
     /// Each triangle split into four at its edge midpoints, `n` times (shared edges

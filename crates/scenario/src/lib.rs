@@ -20,7 +20,9 @@
 //! t_end = 40.0          # end time in the seed's unit 1/(2s), > 0
 //! ```
 //!
-//! Optional tables: `[theory]` ([`TheorySpec`]: integrator and averaging window),
+//! Optional tables: `[simulation]` ([`SimulationSpec`]: resolution, box, Reynolds
+//! number, tau, fluid solver, kernel, mesh and output intervals of `capflow run`),
+//! `[theory]` ([`TheorySpec`]: integrator and averaging window),
 //! `[plot]` ([`PlotSpec`]: what a sweep plots) and `[sweep]` ([`Sweep`]: dotted paths of
 //! numeric fields mapped to a list or to `{ from, to, steps }`; the cases are the
 //! Cartesian product, the first key outermost).
@@ -29,11 +31,16 @@
 #![warn(missing_docs)]
 
 mod error;
+mod simulation;
 mod spec;
 mod sweep;
 mod theory_case;
 
 pub use error::ScenarioError;
+pub use simulation::{
+    fluid, kernel, law, MeshKind, MeshSpec, OutputSpec, SimulationCase, SimulationSpec, MACH_LIMIT,
+    ROOM_FACTOR, TAU_RANGE,
+};
 pub use spec::{CapsuleSpec, Integrator, PlotSpec, RunSpec, Scenario, TheorySpec};
 pub use sweep::{Case, Sweep, SweepAxis};
 pub use theory_case::{theory_error, TheoryCase};

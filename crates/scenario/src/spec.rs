@@ -1,5 +1,6 @@
 //! The scenario schema. Every field documents its unit, default and valid range.
 
+use crate::simulation::SimulationSpec;
 use crate::ScenarioError;
 use capflow_core::{FlowSpec, LawSpec};
 use serde::Deserialize;
@@ -26,6 +27,10 @@ pub struct Scenario {
     /// What `capflow theory` plots for a sweep. Optional.
     #[serde(default)]
     pub plot: PlotSpec,
+    /// Numerics of the full simulation (`capflow run`). Optional: every field has a
+    /// default ([`SimulationSpec`]).
+    #[serde(default)]
+    pub simulation: Option<SimulationSpec>,
 }
 
 /// `[capsule]`: shape, stiffness and viscosity of the capsule.
@@ -318,6 +323,9 @@ impl Scenario {
                     PLOT_COLUMNS.join(", ")
                 ),
             );
+        }
+        if let Some(sim) = &self.simulation {
+            sim.validate(file)?;
         }
         // Build the flow once so that plugin-level checks surface here, naming the key.
         self.flow

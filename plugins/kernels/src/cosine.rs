@@ -12,7 +12,7 @@ crate::kernel_plugin!(
     "cosine 4-point kernel (1 + cos(pi r/2))/4, |r| <= 2 (seed Eq. 24)",
     "The seed's smoothed delta, Eq. (24): phi(r) = (1 + cos(pi |r| / 2)) / 4 for |r| <= 2, 0 beyond.\nSupport 4 nodes. Partition of unity, even/odd sums 1/2, sum of phi^2 = 3/8;\nthe first moment is not exact (error up to 0.021 grid spacings). No parameters.",
     2,
-    KernelProperties { even_odd: true, first_moment: false, sum_of_squares: Some(0.375) },
+    KernelProperties { even_odd: true, first_moment: false, sum_of_squares: Some(0.375), membrane_number_limit: 20.0 },
     |r| if r < 2.0 { 0.25 * (1.0 + (FRAC_PI_2 * r).cos()) } else { 0.0 }
 );
 

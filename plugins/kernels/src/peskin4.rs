@@ -12,7 +12,7 @@ crate::kernel_plugin!(
     "Peskin 4-point kernel: unity, even/odd, first moment, sum phi^2 = 3/8",
     "Peskin's (2002) 4-point kernel: phi(r) = (3 - 2r + sqrt(1 + 4r - 4r^2))/8 for r = |r| <= 1,\n(5 - 2r - sqrt(-7 + 12r - 4r^2))/8 for 1 <= r <= 2. Support 4 nodes. Partition of unity,\neven/odd sums 1/2, exact first moment, sum of phi^2 = 3/8. No parameters.",
     2,
-    KernelProperties { even_odd: true, first_moment: true, sum_of_squares: Some(0.375) },
+    KernelProperties { even_odd: true, first_moment: true, sum_of_squares: Some(0.375), membrane_number_limit: 20.0 },
     |r| {
         if r <= 1.0 {
             (3.0 - 2.0 * r + (1.0 + 4.0 * r - 4.0 * r * r).sqrt()) / 8.0

@@ -1,0 +1,171 @@
+//! What a run records: the shape measures of the seed (Eq. 28, Fig. 1) sampled in
+//! time, with theta and phi unwrapped so that tumbling shows as a steady fall of theta.
+
+use crate::Capsule;
+use capflow_membrane::geometry::area;
+use std::f64::consts::PI;
+
+/// Columns of timeseries.csv, in order.
+pub const COLUMNS: [&str; 11] = [
+    "step",
+    "T",
+    "D_xy",
+    "theta",
+    "phi",
+    "L",
+    "B",
+    "W",
+    "volume_rel",
+    "area_rel",
+    "max_mach",
+];
+
+/// One row of the time series. Lengths in units of R0.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// Step number.
+    pub step: u64,
+    /// Time in the seed's unit 1/(2s).
+    pub t: f64,
+    /// Taylor deformation in the flow plane, Eq. (28).
+    pub d_xy: f64,
+    /// Inclination of the major axis from x1, unwrapped (radians).
+    pub theta: f64,
+    /// Tank-treading phase of the marker node, unwrapped (radians).
+    pub phi: f64,
+    /// Semi-major axis in the flow plane / R0.
+    pub l: f64,
+    /// Semi-minor axis in the flow plane / R0.
+    pub b: f64,
+    /// Semi-axis along the vorticity / R0.
+    pub w: f64,
+    /// Enclosed volume / initial volume.
+    pub volume_rel: f64,
+    /// Surface area / initial area.
+    pub area_rel: f64,
+    /// Largest Mach number in the fluid.
+    pub max_mach: f64,
+}
+
+impl Sample {
+    /// The row as numbers, in [`COLUMNS`] order.
+    pub fn values(&self) -> [f64; 11] {
+        [
+            self.step as f64,
+            self.t,
+            self.d_xy,
+            self.theta,
+            self.phi,
+            self.l,
+            self.b,
+            self.w,
+            self.volume_rel,
+            self.area_rel,
+            self.max_mach,
+        ]
+    }
+
+    /// The inverse of [`Sample::values`].
+    pub fn from_values(v: [f64; 11]) -> Self {
+        Self {
+            step: v[0] as u64,
+            t: v[1],
+            d_xy: v[2],
+            theta: v[3],
+            phi: v[4],
+            l: v[5],
+            b: v[6],
+            w: v[7],
+            volume_rel: v[8],
+            area_rel: v[9],
+            max_mach: v[10],
+        }
+    }
+}
+
+/// `x` moved by a multiple of `period` to lie within half a period of `reference`.
+pub fn unwrap_near(x: f64, reference: f64, period: f64) -> f64 {
+    x - period * ((x - reference) / period).round()
+}
+
+/// Samples a capsule's shape, keeping the unwrapping state between samples.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Observer {
+    /// R0, to make lengths dimensionless.
+    pub r0: f64,
+    /// Initial enclosed volume.
+    pub volume0: f64,
+    /// Initial surface area.
+    pub area0: f64,
+    /// Last unwrapped theta (the reference of the next sample).
+    pub theta: f64,
+    /// Last unwrapped phi.
+    pub phi: f64,
+    /// The rows so far.
+    pub samples: Vec<Sample>,
+}
+
+/// Below this D_xy the in-plane axes are not resolved and theta keeps its last value.
+const ISOTROPIC: f64 = 1e-6;
+
+impl Observer {
+    /// An observer of `capsule` (at its initial shape) with radius `r0`. Theta starts
+    /// from `theta0` (the scenario's initial inclination), which also fixes the branch
+    /// of theta while the capsule is still a sphere.
+    pub fn new(capsule: &Capsule, r0: f64, theta0: f64) -> Self {
+        let m = capsule.measures();
+        Self {
+            r0,
+            volume0: m.volume,
+            area0: area(&capsule.positions, capsule.triangles()),
+            theta: theta0,
+            phi: 0.0,
+            samples: Vec::new(),
+        }
+    }
+
+    /// Record the capsule's state at `step`, time `t`, with the fluid's `max_mach`.
+    pub fn sample(&mut self, capsule: &Capsule, step: u64, t: f64, max_mach: f64) -> Sample {
+        let m = capsule.measures();
+        if m.d_xy > ISOTROPIC {
+            self.theta = unwrap_near(m.theta, self.theta, PI);
+        }
+        let phase = m.phase(capsule.positions[capsule.marker]);
+        self.phi = unwrap_near(phase, self.phi, 2.0 * PI);
+        let s = Sample {
+            step,
+            t,
+            d_xy: m.d_xy,
+            theta: self.theta,
+            phi: self.phi,
+            l: m.l / self.r0,
+            b: m.b / self.r0,
+            w: m.w / self.r0,
+            volume_rel: m.volume / self.volume0,
+            area_rel: area(&capsule.positions, capsule.triangles()) / self.area0,
+            max_mach,
+        };
+        self.samples.push(s);
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unwrapping_follows_a_steady_rotation() {
+        // theta falling steadily, reported modulo pi in (-pi/2, pi/2]
+        let mut prev = 0.3;
+        for k in 1..200 {
+            let truth = 0.3 - 0.05 * k as f64;
+            let mut wrapped = truth.rem_euclid(PI);
+            if wrapped > PI / 2.0 {
+                wrapped -= PI;
+            }
+            prev = unwrap_near(wrapped, prev, PI);
+            assert!((prev - truth).abs() < 1e-12, "{prev} vs {truth}");
+        }
+    }
+}

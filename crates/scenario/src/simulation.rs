@@ -1,0 +1,458 @@
+//! `[simulation]`: the numerical knobs of a full capsule simulation, and the lattice
+//! quantities derived from them (what `capflow check` prints and `capflow run` uses).
+//!
+//! ## From the dimensionless scenario to lattice units
+//!
+//! Lattice units: spacing dx = 1, time step dt = 1, density 1 (so mu = nu).
+//!
+//! | quantity | lattice value |
+//! |---|---|
+//! | R0 | `r0_cells` |
+//! | box side (sites) | round(`box` R0) |
+//! | viscosity | nu = (tau - 1/2)/3 (seed Eq. 19) |
+//! | strain rate s | from Re = 2 s R0^2 / nu (the shear rate 2 s of Xi = 1, the seed's Re) |
+//! | modulus E | mu 2s R0 / Ca, or from Lambda by Eq. (12) (needs r2 < 1) |
+//! | steps | ceil(t_end / (2 s)): the seed's time unit is 1/(2 s) |
+//!
+//! ## What is refused, and why (each a one-line error naming the key)
+//!
+//! - `tau` outside (0.5, 3]: at or below 1/2 the viscosity is not positive; above 3 the
+//!   immersed boundary's interpolation error and the Zou-He faces' error grow with
+//!   (tau - 1/2)^2 (Kruger et al. 2011; the boundary deviation measured in docs/lbm.md).
+//! - Mach number |u|/c_s of the imposed flow at the box corners above
+//!   [`MACH_LIMIT`] = 0.1: the lattice Boltzmann compressibility error grows as Ma^2 and
+//!   the flow would no longer be the incompressible Eq. (3) (1 % at 0.1).
+//! - A box in which the capsule, stretched to 1.5 times its largest semi-axis, plus the
+//!   kernel's support and one site of margin does not fit ([`ROOM_FACTOR`]).
+//! - A membrane number E dt / (mu dx) above the kernel's
+//!   [`capflow_core::KernelProperties::membrane_number_limit`]: the explicit node
+//!   update (Eq. 21) then amplifies grid-scale membrane modes. E / mu is the speed at
+//!   which an elastic tension relaxes against the viscosity; per time step it must stay
+//!   bounded in grid spacings (measured per kernel: 20 for the cosine and Peskin
+//!   kernels, 2.5 for Roma's 3-point, 0.25 for the linear one; docs/capsule.md).
+//! - A viscosity ratio other than 1: the simulation, like the seed's, has the same
+//!   fluid inside and outside (no indicator field).
+
+use crate::spec::core_error;
+use crate::{Scenario, ScenarioError};
+use capflow_core::{BuildContext, DeltaKernel, FlowField, FluidSpec, KernelSpec, LawSpec};
+use serde::Deserialize;
+use std::path::Path;
+
+/// Highest corner Mach number accepted (see the module docs).
+pub const MACH_LIMIT: f64 = 0.1;
+/// The capsule must fit stretched to this factor times its largest semi-axis.
+pub const ROOM_FACTOR: f64 = 1.5;
+/// Accepted range of tau.
+pub const TAU_RANGE: (f64, f64) = (0.5, 3.0);
+
+/// `[simulation]`: the numerics of `capflow run`. Every field has a default.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimulationSpec {
+    /// R0 (the radius of the sphere of equal volume) in lattice spacings. Default 8,
+    /// >= 3 (the kernel's support is 2 to 4 spacings).
+    pub r0_cells: f64,
+    /// Side of the cubic box in units of R0. Default 10 (the seed's).
+    #[serde(rename = "box")]
+    pub box_r0: f64,
+    /// Reynolds number Re = 2 s R0^2 / nu (rho = 1). Default 0.01 (the seed's); > 0.
+    /// With tau it fixes the strain rate per step, hence the number of steps.
+    pub reynolds: f64,
+    /// Relaxation time tau, in (0.5, 3]. Default 1.
+    pub tau: f64,
+    /// Fluid solver, any registered fluid plugin. Default `{ type = "lbm_uniform" }`
+    /// (TRT 3/16, f64, Zou-He faces carrying Eq. 3).
+    pub fluid: Option<Box<dyn FluidSpec>>,
+    /// Delta kernel, any registered kernel plugin. Default `{ type = "cosine" }` (Eq. 24).
+    pub kernel: Option<Box<dyn KernelSpec>>,
+    /// The membrane mesh.
+    pub mesh: MeshSpec,
+    /// Output intervals.
+    pub output: OutputSpec,
+}
+
+impl Default for SimulationSpec {
+    fn default() -> Self {
+        Self {
+            r0_cells: 8.0,
+            box_r0: 10.0,
+            reynolds: 0.01,
+            tau: 1.0,
+            fluid: None,
+            kernel: None,
+            mesh: MeshSpec::default(),
+            output: OutputSpec::default(),
+        }
+    }
+}
+
+/// Which sphere triangulation the capsule mesh starts from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MeshKind {
+    /// The seed's: a regular octahedron, 8 * 4^n elements.
+    Octahedron,
+    /// An icosahedron, 20 * 4^n elements (more uniform elements).
+    Icosahedron,
+}
+
+/// `[simulation.mesh]`.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MeshSpec {
+    /// `"octahedron"` (default, the seed's) or `"icosahedron"`.
+    pub kind: MeshKind,
+    /// Subdivision level n, 1 to 7. Default 5 (8192 elements, 4098 nodes).
+    pub subdivision: u32,
+}
+
+impl Default for MeshSpec {
+    fn default() -> Self {
+        Self {
+            kind: MeshKind::Octahedron,
+            subdivision: 5,
+        }
+    }
+}
+
+/// `[simulation.output]`. Times in the seed's unit 1/(2s).
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSpec {
+    /// Interval of the rows of timeseries.csv. Default 0.05, > 0.
+    pub timeseries_dt: f64,
+    /// Interval of the membrane VTK files; 0 writes none. Default 1.
+    pub vtk_dt: f64,
+    /// Also write the fluid's mid-plane (x3 = 0) velocity as VTK image data at
+    /// `vtk_dt`. Default false.
+    pub fluid_slices: bool,
+    /// Wall-clock seconds between checkpoints (one is also written at the end).
+    /// Default 300, > 0.
+    pub checkpoint_wall_s: f64,
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        Self {
+            timeseries_dt: 0.05,
+            vtk_dt: 1.0,
+            fluid_slices: false,
+            checkpoint_wall_s: 300.0,
+        }
+    }
+}
+
+impl SimulationSpec {
+    /// Range checks of the fields themselves (the derived checks are in
+    /// [`SimulationCase::new`]).
+    pub(crate) fn validate(&self, file: &Path) -> Result<(), ScenarioError> {
+        let err = |k: &str, r: String| Err(ScenarioError::at(file, k, r));
+        if !(self.r0_cells.is_finite() && self.r0_cells >= 3.0) {
+            return err(
+                "simulation.r0_cells",
+                format!("must be >= 3 lattice spacings (got {})", self.r0_cells),
+            );
+        }
+        if !(self.box_r0.is_finite() && self.box_r0 > 0.0) {
+            return err(
+                "simulation.box",
+                format!("must be > 0 (got {})", self.box_r0),
+            );
+        }
+        if !(self.reynolds.is_finite() && self.reynolds > 0.0) {
+            return err(
+                "simulation.reynolds",
+                format!("must be > 0 (got {})", self.reynolds),
+            );
+        }
+        let (lo, hi) = TAU_RANGE;
+        if !(self.tau > lo && self.tau <= hi) {
+            return err(
+                "simulation.tau",
+                format!("must be in ({lo}, {hi}] (got {}); see `capflow check`'s documentation of the limits", self.tau),
+            );
+        }
+        if !(1..=7).contains(&self.mesh.subdivision) {
+            return err(
+                "simulation.mesh.subdivision",
+                format!("must be 1 to 7 (got {})", self.mesh.subdivision),
+            );
+        }
+        let o = &self.output;
+        if !(o.timeseries_dt.is_finite() && o.timeseries_dt > 0.0) {
+            return err(
+                "simulation.output.timeseries_dt",
+                format!("must be > 0 (got {})", o.timeseries_dt),
+            );
+        }
+        if !(o.vtk_dt.is_finite() && o.vtk_dt >= 0.0) {
+            return err(
+                "simulation.output.vtk_dt",
+                format!("must be >= 0 (got {})", o.vtk_dt),
+            );
+        }
+        if !(o.checkpoint_wall_s.is_finite() && o.checkpoint_wall_s > 0.0) {
+            return err(
+                "simulation.output.checkpoint_wall_s",
+                format!("must be > 0 (got {})", o.checkpoint_wall_s),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// The lattice quantities of one simulation case, derived and checked.
+#[derive(Debug)]
+pub struct SimulationCase {
+    /// R0 in lattice spacings.
+    pub r0: f64,
+    /// Sites per axis.
+    pub dims: [usize; 3],
+    /// Relaxation time.
+    pub tau: f64,
+    /// Kinematic viscosity = dynamic viscosity (rho = 1).
+    pub nu: f64,
+    /// Strain rate s per step.
+    pub strain_rate: f64,
+    /// Modulus E (= E_s = 3 G_s) in lattice units.
+    pub modulus: f64,
+    /// Capillary number mu 2s R0 / E (given or derived).
+    pub capillary: f64,
+    /// Steps to reach `run.t_end`.
+    pub steps: u64,
+    /// Mach number of the imposed flow at the box corners.
+    pub corner_mach: f64,
+    /// E dt / (mu dx).
+    pub membrane_number: f64,
+    /// Largest semi-axis of the capsule, lattice units.
+    pub max_semi_axis: f64,
+    /// Half-width of the kernel's support.
+    pub kernel_half_width: usize,
+    /// Steps between timeseries rows.
+    pub timeseries_every: u64,
+    /// Steps between VTK files (0: none).
+    pub vtk_every: u64,
+    /// Mesh kind and level.
+    pub mesh: MeshSpec,
+    /// Output options.
+    pub output: OutputSpec,
+}
+
+impl SimulationCase {
+    /// Derive and check the simulation of scenario `sc` (read from `file`).
+    pub fn new(file: &Path, sc: &Scenario) -> Result<Self, ScenarioError> {
+        let default = SimulationSpec::default();
+        let sim = sc.simulation.as_ref().unwrap_or(&default);
+        let c = &sc.capsule;
+        let err = |k: &str, r: String| Err(ScenarioError::at(file, k, r));
+        if c.viscosity_ratio != 1.0 {
+            return err(
+                "capsule.viscosity_ratio",
+                format!("the simulation has the same fluid inside and outside (viscosity ratio 1, the seed's case); got {} (the reduced-order theory takes any ratio)", c.viscosity_ratio),
+            );
+        }
+        let r0 = sim.r0_cells;
+        let n = (sim.box_r0 * r0).round() as usize;
+        let nu = (sim.tau - 0.5) / 3.0;
+        let two_s = sim.reynolds * nu / (r0 * r0);
+        let s = 0.5 * two_s;
+        let modulus = match (c.capillary, c.lambda) {
+            (Some(ca), _) => nu * two_s * r0 / ca,
+            (None, Some(l)) => {
+                if !(c.r2 > 0.0 && c.r2 < 1.0) {
+                    return err(
+                        "capsule.Lambda",
+                        "Lambda (Eq. 12) is defined for a nonspherical capsule (0 < r2 < 1); give `capillary` instead".into(),
+                    );
+                }
+                let k = capflow_theory::Coefficients::new(c.r2, c.r3, c.viscosity_ratio)
+                    .map_err(|e| crate::theory_error(file, e))?;
+                k.modulus_from_lambda(l) * nu * s * r0
+            }
+            (None, None) => unreachable!("validated: exactly one of Lambda and capillary"),
+        };
+        if !(modulus > 0.0) {
+            return err(
+                "capsule.Lambda",
+                "the membrane needs a positive modulus (Lambda > 0)".into(),
+            );
+        }
+        let ctx = BuildContext {
+            strain_rate: s,
+            modulus,
+        };
+        let flow = sc
+            .flow
+            .build(&ctx)
+            .map_err(|e| core_error(file, "flow", e))?;
+        let corner_mach = corner_mach(&*flow, n);
+        if corner_mach > MACH_LIMIT {
+            return err(
+                "simulation.reynolds",
+                format!("the imposed flow reaches Mach {corner_mach:.3} at the box corners, above the limit {MACH_LIMIT} (compressibility error ~ Ma^2); lower the Reynolds number, raise tau or shrink the box"),
+            );
+        }
+        let kernel = build_kernel(file, sim.kernel.as_deref(), &ctx)?;
+        let h = kernel.half_width();
+        // semi-axes of the equal-volume ellipsoid, Mesh::shaped
+        let cr = (c.r2 * c.r3).cbrt();
+        let max_semi_axis = r0 * 1f64.max(c.r2).max(c.r3) / cr;
+        let need = ROOM_FACTOR * max_semi_axis + h as f64 + 1.0;
+        let have = (n as f64 - 1.0) / 2.0;
+        if need > have {
+            return err(
+                "simulation.box",
+                format!("the box ({n} sites, half-width {have:.1}) is too small for the capsule: {ROOM_FACTOR} x its largest semi-axis ({max_semi_axis:.2}) + the kernel's support ({h}) + 1 = {need:.1} sites; enlarge `box` (in R0)"),
+            );
+        }
+        let membrane_number = modulus / nu;
+        let limit = kernel.properties().membrane_number_limit;
+        if membrane_number > limit {
+            return err(
+                "capsule",
+                format!("membrane number E dt/(mu dx) = {membrane_number:.3} exceeds {limit}, the explicit coupling's limit with this kernel: the membrane is too stiff for this time step; lower the Reynolds number (smaller steps), raise r0_cells or use a wider kernel"),
+            );
+        }
+        let steps = (sc.run.t_end / two_s).ceil() as u64;
+        let every = |dt: f64| ((dt / two_s).round() as u64).max(1);
+        Ok(Self {
+            r0,
+            dims: [n; 3],
+            tau: sim.tau,
+            nu,
+            strain_rate: s,
+            modulus,
+            capillary: nu * two_s * r0 / modulus,
+            steps,
+            corner_mach,
+            membrane_number,
+            max_semi_axis,
+            kernel_half_width: h,
+            timeseries_every: every(sim.output.timeseries_dt),
+            vtk_every: if sim.output.vtk_dt > 0.0 {
+                every(sim.output.vtk_dt)
+            } else {
+                0
+            },
+            mesh: sim.mesh,
+            output: sim.output,
+        })
+    }
+
+    /// The build context of the plugins: strain rate and modulus in lattice units.
+    pub fn context(&self) -> BuildContext {
+        BuildContext {
+            strain_rate: self.strain_rate,
+            modulus: self.modulus,
+        }
+    }
+
+    /// The time step in the seed's unit 1/(2s).
+    pub fn dt_seed(&self) -> f64 {
+        2.0 * self.strain_rate
+    }
+
+    /// Lattice sites.
+    pub fn sites(&self) -> usize {
+        self.dims.iter().product()
+    }
+}
+
+/// The fluid solver of a scenario (the default `lbm_uniform` when none is given),
+/// built on `grid` and initialised to `flow`.
+pub fn fluid(
+    file: &Path,
+    sc: &Scenario,
+    ctx: &BuildContext,
+    grid: &capflow_core::GridSetup,
+    flow: Box<dyn FlowField>,
+) -> Result<Box<dyn capflow_core::FluidSolver>, ScenarioError> {
+    let given = sc.simulation.as_ref().and_then(|s| s.fluid.as_deref());
+    let default: Box<dyn FluidSpec>;
+    let spec = match given {
+        Some(f) => f,
+        None => {
+            default = default_plugin(file, "simulation.fluid", "lbm_uniform")?;
+            &*default
+        }
+    };
+    spec.build(ctx, grid, flow)
+        .map_err(|e| core_error(file, "simulation.fluid", e))
+}
+
+/// The kernel of a scenario (the default `cosine` when none is given).
+pub fn kernel(
+    file: &Path,
+    sc: &Scenario,
+    ctx: &BuildContext,
+) -> Result<Box<dyn DeltaKernel>, ScenarioError> {
+    build_kernel(
+        file,
+        sc.simulation.as_ref().and_then(|s| s.kernel.as_deref()),
+        ctx,
+    )
+}
+
+/// The membrane law of a scenario (the default `neo_hookean` when none is given).
+pub fn law(
+    file: &Path,
+    sc: &Scenario,
+    ctx: &BuildContext,
+) -> Result<Box<dyn capflow_core::ConstitutiveLaw>, ScenarioError> {
+    let spec: Box<dyn LawSpec> = match &sc.capsule.law {
+        Some(l) => return l.build(ctx).map_err(|e| core_error(file, "capsule.law", e)),
+        None => default_plugin(file, "capsule.law", "neo_hookean")?,
+    };
+    spec.build(ctx)
+        .map_err(|e| core_error(file, "capsule.law", e))
+}
+
+fn build_kernel(
+    file: &Path,
+    spec: Option<&dyn KernelSpec>,
+    ctx: &BuildContext,
+) -> Result<Box<dyn DeltaKernel>, ScenarioError> {
+    match spec {
+        Some(k) => k
+            .build(ctx)
+            .map_err(|e| core_error(file, "simulation.kernel", e)),
+        None => {
+            let k: Box<dyn KernelSpec> = default_plugin(file, "simulation.kernel", "cosine")?;
+            k.build(ctx)
+                .map_err(|e| core_error(file, "simulation.kernel", e))
+        }
+    }
+}
+
+/// A default plugin spec, deserialised from its tag alone (so that the scenario crate
+/// needs no plugin crate; the binary links them all).
+fn default_plugin<T: ?Sized>(file: &Path, key: &str, tag: &str) -> Result<Box<T>, ScenarioError>
+where
+    Box<T>: serde::de::DeserializeOwned,
+{
+    let mut t = toml::Table::new();
+    t.insert("type".into(), toml::Value::String(tag.into()));
+    toml::Value::Table(t).try_into().map_err(|e| {
+        ScenarioError::at(
+            file,
+            key,
+            format!("the default plugin `{tag}` is not available in this build: {e}"),
+        )
+    })
+}
+
+/// Largest Mach number of `flow` over the corners of an n^3 box centred on its origin.
+fn corner_mach(flow: &dyn FlowField, n: usize) -> f64 {
+    let h = (n as f64 - 1.0) / 2.0;
+    let mut m: f64 = 0.0;
+    for sx in [-h, h] {
+        for sy in [-h, h] {
+            for sz in [-h, h] {
+                let u = flow.velocity(capflow_core::glam::DVec3::new(sx, sy, sz), 0.0);
+                m = m.max(u.length() * 3f64.sqrt());
+            }
+        }
+    }
+    m
+}

@@ -1,0 +1,835 @@
+//! `capflow run`, `capflow run --resume` and `capflow compare`: a scenario turned into a
+//! full capsule simulation (fluid + membrane + kernel + imposed flow, crates/engine),
+//! with the outputs a user of this field opens directly.
+//!
+//! ## Output directory
+//!
+//! | file | content |
+//! |---|---|
+//! | `scenario.toml` | the scenario as run (a resume reads it back) |
+//! | `timeseries.csv` | `step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach` every `output.timeseries_dt` (lengths in R0, theta and phi unwrapped) |
+//! | `summary.json` | regime, tumbling rate, steps, wall time, MLUPS, final and late-time shape, volume drift, the lattice numbers |
+//! | `timeseries.png` | D_xy(T) and theta(T) |
+//! | `membrane_NNNNNN.vtp`, `membrane.pvd` | the membrane every `output.vtk_dt`: node force and velocity, element stretches and Cauchy tensions; open the `.pvd` in ParaView for the time series |
+//! | `fluid_NNNNNN.vti`, `fluid.pvd` | with `output.fluid_slices`: the velocity in the mid-plane x3 = 0 |
+//! | `checkpoint.bin` | the complete state, written atomically every `output.checkpoint_wall_s` and at the end |
+//!
+//! ## Restart
+//!
+//! A checkpoint holds the scenario text, the observer (every row so far and the
+//! unwrapping state) and the simulation state bit for bit (node positions and the
+//! fluid's populations). `capflow run --resume DIR` rebuilds the run from
+//! `DIR/scenario.toml`, restores the checkpoint and continues: the rows, the VTK files
+//! and the final state are identical, bit for bit, to those of a run never
+//! interrupted (tested). A run killed between checkpoints loses only the steps since
+//! the last one.
+
+use crate::commands::CommandError;
+use crate::output::{num, write_atomic, Csv};
+use crate::plot::{self, Line};
+use crate::vtk;
+use capflow_core::glam::DVec3;
+use capflow_core::GridSetup;
+use capflow_engine::observe::COLUMNS;
+use capflow_engine::{regime, Capsule, Observer, Sample, Simulation};
+use capflow_membrane::Mesh;
+use capflow_scenario::{MeshKind, ScenarioFile, SimulationCase, TheoryCase};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::io::Read as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Options of `capflow run`.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RunOptions {
+    /// Worker threads (None: all cores).
+    pub threads: Option<usize>,
+    /// Draw a progress bar (otherwise a line every 10 % on stderr, unless `quiet`).
+    pub progress: bool,
+    /// No progress output at all (tests).
+    pub quiet: bool,
+    /// Stop after this many steps with a checkpoint, as a killed run would have left
+    /// it (for tests of `--resume`).
+    pub stop_after: Option<u64>,
+}
+
+/// What a run did.
+#[derive(Debug)]
+pub struct RunReport {
+    /// Human-readable summary.
+    pub text: String,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// Whether the run reached `run.t_end` (false: stopped by `stop_after`).
+    pub finished: bool,
+    /// The summary written to summary.json.
+    pub summary: RunSummary,
+    /// The rows of timeseries.csv.
+    pub samples: Vec<Sample>,
+}
+
+/// Lattice numbers of a run, in summary.json.
+#[derive(Clone, Debug, Serialize)]
+pub struct LatticeSummary {
+    /// Sites per axis.
+    pub dims: [usize; 3],
+    /// R0 in lattice spacings.
+    pub r0: f64,
+    /// Relaxation time.
+    pub tau: f64,
+    /// Viscosity (lattice units).
+    pub nu: f64,
+    /// Strain rate s per step.
+    pub strain_rate: f64,
+    /// Modulus E (lattice units).
+    pub modulus: f64,
+    /// Capillary number mu 2s R0 / E.
+    pub capillary: f64,
+    /// E dt / (mu dx).
+    pub membrane_number: f64,
+    /// Mach number of the imposed flow at the box corners.
+    pub corner_mach: f64,
+    /// Membrane elements.
+    pub elements: usize,
+    /// Membrane nodes.
+    pub nodes: usize,
+}
+
+/// summary.json of a run.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunSummary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Regime from the unwrapped theta(T) (capflow-engine's `regime` rule).
+    pub regime: String,
+    /// Flips (half turns of the major axis) seen.
+    pub flips: usize,
+    /// <theta'>/(<theta'> + <phi'>) over the second half of the run (Eq. 36).
+    pub tumbling_rate: f64,
+    /// Steps of the whole run.
+    pub steps: u64,
+    /// Steps done so far.
+    pub steps_done: u64,
+    /// Time reached, in 1/(2s).
+    pub t: f64,
+    /// Wall-clock seconds over all sessions of the run.
+    pub wall_s: f64,
+    /// Lattice updates per second (millions), whole coupled steps.
+    pub mlups: f64,
+    /// How many times the run was resumed.
+    pub resumed: u64,
+    /// The last row.
+    pub final_d_xy: f64,
+    /// The last row's theta.
+    pub final_theta: f64,
+    /// Mean D_xy over the last quarter of the time reached.
+    pub late_mean_d_xy: f64,
+    /// Smallest and largest D_xy over the last quarter.
+    pub late_range_d_xy: [f64; 2],
+    /// Mean theta over the last quarter.
+    pub late_mean_theta: f64,
+    /// Largest |volume / initial volume - 1| over the run.
+    pub max_volume_drift: f64,
+    /// Largest Mach number seen in the fluid.
+    pub max_mach: f64,
+    /// The lattice numbers.
+    pub lattice: LatticeSummary,
+}
+
+/// A run in memory: the scenario, its derived numbers, the coupled state and the
+/// observer.
+struct RunState {
+    name: String,
+    text: String,
+    t_end: f64,
+    case: SimulationCase,
+    sim: Simulation,
+    observer: Observer,
+    wall_s: f64,
+    resumed: u64,
+}
+
+fn input(e: capflow_scenario::ScenarioError) -> CommandError {
+    CommandError::Input(e.to_string())
+}
+
+/// Parse `text` (from `path`) and build the coupled simulation at its initial state.
+fn build(path: &Path, text: &str) -> Result<RunState, CommandError> {
+    let file = ScenarioFile::parse(path, text).map_err(input)?;
+    if let Some(s) = &file.sweep {
+        return Err(CommandError::Input(format!(
+            "{}: sweep: `capflow run` runs one case and this file sweeps {} cases; run `capflow theory` for sweeps, or one file per case",
+            path.display(),
+            s.len()
+        )));
+    }
+    let sc = &file.base;
+    let case = SimulationCase::new(path, sc).map_err(input)?;
+    let ctx = case.context();
+    let flow = sc
+        .flow
+        .build(&ctx)
+        .map_err(|e| CommandError::Input(format!("{}: flow: {e}", path.display())))?;
+    let grid = GridSetup {
+        dims: case.dims,
+        tau: case.tau,
+    };
+    let fluid = capflow_scenario::fluid(path, sc, &ctx, &grid, flow).map_err(input)?;
+    let kernel = capflow_scenario::kernel(path, sc, &ctx).map_err(input)?;
+    let law = capflow_scenario::law(path, sc, &ctx).map_err(input)?;
+    let n = case.mesh.subdivision;
+    let sphere = match case.mesh.kind {
+        MeshKind::Octahedron => Mesh::octahedron_sphere(n),
+        MeshKind::Icosahedron => Mesh::icosahedron_sphere(n),
+    };
+    let c = &sc.capsule;
+    let mesh = sphere.shaped(case.r0, c.r2, c.r3, c.theta0);
+    let capsule = Capsule::new(mesh, law);
+    let observer = Observer::new(&capsule, case.r0, c.theta0);
+    let sim = Simulation::new(fluid, kernel, capsule);
+    Ok(RunState {
+        name: sc.name.clone(),
+        text: text.to_string(),
+        t_end: sc.run.t_end,
+        case,
+        sim,
+        observer,
+        wall_s: 0.0,
+        resumed: 0,
+    })
+}
+
+const RUN_MAGIC: &[u8; 8] = b"CFRUN01\n";
+
+fn put_u64(b: &mut Vec<u8>, v: u64) {
+    b.extend_from_slice(&v.to_le_bytes());
+}
+
+fn put_f64(b: &mut Vec<u8>, v: f64) {
+    put_u64(b, v.to_bits());
+}
+
+/// A byte reader over a checkpoint with messages that name the file.
+struct Reader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+    path: &'a Path,
+}
+
+impl Reader<'_> {
+    fn take(&mut self, n: usize) -> Result<&[u8], CommandError> {
+        if self.at + n > self.bytes.len() {
+            return Err(CommandError::Failed(format!(
+                "{}: the checkpoint is truncated",
+                self.path.display()
+            )));
+        }
+        let s = &self.bytes[self.at..self.at + n];
+        self.at += n;
+        Ok(s)
+    }
+    fn u64(&mut self) -> Result<u64, CommandError> {
+        Ok(u64::from_le_bytes(self.take(8)?.try_into().unwrap_or([0; 8])))
+    }
+    fn f64(&mut self) -> Result<f64, CommandError> {
+        Ok(f64::from_bits(self.u64()?))
+    }
+}
+
+impl RunState {
+    fn checkpoint_bytes(&self) -> Result<Vec<u8>, CommandError> {
+        let mut b = Vec::with_capacity(self.case.sites() * 19 * 8 + (1 << 20));
+        b.extend_from_slice(RUN_MAGIC);
+        put_u64(&mut b, self.text.len() as u64);
+        b.extend_from_slice(self.text.as_bytes());
+        put_f64(&mut b, self.wall_s);
+        put_u64(&mut b, self.resumed);
+        let o = &self.observer;
+        for v in [o.volume0, o.area0, o.theta, o.phi] {
+            put_f64(&mut b, v);
+        }
+        put_u64(&mut b, o.samples.len() as u64);
+        for s in &o.samples {
+            for v in s.values() {
+                put_f64(&mut b, v);
+            }
+        }
+        self.sim
+            .checkpoint(&mut b)
+            .map_err(|e| CommandError::Failed(format!("checkpoint: {e}")))?;
+        Ok(b)
+    }
+
+    fn restore(&mut self, path: &Path, bytes: &[u8]) -> Result<(), CommandError> {
+        let mut r = Reader {
+            bytes,
+            at: 0,
+            path,
+        };
+        if r.take(8)? != RUN_MAGIC {
+            return Err(CommandError::Failed(format!(
+                "{}: not a capflow run checkpoint",
+                path.display()
+            )));
+        }
+        let n = r.u64()? as usize;
+        let text = r.take(n)?;
+        if text != self.text.as_bytes() {
+            return Err(CommandError::Input(format!(
+                "{}: the checkpoint belongs to a different scenario text than scenario.toml beside it (edited since?); start a new run instead",
+                path.display()
+            )));
+        }
+        self.wall_s = r.f64()?;
+        self.resumed = r.u64()? + 1;
+        let o = &mut self.observer;
+        o.volume0 = r.f64()?;
+        o.area0 = r.f64()?;
+        o.theta = r.f64()?;
+        o.phi = r.f64()?;
+        let ns = r.u64()? as usize;
+        o.samples.clear();
+        for _ in 0..ns {
+            let mut v = [0.0; 11];
+            for x in &mut v {
+                *x = r.f64()?;
+            }
+            o.samples.push(Sample::from_values(v));
+        }
+        let mut rest = &bytes[r.at..];
+        self.sim
+            .restore(&mut rest)
+            .map_err(|e| CommandError::Failed(format!("{}: {e}", path.display())))?;
+        Ok(())
+    }
+
+    fn sample(&mut self) -> Sample {
+        let mach = self.sim.fluid.diagnostics().max_mach;
+        let k = self.sim.steps;
+        let t = k as f64 * self.case.dt_seed();
+        self.observer.sample(&self.sim.capsule, k, t, mach)
+    }
+
+    fn frame_name(&self, prefix: &str, ext: &str) -> String {
+        format!("{prefix}_{:08}.{ext}", self.sim.steps)
+    }
+
+    fn write_vtk(&self, out: &Path) -> Result<(), CommandError> {
+        let c = &self.sim.capsule;
+        let stretches = c.element_stretches();
+        let tensions = c.element_tensions();
+        let frame = vtk::MembraneFrame {
+            positions: &c.positions,
+            triangles: c.triangles(),
+            node_vectors: vec![("force", c.forces()), ("velocity", c.velocities())],
+            cell_scalars: vec![
+                ("stretch_1", stretches.iter().map(|s| s.0).collect()),
+                ("stretch_2", stretches.iter().map(|s| s.1).collect()),
+                ("area_dilation", stretches.iter().map(|s| s.0 * s.1).collect()),
+                ("tension_1", tensions.iter().map(|t| t.0).collect()),
+                ("tension_2", tensions.iter().map(|t| t.1).collect()),
+            ],
+        };
+        write_atomic(
+            &out.join(self.frame_name("membrane", "vtp")),
+            vtk::membrane_vtp(&frame).as_bytes(),
+        )?;
+        if self.case.output.fluid_slices {
+            let g = self.sim.fluid.geometry();
+            let (nx, ny, kz) = (g.dims[0], g.dims[1], g.dims[2] / 2);
+            let z = g.origin.z + kz as f64 * g.spacing;
+            let points: Vec<DVec3> = (0..ny)
+                .flat_map(|j| {
+                    (0..nx).map(move |i| {
+                        DVec3::new(
+                            g.origin.x + i as f64 * g.spacing,
+                            g.origin.y + j as f64 * g.spacing,
+                            z,
+                        )
+                    })
+                })
+                .collect();
+            let mut u = vec![DVec3::ZERO; points.len()];
+            // The linear kernel at grid nodes returns the node values exactly.
+            let linear = capflow_kernels::linear2::Linear2;
+            self.sim.fluid.interpolate(&linear, &points, &mut u);
+            let origin = DVec3::new(g.origin.x, g.origin.y, z);
+            write_atomic(
+                &out.join(self.frame_name("fluid", "vti")),
+                vtk::plane_vti(origin, g.spacing, nx, ny, &u).as_bytes(),
+            )?;
+        }
+        self.write_collections(out)
+    }
+
+    fn write_collections(&self, out: &Path) -> Result<(), CommandError> {
+        let every = self.case.vtk_every;
+        if every == 0 {
+            return Ok(());
+        }
+        let entries = |prefix: &str, ext: &str| {
+            (0..=self.sim.steps / every)
+                .map(|k| {
+                    let step = k * every;
+                    (
+                        step as f64 * self.case.dt_seed(),
+                        format!("{prefix}_{step:08}.{ext}"),
+                    )
+                })
+                .collect::<Vec<_>>()
+        };
+        write_atomic(
+            &out.join("membrane.pvd"),
+            vtk::pvd(&entries("membrane", "vtp")).as_bytes(),
+        )?;
+        if self.case.output.fluid_slices {
+            write_atomic(
+                &out.join("fluid.pvd"),
+                vtk::pvd(&entries("fluid", "vti")).as_bytes(),
+            )?;
+        }
+        Ok(())
+    }
+
+    fn write_timeseries(&self, out: &Path) -> Result<(), CommandError> {
+        let mut csv = Csv::new(&COLUMNS);
+        for s in &self.observer.samples {
+            let v = s.values();
+            let mut cells: Vec<String> = v.iter().map(|&x| num(x)).collect();
+            cells[0] = s.step.to_string();
+            csv.row(&cells);
+        }
+        write_atomic(&out.join("timeseries.csv"), csv.as_str().as_bytes())?;
+        Ok(())
+    }
+
+    fn write_checkpoint(&self, out: &Path) -> Result<(), CommandError> {
+        self.write_timeseries(out)?;
+        write_atomic(&out.join("checkpoint.bin"), &self.checkpoint_bytes()?)?;
+        Ok(())
+    }
+
+    fn summary(&self) -> RunSummary {
+        let s = &self.observer.samples;
+        let t: Vec<f64> = s.iter().map(|x| x.t).collect();
+        let th: Vec<f64> = s.iter().map(|x| x.theta).collect();
+        let (label, flips) = regime::classify(&t, &th);
+        let last = s.last().copied().unwrap_or(Sample::from_values([0.0; 11]));
+        let half = s.iter().position(|x| x.t >= 0.5 * last.t).unwrap_or(0);
+        let (dth, dph) = (last.theta - s[half].theta, last.phi - s[half].phi);
+        let late: Vec<&Sample> = s.iter().filter(|x| x.t >= 0.75 * last.t).collect();
+        let nl = late.len().max(1) as f64;
+        let c = &self.case;
+        let m = self.sim.capsule.positions.len();
+        RunSummary {
+            scenario: self.name.clone(),
+            regime: label,
+            flips,
+            tumbling_rate: dth / (dth + dph),
+            steps: c.steps,
+            steps_done: self.sim.steps,
+            t: last.t,
+            wall_s: self.wall_s,
+            mlups: (self.sim.steps as f64 * c.sites() as f64) / self.wall_s.max(1e-9) * 1e-6,
+            resumed: self.resumed,
+            final_d_xy: last.d_xy,
+            final_theta: last.theta,
+            late_mean_d_xy: late.iter().map(|x| x.d_xy).sum::<f64>() / nl,
+            late_range_d_xy: late.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |a, x| {
+                [a[0].min(x.d_xy), a[1].max(x.d_xy)]
+            }),
+            late_mean_theta: late.iter().map(|x| x.theta).sum::<f64>() / nl,
+            max_volume_drift: s
+                .iter()
+                .map(|x| (x.volume_rel - 1.0).abs())
+                .fold(0.0, f64::max),
+            max_mach: s.iter().map(|x| x.max_mach).fold(0.0, f64::max),
+            lattice: LatticeSummary {
+                dims: c.dims,
+                r0: c.r0,
+                tau: c.tau,
+                nu: c.nu,
+                strain_rate: c.strain_rate,
+                modulus: c.modulus,
+                capillary: c.capillary,
+                membrane_number: c.membrane_number,
+                corner_mach: c.corner_mach,
+                elements: self.sim.capsule.triangles().len(),
+                nodes: m,
+            },
+        }
+    }
+
+    /// Write the final (or interrupted) outputs: rows, summary, plot.
+    fn write_results(&self, out: &Path) -> Result<(RunSummary, Vec<PathBuf>), CommandError> {
+        self.write_timeseries(out)?;
+        let summary = self.summary();
+        let json = serde_json::to_string_pretty(&summary)
+            .map_err(|e| CommandError::Failed(format!("summary.json: {e}")))?;
+        let mut files = vec![
+            out.join("scenario.toml"),
+            out.join("timeseries.csv"),
+            out.join("summary.json"),
+        ];
+        write_atomic(&files[2], json.as_bytes())?;
+        let s = &self.observer.samples;
+        let pts = |f: fn(&Sample) -> f64| s.iter().map(|x| (x.t, f(x))).collect::<Vec<_>>();
+        let png = out.join("timeseries.png");
+        let title = format!("{}: regime {}", self.name, summary.regime);
+        plot::stacked(
+            &png,
+            &title,
+            "T = 2 s t",
+            &[
+                (
+                    "D_xy",
+                    vec![Line {
+                        label: "simulation".into(),
+                        points: pts(|x| x.d_xy),
+                    }],
+                ),
+                (
+                    "theta (rad)",
+                    vec![Line {
+                        label: "simulation".into(),
+                        points: pts(|x| x.theta),
+                    }],
+                ),
+            ],
+        )
+        .map_err(|e| CommandError::Failed(format!("{}: {e}", png.display())))?;
+        files.push(png);
+        if self.case.vtk_every > 0 {
+            files.push(out.join("membrane.pvd"));
+        }
+        files.push(out.join("checkpoint.bin"));
+        Ok((summary, files))
+    }
+}
+
+/// Progress output: a bar on a terminal, a line every 10 % otherwise.
+struct Progress {
+    bar: Option<ProgressBar>,
+    quiet: bool,
+    start: Instant,
+    start_step: u64,
+    total: u64,
+    next_line: u64,
+    sites: f64,
+    dt_seed: f64,
+    t_end: f64,
+}
+
+impl Progress {
+    fn new(opts: &RunOptions, st: &RunState) -> Self {
+        let total = st.case.steps;
+        let bar = (opts.progress && !opts.quiet).then(|| {
+            let b = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+            b.set_style(
+                ProgressStyle::with_template(
+                    "{bar:30.cyan/blue} {pos}/{len} steps  {msg}  eta {eta}",
+                )
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            );
+            b.set_position(st.sim.steps);
+            b
+        });
+        Self {
+            bar,
+            quiet: opts.quiet,
+            start: Instant::now(),
+            start_step: st.sim.steps,
+            total,
+            next_line: st.sim.steps + total.div_ceil(10),
+            sites: st.case.sites() as f64,
+            dt_seed: st.case.dt_seed(),
+            t_end: st.t_end,
+        }
+    }
+
+    fn update(&mut self, step: u64) {
+        let el = self.start.elapsed().as_secs_f64().max(1e-9);
+        let done = (step - self.start_step) as f64;
+        let mlups = done * self.sites / el * 1e-6;
+        let t = step as f64 * self.dt_seed;
+        if let Some(b) = &self.bar {
+            if step % 20 == 0 || step == self.total {
+                b.set_position(step);
+                b.set_message(format!("T = {t:.2}/{} | {mlups:.1} MLUPS", self.t_end));
+            }
+        } else if !self.quiet && (step >= self.next_line || step == self.total) {
+            let left = (self.total - step) as f64 / (done / el);
+            eprintln!(
+                "step {step}/{} ({:.0} %), T = {t:.2}/{}, {mlups:.1} MLUPS, {left:.0} s left",
+                self.total,
+                100.0 * step as f64 / self.total as f64,
+                self.t_end
+            );
+            self.next_line = step + self.total.div_ceil(10);
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool, CommandError> {
+    if threads == Some(0) {
+        return Err(CommandError::Input("--threads: must be at least 1".into()));
+    }
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        b = b.num_threads(n);
+    }
+    b.build()
+        .map_err(|e| CommandError::Failed(format!("thread pool: {e}")))
+}
+
+/// Advance `st` to its end (or to `opts.stop_after`), writing outputs into `out`.
+fn drive(st: &mut RunState, out: &Path, opts: &RunOptions) -> Result<RunReport, CommandError> {
+    let pool = pool(opts.threads)?;
+    let wall0 = st.wall_s;
+    let start = Instant::now();
+    let mut last_ckpt = Instant::now();
+    let mut progress = Progress::new(opts, st);
+    let total = st.case.steps;
+    let (ts_every, vtk_every) = (st.case.timeseries_every, st.case.vtk_every);
+    if st.sim.steps == 0 && st.observer.samples.is_empty() {
+        st.sample();
+        if vtk_every > 0 {
+            st.write_vtk(out)?;
+        }
+    }
+    let mut finished = true;
+    let result: Result<(), CommandError> = pool.install(|| {
+        while st.sim.steps < total {
+            if let Err(e) = st.sim.step() {
+                return Err(CommandError::Failed(format!(
+                    "{}: {e} (T = {:.3}; the rows so far are in timeseries.csv)",
+                    st.name,
+                    st.sim.steps as f64 * st.case.dt_seed()
+                )));
+            }
+            let k = st.sim.steps;
+            if k % ts_every == 0 || k == total {
+                st.sample();
+            }
+            if vtk_every > 0 && k % vtk_every == 0 {
+                st.write_vtk(out)?;
+                st.write_timeseries(out)?;
+            }
+            progress.update(k);
+            if last_ckpt.elapsed().as_secs_f64() >= st.case.output.checkpoint_wall_s {
+                st.wall_s = wall0 + start.elapsed().as_secs_f64();
+                st.write_checkpoint(out)?;
+                last_ckpt = Instant::now();
+            }
+            if opts.stop_after == Some(k) && k < total {
+                finished = false;
+                break;
+            }
+        }
+        Ok(())
+    });
+    progress.finish();
+    st.wall_s = wall0 + start.elapsed().as_secs_f64();
+    if let Err(e) = result {
+        // keep what was computed: rows and summary, then report the failure
+        let _ = st.write_results(out);
+        return Err(e);
+    }
+    st.write_checkpoint(out)?;
+    let (summary, files) = st.write_results(out)?;
+    let mut text = String::new();
+    let _ = writeln!(
+        text,
+        "{}: {} of {} steps, T = {:.3}, {:.1} s wall, {:.1} MLUPS",
+        st.name, summary.steps_done, summary.steps, summary.t, summary.wall_s, summary.mlups
+    );
+    let _ = writeln!(
+        text,
+        "regime {} ({} flips), tumbling rate {:.4}; final D_xy = {:.4}, theta = {:.4}; late mean D_xy = {:.4} (range {:.4} .. {:.4}); max volume drift {:.2e}",
+        summary.regime,
+        summary.flips,
+        summary.tumbling_rate,
+        summary.final_d_xy,
+        summary.final_theta,
+        summary.late_mean_d_xy,
+        summary.late_range_d_xy[0],
+        summary.late_range_d_xy[1],
+        summary.max_volume_drift
+    );
+    if !finished {
+        let _ = writeln!(
+            text,
+            "stopped early with a checkpoint; continue with `capflow run --resume {}`",
+            out.display()
+        );
+    }
+    Ok(RunReport {
+        text,
+        files,
+        finished,
+        summary,
+        samples: st.observer.samples.clone(),
+    })
+}
+
+/// `capflow run FILE --out DIR`.
+pub fn run(path: &Path, out: &Path, opts: RunOptions) -> Result<RunReport, CommandError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| CommandError::Input(format!("{}: cannot read the file: {e}", path.display())))?;
+    let mut st = build(path, &text)?;
+    write_atomic(&out.join("scenario.toml"), text.as_bytes())?;
+    drive(&mut st, out, &opts)
+}
+
+/// `capflow run --resume DIR`: continue the run whose checkpoint is in `dir`.
+pub fn resume(dir: &Path, opts: RunOptions) -> Result<RunReport, CommandError> {
+    let scen = dir.join("scenario.toml");
+    let ckpt = dir.join("checkpoint.bin");
+    let text = std::fs::read_to_string(&scen).map_err(|e| {
+        CommandError::Input(format!(
+            "{}: cannot read the run's scenario ({e}); is {} a `capflow run` output directory?",
+            scen.display(),
+            dir.display()
+        ))
+    })?;
+    let mut bytes = Vec::new();
+    std::fs::File::open(&ckpt)
+        .and_then(|mut f| f.read_to_end(&mut bytes))
+        .map_err(|e| {
+            CommandError::Input(format!(
+                "{}: cannot read the checkpoint ({e}); a run writes one every output.checkpoint_wall_s and at the end",
+                ckpt.display()
+            ))
+        })?;
+    let mut st = build(&scen, &text)?;
+    st.restore(&ckpt, &bytes)?;
+    drive(&mut st, dir, &opts)
+}
+
+/// What `capflow compare` adds to a run.
+#[derive(Debug, Serialize)]
+pub struct Comparison {
+    /// The simulation's regime (theta(T) rule).
+    pub simulation_regime: String,
+    /// The theory's regime by the same rule over the same time span.
+    pub theory_regime: String,
+    /// The simulation's tumbling rate (second half of the run).
+    pub simulation_tumbling_rate: f64,
+    /// The theory's tumbling rate over the same second half.
+    pub theory_tumbling_rate: f64,
+    /// Root-mean-square difference of D_xy over the simulation's samples.
+    pub rms_d_xy: f64,
+    /// Root-mean-square difference of theta (radians).
+    pub rms_theta: f64,
+}
+
+/// `capflow compare FILE --out DIR`: the simulation and the reduced-order theory of the
+/// same scenario, theta(T) and D_xy(T) of both on one figure (compare.png).
+pub fn compare(
+    path: &Path,
+    out: &Path,
+    opts: RunOptions,
+) -> Result<(RunReport, Comparison), CommandError> {
+    let file = ScenarioFile::load(path).map_err(input)?;
+    // Fail before the long run if the theory cannot take this case.
+    let tc = TheoryCase::new(path, &file.base).map_err(input)?;
+    let mut report = run(path, out, opts)?;
+    let mut o = tc.options;
+    o.t_end = file.base.run.t_end;
+    o.t_transient = 0.0;
+    o.t_average = o.t_end;
+    o.sample_dt = o.sample_dt.min(o.t_end / 20.0);
+    let (traj, _) = capflow_theory::solve(&tc.model, &o, true)
+        .map_err(|e| CommandError::Failed(format!("{}: theory: {e}", path.display())))?;
+    let mut csv = Csv::new(&["T", "theta", "phi", "R", "D_xy", "eta"]);
+    for i in 0..traj.t.len() {
+        csv.row(
+            &[
+                traj.t[i],
+                traj.theta[i],
+                traj.phi[i],
+                traj.r[i],
+                traj.d_xy[i],
+                traj.eta[i],
+            ]
+            .map(num),
+        );
+    }
+    let theory_csv = out.join("theory.csv");
+    write_atomic(&theory_csv, csv.as_str().as_bytes())?;
+    let interp = |v: &[f64], t: f64| -> f64 {
+        let k = traj.t.partition_point(|&x| x < t).clamp(1, traj.t.len() - 1);
+        let (t0, t1) = (traj.t[k - 1], traj.t[k]);
+        let s = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+        v[k - 1] + s * (v[k] - v[k - 1])
+    };
+    let s = &report.samples;
+    let n = s.len().max(1) as f64;
+    let rms = |f: &dyn Fn(&Sample) -> f64, v: &[f64]| {
+        (s.iter().map(|x| (f(x) - interp(v, x.t)).powi(2)).sum::<f64>() / n).sqrt()
+    };
+    let t_end = s.last().map_or(0.0, |x| x.t);
+    let half = 0.5 * t_end;
+    let (th_a, th_b) = (interp(&traj.theta, half), interp(&traj.theta, t_end));
+    let (ph_a, ph_b) = (interp(&traj.phi, half), interp(&traj.phi, t_end));
+    let (theory_regime, _) = regime::classify(&traj.t, &traj.theta);
+    let cmp = Comparison {
+        simulation_regime: report.summary.regime.clone(),
+        theory_regime,
+        simulation_tumbling_rate: report.summary.tumbling_rate,
+        theory_tumbling_rate: (th_b - th_a) / ((th_b - th_a) + (ph_b - ph_a)),
+        rms_d_xy: rms(&|x| x.d_xy, &traj.d_xy),
+        rms_theta: rms(&|x| x.theta, &traj.theta),
+    };
+    let json_path = out.join("compare.json");
+    let json = serde_json::to_string_pretty(&cmp)
+        .map_err(|e| CommandError::Failed(format!("compare.json: {e}")))?;
+    write_atomic(&json_path, json.as_bytes())?;
+    let sim_pts = |f: fn(&Sample) -> f64| s.iter().map(|x| (x.t, f(x))).collect::<Vec<_>>();
+    let th_pts = |v: &[f64]| traj.t.iter().copied().zip(v.iter().copied()).collect::<Vec<_>>();
+    let png = out.join("compare.png");
+    let line = |label: &str, points| Line {
+        label: label.into(),
+        points,
+    };
+    plot::stacked(
+        &png,
+        &format!(
+            "{}: simulation ({}) and theory ({})",
+            file.base.name, cmp.simulation_regime, cmp.theory_regime
+        ),
+        "T = 2 s t",
+        &[
+            (
+                "D_xy",
+                vec![
+                    line("simulation", sim_pts(|x| x.d_xy)),
+                    line("theory (Eq. 34-35)", th_pts(&traj.d_xy)),
+                ],
+            ),
+            (
+                "theta (rad)",
+                vec![
+                    line("simulation", sim_pts(|x| x.theta)),
+                    line("theory (Eq. 11)", th_pts(&traj.theta)),
+                ],
+            ),
+        ],
+    )
+    .map_err(|e| CommandError::Failed(format!("{}: {e}", png.display())))?;
+    report.files.extend([theory_csv, json_path, png]);
+    let _ = writeln!(
+        report.text,
+        "theory: regime {}, tumbling rate {:.4}; rms difference D_xy {:.4}, theta {:.4} rad",
+        cmp.theory_regime, cmp.theory_tumbling_rate, cmp.rms_d_xy, cmp.rms_theta
+    );
+    Ok((report, cmp))
+}
