@@ -231,7 +231,9 @@ impl Reader<'_> {
         Ok(s)
     }
     fn u64(&mut self) -> Result<u64, CommandError> {
-        Ok(u64::from_le_bytes(self.take(8)?.try_into().unwrap_or([0; 8])))
+        Ok(u64::from_le_bytes(
+            self.take(8)?.try_into().unwrap_or([0; 8]),
+        ))
     }
     fn f64(&mut self) -> Result<f64, CommandError> {
         Ok(f64::from_bits(self.u64()?))
@@ -263,11 +265,7 @@ impl RunState {
     }
 
     fn restore(&mut self, path: &Path, bytes: &[u8]) -> Result<(), CommandError> {
-        let mut r = Reader {
-            bytes,
-            at: 0,
-            path,
-        };
+        let mut r = Reader { bytes, at: 0, path };
         if r.take(8)? != RUN_MAGIC {
             return Err(CommandError::Failed(format!(
                 "{}: not a capflow run checkpoint",
@@ -327,7 +325,10 @@ impl RunState {
             cell_scalars: vec![
                 ("stretch_1", stretches.iter().map(|s| s.0).collect()),
                 ("stretch_2", stretches.iter().map(|s| s.1).collect()),
-                ("area_dilation", stretches.iter().map(|s| s.0 * s.1).collect()),
+                (
+                    "area_dilation",
+                    stretches.iter().map(|s| s.0 * s.1).collect(),
+                ),
                 ("tension_1", tensions.iter().map(|t| t.0).collect()),
                 ("tension_2", tensions.iter().map(|t| t.1).collect()),
             ],
@@ -437,9 +438,11 @@ impl RunState {
             final_d_xy: last.d_xy,
             final_theta: last.theta,
             late_mean_d_xy: late.iter().map(|x| x.d_xy).sum::<f64>() / nl,
-            late_range_d_xy: late.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |a, x| {
-                [a[0].min(x.d_xy), a[1].max(x.d_xy)]
-            }),
+            late_range_d_xy: late
+                .iter()
+                .fold([f64::INFINITY, f64::NEG_INFINITY], |a, x| {
+                    [a[0].min(x.d_xy), a[1].max(x.d_xy)]
+                }),
             late_mean_theta: late.iter().map(|x| x.theta).sum::<f64>() / nl,
             max_volume_drift: s
                 .iter()
@@ -682,8 +685,9 @@ fn drive(st: &mut RunState, out: &Path, opts: &RunOptions) -> Result<RunReport, 
 
 /// `capflow run FILE --out DIR`.
 pub fn run(path: &Path, out: &Path, opts: RunOptions) -> Result<RunReport, CommandError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| CommandError::Input(format!("{}: cannot read the file: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        CommandError::Input(format!("{}: cannot read the file: {e}", path.display()))
+    })?;
     let mut st = build(path, &text)?;
     write_atomic(&out.join("scenario.toml"), text.as_bytes())?;
     drive(&mut st, out, &opts)
@@ -766,7 +770,10 @@ pub fn compare(
     let theory_csv = out.join("theory.csv");
     write_atomic(&theory_csv, csv.as_str().as_bytes())?;
     let interp = |v: &[f64], t: f64| -> f64 {
-        let k = traj.t.partition_point(|&x| x < t).clamp(1, traj.t.len() - 1);
+        let k = traj
+            .t
+            .partition_point(|&x| x < t)
+            .clamp(1, traj.t.len() - 1);
         let (t0, t1) = (traj.t[k - 1], traj.t[k]);
         let s = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
         v[k - 1] + s * (v[k] - v[k - 1])
@@ -774,7 +781,11 @@ pub fn compare(
     let s = &report.samples;
     let n = s.len().max(1) as f64;
     let rms = |f: &dyn Fn(&Sample) -> f64, v: &[f64]| {
-        (s.iter().map(|x| (f(x) - interp(v, x.t)).powi(2)).sum::<f64>() / n).sqrt()
+        (s.iter()
+            .map(|x| (f(x) - interp(v, x.t)).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt()
     };
     let t_end = s.last().map_or(0.0, |x| x.t);
     let half = 0.5 * t_end;
@@ -794,7 +805,13 @@ pub fn compare(
         .map_err(|e| CommandError::Failed(format!("compare.json: {e}")))?;
     write_atomic(&json_path, json.as_bytes())?;
     let sim_pts = |f: fn(&Sample) -> f64| s.iter().map(|x| (x.t, f(x))).collect::<Vec<_>>();
-    let th_pts = |v: &[f64]| traj.t.iter().copied().zip(v.iter().copied()).collect::<Vec<_>>();
+    let th_pts = |v: &[f64]| {
+        traj.t
+            .iter()
+            .copied()
+            .zip(v.iter().copied())
+            .collect::<Vec<_>>()
+    };
     let png = out.join("compare.png");
     let line = |label: &str, points| Line {
         label: label.into(),

@@ -48,7 +48,9 @@ pub fn membrane_vtp(f: &MembraneFrame) -> String {
     let _ = writeln!(s, "<Piece NumberOfPoints=\"{np}\" NumberOfPolys=\"{nc}\">");
     s.push_str("<Points>\n");
     vectors(&mut s, "position", f.positions);
-    s.push_str("</Points>\n<Polys>\n<DataArray type=\"Int32\" Name=\"connectivity\" format=\"ascii\">\n");
+    s.push_str(
+        "</Points>\n<Polys>\n<DataArray type=\"Int32\" Name=\"connectivity\" format=\"ascii\">\n",
+    );
     for t in f.triangles {
         let _ = writeln!(s, "{} {} {}", t[0], t[1], t[2]);
     }
@@ -79,7 +81,10 @@ pub fn plane_vti(origin: DVec3, spacing: f64, nx: usize, ny: usize, velocity: &[
         "<ImageData WholeExtent=\"{extent}\" Origin=\"{:e} {:e} {:e}\" Spacing=\"{spacing:e} {spacing:e} {spacing:e}\">",
         origin.x, origin.y, origin.z
     );
-    let _ = writeln!(s, "<Piece Extent=\"{extent}\">\n<PointData Vectors=\"velocity\">");
+    let _ = writeln!(
+        s,
+        "<Piece Extent=\"{extent}\">\n<PointData Vectors=\"velocity\">"
+    );
     vectors(&mut s, "velocity", velocity);
     s.push_str("</PointData>\n</Piece>\n</ImageData>\n</VTKFile>\n");
     s

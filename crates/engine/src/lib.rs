@@ -3,7 +3,8 @@
 //! The time loop that couples a fluid solver, a membrane and a delta kernel by the
 //! immersed-boundary method (seed section 2.2.3; DESIGN.md "One time step"):
 //!
-//! 1. membrane forces from the node positions (finite elements + law, Eq. 13-15);
+//! 1. membrane forces from the node positions (finite elements + law, Eq. 13-15), and
+//!    each node's kernel stencil (computed once, used by stages 2 and 4);
 //! 2. spread them to the fluid's grid with the kernel (body-force density, Eq. 22);
 //! 3. fluid step with forcing (Eq. 26);
 //! 4. interpolate the half-force-corrected velocity at the nodes (Eq. 25, 27);
@@ -21,7 +22,7 @@ pub mod regime;
 pub use observe::{Observer, Sample};
 
 use capflow_core::glam::DVec3;
-use capflow_core::{ConstitutiveLaw, CoreError, DeltaKernel, FluidSolver};
+use capflow_core::{ConstitutiveLaw, CoreError, DeltaKernel, FluidSolver, Stencils};
 use capflow_membrane::{Membrane, Mesh, Parallelism, ShapeMeasures};
 
 /// A capsule: its reference mesh, the membrane mechanics and the current node state.
@@ -132,6 +133,8 @@ pub struct Simulation {
     pub steps: u64,
     /// Parallelism of the membrane force evaluation.
     pub parallelism: Parallelism,
+    /// The nodes' kernel stencils of the current step (reused allocation).
+    stencils: Stencils,
 }
 
 impl Simulation {
@@ -147,6 +150,7 @@ impl Simulation {
             capsule,
             steps: 0,
             parallelism: Parallelism::Rayon,
+            stencils: Stencils::default(),
         }
     }
 
@@ -155,11 +159,14 @@ impl Simulation {
         let c = &mut self.capsule;
         c.membrane
             .forces(&*c.law, &c.positions, &mut c.forces, self.parallelism);
+        // One stencil per node per step, shared by spreading and interpolation.
+        self.fluid
+            .stencils(&*self.kernel, &c.positions, &mut self.stencils);
         self.fluid.clear_forces();
-        self.fluid.spread(&*self.kernel, &c.positions, &c.forces);
+        self.fluid.spread_stencils(&self.stencils, &c.forces);
         self.fluid.step()?;
         self.fluid
-            .interpolate(&*self.kernel, &c.positions, &mut c.velocities);
+            .interpolate_stencils(&self.stencils, &mut c.velocities);
         let dt = self.fluid.dt();
         let g = self.fluid.geometry();
         let hi = g.origin

@@ -94,3 +94,62 @@ fn results_do_not_depend_on_the_thread_count() {
     let (_, b, _, _) = run(2, 60);
     assert!(a == b, "1 and 2 threads give identical node positions");
 }
+
+/// Steps until a capsule at membrane number E dt / (mu dx) = `number` goes unstable
+/// (None if it survives `steps`), with the cosine kernel: R0 = 4, 24^3, tau = 1,
+/// 2s = 2.08e-3 per step, the 512-element mesh.
+fn unstable_after(number: f64, steps: u64) -> Option<u64> {
+    let (r0, s, tau) = (4.0, 1.0416666666666667e-3, 1.0);
+    let mu = (tau - 0.5) / 3.0;
+    let e = number * mu;
+    let ctx = BuildContext {
+        strain_rate: s,
+        modulus: e,
+    };
+    let flow = capflow_flows::PlanarFlowSpec { xi: 1.0 }
+        .build(&ctx)
+        .unwrap();
+    let fluid = capflow_lbm::UniformLbmSpec {
+        collision: "trt".into(),
+        magic: 3.0 / 16.0,
+        precision: "f64".into(),
+        boundary: "zou_he".into(),
+    }
+    .build(
+        &ctx,
+        &GridSetup {
+            dims: [24, 24, 24],
+            tau,
+        },
+        flow,
+    )
+    .unwrap();
+    let kernel = capflow_kernels::CosineSpec {}.build(&ctx).unwrap();
+    let law = capflow_laws::NeoHookeanSpec {}.build(&ctx).unwrap();
+    let capsule = Capsule::new(Mesh::capsule(3, r0, 1.0, 1.0, 0.0), law);
+    let mut sim = Simulation::new(fluid, kernel, capsule);
+    for _ in 0..steps {
+        if sim.step().is_err() {
+            return Some(sim.steps);
+        }
+    }
+    None
+}
+
+/// The cosine kernel's documented membrane-number limit (20, KernelProperties) is
+/// safe, and the explicit coupling really does fail not far above it: at 20 the
+/// capsule survives 400 steps, at 83 (measured onset between 42 and 83, docs/capsule.md)
+/// it leaves the grid within 200 steps. If the coupling changes so that the limit no
+/// longer brackets the onset, this fails and the documented limit must be re-measured.
+#[test]
+fn the_membrane_number_limit_brackets_the_explicit_instability() {
+    let limit = capflow_kernels::CosineSpec {}
+        .build(&BuildContext::default())
+        .unwrap()
+        .properties()
+        .membrane_number_limit;
+    assert_eq!(limit, 20.0);
+    assert_eq!(unstable_after(limit, 400), None, "stable at the limit");
+    let blow = unstable_after(83.3, 200);
+    assert!(blow.is_some(), "unstable at 83");
+}

@@ -272,7 +272,7 @@ impl SimulationCase {
             }
             (None, None) => unreachable!("validated: exactly one of Lambda and capillary"),
         };
-        if !(modulus > 0.0) {
+        if !(modulus.is_finite() && modulus > 0.0) {
             return err(
                 "capsule.Lambda",
                 "the membrane needs a positive modulus (Lambda > 0)".into(),

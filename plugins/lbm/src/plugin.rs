@@ -15,8 +15,9 @@ use crate::d3q19::CS2;
 use capflow_core::glam::DVec3;
 use capflow_core::{
     BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics, FluidSolver,
-    FluidSpec, GridGeometry, GridSetup, PluginDescriptor,
+    FluidSpec, GridGeometry, GridSetup, PluginDescriptor, Stencils,
 };
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Scenario spec of the uniform D3Q19 block.
@@ -238,17 +239,26 @@ impl<S: Storage> FluidSolver for UniformSolver<S> {
         self.block.force_field_mut().fill([0.0; 3]);
     }
 
-    fn spread(&mut self, kernel: &dyn DeltaKernel, points: &[DVec3], forces: &[DVec3]) {
-        // Gather the stencils first (immutable), then add in point order.
-        let mut adds: Vec<(usize, f64)> = Vec::with_capacity(64);
-        for (p, f) in points.iter().zip(forces) {
-            adds.clear();
-            self.for_stencil(kernel, *p, |s, w| adds.push((s, w)));
-            let field = self.block.force_field_mut();
-            for &(s, w) in &adds {
-                for a in 0..3 {
-                    field[s][a] += w * f[a];
-                }
+    fn stencils(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut Stencils) {
+        out.clear();
+        for p in points {
+            self.for_stencil(kernel, *p, |site, w| {
+                out.site.push(site as u32);
+                out.weight.push(w);
+            });
+            out.end_point();
+        }
+    }
+
+    fn spread_stencils(&mut self, stencils: &Stencils, forces: &[DVec3]) {
+        let field = self.block.force_field_mut();
+        for (k, f) in forces.iter().enumerate().take(stencils.len()) {
+            let (sites, weights) = stencils.point(k);
+            for (&s, &w) in sites.iter().zip(weights) {
+                let cell = &mut field[s as usize];
+                cell[0] += w * f.x;
+                cell[1] += w * f.y;
+                cell[2] += w * f.z;
             }
         }
     }
@@ -258,13 +268,25 @@ impl<S: Storage> FluidSolver for UniformSolver<S> {
         Ok(())
     }
 
-    fn interpolate(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut [DVec3]) {
+    fn interpolate_stencils(&self, stencils: &Stencils, out: &mut [DVec3]) {
         let field = self.block.velocity_field();
-        for (p, o) in points.iter().zip(out.iter_mut()) {
-            let mut u = DVec3::ZERO;
-            self.for_stencil(kernel, *p, |s, w| u += w * DVec3::from_array(field[s]));
-            *o = u;
-        }
+        let one = |(k, o): (usize, &mut DVec3)| {
+            let (sites, weights) = stencils.point(k);
+            let mut u = [0.0; 3];
+            for (&s, &w) in sites.iter().zip(weights) {
+                let v = field[s as usize];
+                u[0] += w * v[0];
+                u[1] += w * v[1];
+                u[2] += w * v[2];
+            }
+            *o = DVec3::from_array(u);
+        };
+        // Each point is independent: parallel, and still the same sums in the same order.
+        out[..stencils.len()]
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(256)
+            .for_each(one);
     }
 
     fn diagnostics(&self) -> FluidDiagnostics {

@@ -1,0 +1,278 @@
+//! `capflow run`, `--resume` and `compare` end to end, at small resolution (R0 = 4
+//! lattice spacings, a 24^3 box, 512-element mesh: about a second per run).
+
+use capflow::run::{self, RunOptions};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// An initially spherical neo-Hookean capsule in simple shear at Ca = 0.05.
+const SMALL: &str = r#"name = "small"
+[capsule]
+r2 = 1.0
+capillary = 0.05
+[flow]
+type = "planar"
+xi = 1.0
+[run]
+t_end = 1.0
+[simulation]
+r0_cells = 4
+box = 6
+reynolds = 0.2
+tau = 1.0
+mesh = { subdivision = 3 }
+output = { timeseries_dt = 0.1, vtk_dt = 0.5, fluid_slices = true }
+"#;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("capflow-runs-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn scenario(dir: &Path, text: &str) -> PathBuf {
+    let p = dir.join("scenario-in.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn quiet() -> RunOptions {
+    RunOptions {
+        quiet: true,
+        ..RunOptions::default()
+    }
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn count(dir: &Path, prefix: &str, ext: &str) -> usize {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            let n = e.file_name().to_string_lossy().into_owned();
+            n.starts_with(prefix) && n.ends_with(ext)
+        })
+        .count()
+}
+
+/// The outputs a user opens (CSV, JSON, VTK, PNG) exist and hold what they claim, and
+/// the physics goes the right way: the capsule elongates along the extensional axis
+/// (theta falls from pi/4 as it deforms: between 0.35 and 0.8 rad after T = 1), D_xy
+/// grows monotonically at first, L > W > B, and the volume is kept (the published
+/// IB-LBM drift is below 1 % over such runs; measured 3e-4 here).
+#[test]
+fn run_writes_its_outputs_and_the_capsule_deforms_along_the_extensional_axis() {
+    let dir = tmp("outputs");
+    let out = dir.join("out");
+    let r = run::run(&scenario(&dir, SMALL), &out, quiet()).unwrap();
+    assert!(r.finished);
+    let csv = read(&out.join("timeseries.csv"));
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 11, "rows at T = 0, 0.1, ..., 1");
+    assert!((rows[10][1] - 1.0).abs() < 1e-12);
+    let d: Vec<f64> = rows.iter().map(|r| r[2]).collect();
+    assert!(d[..6].windows(2).all(|w| w[1] > w[0]), "D_xy grows: {d:?}");
+    let last = &rows[10];
+    assert!((0.35..0.8).contains(&last[3]), "theta {}", last[3]);
+    assert!(
+        last[5] > last[7] && last[7] > last[6],
+        "L > W > B: {last:?}"
+    );
+    assert!((last[8] - 1.0).abs() < 1e-2, "volume {}", last[8]);
+    assert!(last[9] > 1.0, "the membrane stretches: area {}", last[9]);
+    assert!(last[10] > 0.0 && last[10] < 0.1, "Mach {}", last[10]);
+
+    let json: serde_json::Value = serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+    for key in ["regime", "tumbling_rate", "steps", "wall_s", "mlups"] {
+        assert!(json.get(key).is_some(), "summary.json has {key}");
+    }
+    assert_eq!(json["regime"], "SW", "a sphere at Ca 0.05 tank-treads");
+    assert_eq!(json["steps"], 480);
+    assert!(json["mlups"].as_f64().unwrap() > 0.0);
+
+    assert_eq!(count(&out, "membrane_", ".vtp"), 3, "T = 0, 0.5, 1");
+    assert_eq!(count(&out, "fluid_", ".vti"), 3);
+    let pvd = read(&out.join("membrane.pvd"));
+    assert_eq!(pvd.matches("<DataSet").count(), 3);
+    assert!(pvd.contains("membrane_00000480.vtp"));
+    let vtp = read(&out.join("membrane_00000480.vtp"));
+    assert!(vtp.contains("NumberOfPoints=\"258\" NumberOfPolys=\"512\""));
+    for field in ["force", "velocity", "tension_1", "tension_2", "stretch_1"] {
+        assert!(vtp.contains(&format!("Name=\"{field}\"")), "{field}");
+    }
+    let png = std::fs::read(out.join("timeseries.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    assert_eq!(read(&out.join("scenario.toml")), SMALL);
+}
+
+/// A run stopped part-way (as a killed run leaves its last checkpoint) and resumed
+/// gives the same rows and the same final membrane, bit for bit, as a run never
+/// interrupted. The stop is at step 130, between output intervals.
+#[test]
+fn resume_continues_bit_for_bit() {
+    let dir = tmp("resume");
+    let file = scenario(&dir, SMALL);
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    run::run(&file, &a, quiet()).unwrap();
+    let stop = RunOptions {
+        stop_after: Some(130),
+        ..quiet()
+    };
+    let first = run::run(&file, &b, stop).unwrap();
+    assert!(!first.finished);
+    assert_eq!(first.summary.steps_done, 130);
+    let second = run::resume(&b, quiet()).unwrap();
+    assert!(second.finished);
+    assert_eq!(second.summary.resumed, 1);
+    for f in [
+        "timeseries.csv",
+        "membrane_00000480.vtp",
+        "fluid_00000480.vti",
+        "membrane.pvd",
+    ] {
+        assert!(
+            read(&a.join(f)) == read(&b.join(f)),
+            "{f} differs after resume"
+        );
+    }
+}
+
+/// The rows do not depend on the number of threads.
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let dir = tmp("threads");
+    let text = SMALL.replace("t_end = 1.0", "t_end = 0.3");
+    let file = scenario(&dir, &text);
+    let one = RunOptions {
+        threads: Some(1),
+        ..quiet()
+    };
+    let two = RunOptions {
+        threads: Some(2),
+        ..quiet()
+    };
+    run::run(&file, &dir.join("one"), one).unwrap();
+    run::run(&file, &dir.join("two"), two).unwrap();
+    assert!(
+        read(&dir.join("one/timeseries.csv")) == read(&dir.join("two/timeseries.csv")),
+        "1 and 2 threads give identical rows"
+    );
+}
+
+/// `compare` runs both and plots them; a case the theory cannot take (a sphere) is
+/// refused before the simulation starts.
+#[test]
+fn compare_writes_both_and_refuses_what_the_theory_cannot_take() {
+    let dir = tmp("compare");
+    let text = SMALL
+        .replace("r2 = 1.0", "r2 = 0.8")
+        .replace("t_end = 1.0", "t_end = 0.5");
+    let out = dir.join("out");
+    let (report, cmp) = run::compare(&scenario(&dir, &text), &out, quiet()).unwrap();
+    assert!(report.finished);
+    for f in [
+        "compare.png",
+        "compare.json",
+        "theory.csv",
+        "timeseries.csv",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    assert!(cmp.rms_d_xy.is_finite() && cmp.rms_theta.is_finite());
+    // both start at theta0 = pi/4 and turn the same way over T = 0.5
+    assert!(
+        cmp.rms_theta < 0.2,
+        "theta agrees roughly: {}",
+        cmp.rms_theta
+    );
+
+    let sphere = dir.join("sphere");
+    let e = run::compare(&scenario(&dir, SMALL), &sphere, quiet()).unwrap_err();
+    assert_eq!(e.exit_code(), 2);
+    assert!(e.to_string().contains("capsule.r2"), "{e}");
+    assert!(!sphere.join("timeseries.csv").exists());
+}
+
+fn capflow(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_capflow"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+/// What cannot work is refused by `check` and `run` with exit code 2 and one line
+/// naming the key: tau out of range, Mach above the limit, a box too small, a
+/// membrane too stiff for the explicit coupling, a viscosity ratio other than 1, a
+/// sweep given to `run`, and a resume without a checkpoint.
+#[test]
+fn impossible_simulations_are_refused_with_one_line() {
+    let dir = tmp("refuse");
+    let cases: [(&str, String, &str); 6] = [
+        (
+            "tau.toml",
+            SMALL.replace("tau = 1.0", "tau = 0.5"),
+            "simulation.tau",
+        ),
+        (
+            "mach.toml",
+            SMALL.replace("reynolds = 0.2", "reynolds = 2.0"),
+            "simulation.reynolds",
+        ),
+        (
+            "box.toml",
+            SMALL.replace("box = 6", "box = 3"),
+            "simulation.box",
+        ),
+        (
+            "stiff.toml",
+            SMALL.replace("capillary = 0.05", "capillary = 0.0002"),
+            "capsule: membrane number",
+        ),
+        (
+            "ratio.toml",
+            SMALL.replace(
+                "capillary = 0.05",
+                "capillary = 0.05\nviscosity_ratio = 5.0",
+            ),
+            "capsule.viscosity_ratio",
+        ),
+        (
+            "sweep.toml",
+            format!("{SMALL}[sweep]\n\"capsule.capillary\" = [0.05, 0.1]\n"),
+            "sweep",
+        ),
+    ];
+    for (name, text, key) in &cases {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        let ps = p.to_str().unwrap();
+        let out = dir.join(format!("{name}.out"));
+        let mut runs = vec![capflow(&["run", ps, "--out", out.to_str().unwrap()])];
+        if *name != "sweep.toml" {
+            runs.push(capflow(&["check", ps]));
+        }
+        for o in runs {
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+            assert_eq!(err.trim_end().lines().count(), 1, "{name}: one line: {err}");
+            assert!(err.contains(key), "{name}: names {key}: {err}");
+        }
+        assert!(!out.join("timeseries.csv").exists(), "{name}: nothing run");
+    }
+    let o = capflow(&["run", "--resume", dir.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("scenario.toml"), "{err}");
+}
