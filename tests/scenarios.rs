@@ -1,6 +1,6 @@
 //! Every shipped scenario parses, and bad scenarios fail with one clear line.
 
-use capflow::scenario::{ScenarioFile, TheoryCase};
+use capflow::scenario::{ScenarioFile, SimulationCase, TheoryCase};
 use std::path::{Path, PathBuf};
 
 fn scenario_files(dir: &Path, out: &mut Vec<PathBuf>) {
@@ -23,14 +23,28 @@ fn every_shipped_scenario_is_valid() {
     );
     assert!(
         files.len() >= 5,
-        "scenarios/ holds the theory figures: {files:?}"
+        "scenarios/ holds the theory figures, the demo and the validation runs: {files:?}"
     );
+    // A file with a [simulation] table is a simulation scenario: `capflow run` must
+    // accept it (and `compare` too if its capsule is nonspherical); the others are
+    // theory scenarios, every case valid for `capflow theory`.
+    let mut simulations = 0;
     for f in files {
         let file = ScenarioFile::load(&f).unwrap_or_else(|e| panic!("{e}"));
         for case in file.cases().unwrap_or_else(|e| panic!("{e}")) {
-            TheoryCase::new(&f, &case.scenario).unwrap_or_else(|e| panic!("{e}"));
+            let sc = &case.scenario;
+            if sc.simulation.is_some() {
+                simulations += 1;
+                SimulationCase::new(&f, sc).unwrap_or_else(|e| panic!("{e}"));
+                if sc.capsule.r2 < 1.0 {
+                    TheoryCase::new(&f, sc).unwrap_or_else(|e| panic!("{e}"));
+                }
+            } else {
+                TheoryCase::new(&f, sc).unwrap_or_else(|e| panic!("{e}"));
+            }
         }
     }
+    assert!(simulations >= 6, "the demo and the validation runs");
 }
 
 #[test]

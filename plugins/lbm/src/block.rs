@@ -136,6 +136,9 @@ pub struct UniformBlock<S: Storage = f64> {
     f: Vec<S>,
     g: Vec<S>,
     force: Option<Vec<[f64; 3]>>,
+    /// Rows (z range, y range) outside which the force is known to be zero, so the
+    /// step neither reads it nor adds source terms there; `None`: anywhere.
+    force_rows: Option<(std::ops::Range<usize>, std::ops::Range<usize>)>,
     imposed: Option<std::sync::Arc<Imposed>>,
     /// The velocity field (Eq. 27) of the current state, x fastest, kept up to date by
     /// the collision (which computes it anyway).
@@ -161,6 +164,7 @@ impl<S: Storage> UniformBlock<S> {
             f: vec![S::store(0.0, 0.0); Q * sites],
             g: vec![S::store(0.0, 0.0); Q * sites],
             force: None,
+            force_rows: None,
             imposed: None,
             velocity: vec![[0.0; 3]; sites],
             steps: 0,
@@ -304,9 +308,25 @@ impl<S: Storage> UniformBlock<S> {
         self.force = force;
     }
 
-    /// The body-force field (x fastest), created at zero if there was none.
+    /// The body-force field (x fastest), created at zero if there was none. The step
+    /// then reads it on every row.
     pub fn force_field_mut(&mut self) -> &mut [[f64; 3]] {
+        self.force_rows = None;
         let sites = self.n[0] * self.n[1] * self.n[2];
+        self.force.get_or_insert_with(|| vec![[0.0; 3]; sites])
+    }
+
+    /// The body-force field, with the caller's promise that it stays zero outside the
+    /// rows with z in `z` and y in `y` until the next call of either `force_field`
+    /// method: the step skips the force on the other rows (the immersed boundary
+    /// touches only the rows around the capsule).
+    pub fn force_field_in_rows_mut(
+        &mut self,
+        z: std::ops::Range<usize>,
+        y: std::ops::Range<usize>,
+    ) -> &mut [[f64; 3]] {
+        let sites = self.n[0] * self.n[1] * self.n[2];
+        self.force_rows = Some((z, y));
         self.force.get_or_insert_with(|| vec![[0.0; 3]; sites])
     }
 
@@ -380,6 +400,7 @@ impl<S: Storage> UniformBlock<S> {
         };
         self.f = f;
         self.force = force;
+        self.force_rows = None;
         self.steps = steps;
         self.refresh_velocity();
         Ok(())
@@ -430,6 +451,7 @@ impl<S: Storage> UniformBlock<S> {
         };
         let src = &self.f;
         let force = self.force.as_deref();
+        let force_rows = self.force_rows.clone();
         let bounds = self.boundaries;
         let imposed = self.imposed.as_deref();
         let time = (self.steps + 1) as f64;
@@ -508,7 +530,12 @@ impl<S: Storage> UniformBlock<S> {
                                 tau,
                             );
                         }
-                        let frow = force.map(|f| &f[(z * ny + y) * nx..(z * ny + y + 1) * nx]);
+                        let in_rows = force_rows
+                            .as_ref()
+                            .is_none_or(|(zr, yr)| zr.contains(&z) && yr.contains(&y));
+                        let frow = force
+                            .filter(|_| in_rows)
+                            .map(|f| &f[(z * ny + y) * nx..(z * ny + y + 1) * nx]);
                         let (pulled, work) = row.split_at_mut(Q * nx);
                         collide_row(
                             pulled,

@@ -139,6 +139,9 @@ capflow_core::inventory::submit! {
 pub struct UniformSolver<S: Storage> {
     block: UniformBlock<S>,
     origin: DVec3,
+    /// Rows (z range, y range) that may hold a nonzero force since the last clear;
+    /// `None`: possibly any row.
+    touched: Option<(std::ops::Range<usize>, std::ops::Range<usize>)>,
 }
 
 impl<S: Storage> UniformSolver<S> {
@@ -158,6 +161,7 @@ impl<S: Storage> UniformSolver<S> {
         Self {
             block,
             origin: -DVec3::from_array(centre),
+            touched: Some((0..0, 0..0)),
         }
     }
 
@@ -236,7 +240,24 @@ impl<S: Storage> FluidSolver for UniformSolver<S> {
     }
 
     fn clear_forces(&mut self) {
-        self.block.force_field_mut().fill([0.0; 3]);
+        // Zero only the rows the last spreading touched.
+        let [nx, ny, _] = self.block.dims();
+        match self.touched.take() {
+            Some((zr, yr)) => {
+                let field = self.block.force_field_in_rows_mut(0..0, 0..0);
+                for z in zr {
+                    for y in yr.clone() {
+                        field[(z * ny + y) * nx..(z * ny + y + 1) * nx].fill([0.0; 3]);
+                    }
+                }
+            }
+            None => {
+                self.block
+                    .force_field_in_rows_mut(0..0, 0..0)
+                    .fill([0.0; 3]);
+            }
+        }
+        self.touched = Some((0..0, 0..0));
     }
 
     fn stencils(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut Stencils) {
@@ -251,7 +272,34 @@ impl<S: Storage> FluidSolver for UniformSolver<S> {
     }
 
     fn spread_stencils(&mut self, stencils: &Stencils, forces: &[DVec3]) {
-        let field = self.block.force_field_mut();
+        let [nx, ny, _] = self.block.dims();
+        // The rows touched: a stencil's sites run z-major, so (without periodic
+        // wrapping, where this tracking is off) its first and last sites bound them.
+        let periodic = self.block.boundaries().contains(&AxisBoundary::Periodic);
+        self.touched = match self.touched.take() {
+            Some((mut zr, mut yr)) if !periodic => {
+                let zy = |s: u32| (s as usize / (nx * ny), (s as usize / nx) % ny);
+                for k in 0..stencils.len() {
+                    let (sites, _) = stencils.point(k);
+                    let (Some(&a), Some(&b)) = (sites.first(), sites.last()) else {
+                        continue;
+                    };
+                    let ((za, ya), (zb, yb)) = (zy(a), zy(b));
+                    if zr.is_empty() {
+                        (zr, yr) = (za..zb + 1, ya..yb + 1);
+                    } else {
+                        zr = zr.start.min(za)..zr.end.max(zb + 1);
+                        yr = yr.start.min(ya)..yr.end.max(yb + 1);
+                    }
+                }
+                Some((zr, yr))
+            }
+            _ => None,
+        };
+        let field = match &self.touched {
+            Some((z, y)) => self.block.force_field_in_rows_mut(z.clone(), y.clone()),
+            None => self.block.force_field_mut(),
+        };
         for (k, f) in forces.iter().enumerate().take(stencils.len()) {
             let (sites, weights) = stencils.point(k);
             for (&s, &w) in sites.iter().zip(weights) {
@@ -318,6 +366,7 @@ impl<S: Storage> FluidSolver for UniformSolver<S> {
     }
 
     fn restore(&mut self, input: &mut dyn std::io::Read) -> std::io::Result<()> {
+        self.touched = None;
         self.block.restore(input)
     }
 }
