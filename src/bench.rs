@@ -134,6 +134,10 @@ pub struct MembraneBench {
     pub evaluations: usize,
     /// Repetitions; the median is reported.
     pub repeat: usize,
+    /// Also time one step of an N^3 fluid block as `capflow run` drives it (the default
+    /// `lbm_uniform`: TRT, f64, Zou-He faces with the planar flow) and report the
+    /// membrane's share of it; 0 skips. The seed's fine block is 48^3.
+    pub fluid_n: usize,
 }
 
 /// Finite-element force evaluation of the seed's capsule mesh, deformed by a shear.
@@ -185,6 +189,59 @@ pub fn membrane(o: &MembraneBench) -> Result<String, CommandError> {
         "per element: {:.2} ns",
         t / m.element_count() as f64 * 1e9
     );
+    if o.fluid_n > 0 {
+        let step = fluid_step(o.fluid_n, &pool, o.repeat)?;
+        let _ = writeln!(
+            out,
+            "fluid step {n}^3 (lbm_uniform: TRT, f64, Zou-He faces): {:.4} ms; membrane forces = {:.1} % of it",
+            step * 1e3,
+            100.0 * t / step,
+            n = o.fluid_n
+        );
+    }
     let _ = writeln!(out, "forces_ms {:.4}", t * 1e3);
     Ok(out)
+}
+
+/// Median time of one whole step (boundaries included) of an n^3 block of the default
+/// fluid plugin carrying the planar flow.
+fn fluid_step(n: usize, pool: &rayon::ThreadPool, repeat: usize) -> Result<f64, CommandError> {
+    use capflow_core::{FlowSpec, FluidSpec, GridSetup};
+    let ctx = BuildContext {
+        strain_rate: 1e-4,
+        modulus: 1.0,
+    };
+    let bad = |e: capflow_core::CoreError| CommandError::Failed(format!("fluid block: {e}"));
+    let flow = capflow_flows::PlanarFlowSpec { xi: 1.0 }
+        .build(&ctx)
+        .map_err(bad)?;
+    let mut fluid = capflow_lbm::UniformLbmSpec {
+        collision: "trt".into(),
+        magic: 3.0 / 16.0,
+        precision: "f64".into(),
+        boundary: "zou_he".into(),
+    }
+    .build(
+        &ctx,
+        &GridSetup {
+            dims: [n; 3],
+            tau: 1.0,
+        },
+        flow,
+    )
+    .map_err(bad)?;
+    let steps = 10;
+    let mut times = Vec::with_capacity(repeat);
+    pool.install(|| -> Result<(), CommandError> {
+        fluid.step().map_err(bad)?;
+        for _ in 0..repeat {
+            let t = Instant::now();
+            for _ in 0..steps {
+                fluid.step().map_err(bad)?;
+            }
+            times.push(t.elapsed().as_secs_f64() / steps as f64);
+        }
+        Ok(())
+    })?;
+    Ok(median(times))
 }

@@ -115,6 +115,10 @@ enum BenchTarget {
         /// Repetitions (the median is reported).
         #[arg(long, default_value_t = 7)]
         repeat: usize,
+        /// Also time one step of an N^3 fluid block (as `capflow run` drives it) and
+        /// print the membrane's share of it; 0 skips. The seed's fine block is 48.
+        #[arg(long, default_value_t = 48)]
+        fluid_n: usize,
     },
 }
 
@@ -220,6 +224,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                 threads,
                 evaluations,
                 repeat,
+                fluid_n,
             } => {
                 print!(
                     "{}",
@@ -228,7 +233,8 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                         law,
                         threads,
                         evaluations,
-                        repeat
+                        repeat,
+                        fluid_n
                     })?
                 )
             }

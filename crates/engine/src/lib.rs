@@ -11,9 +11,11 @@
 //! 5. advect the nodes, X <- X + dt u (Eq. 21, explicit Euler).
 //!
 //! Every piece is deterministic (ordered spreading, fixed-order membrane assembly,
-//! plane-parallel fluid update), so a run does not depend on the thread count. This is
-//! the coupling core; the scenario mapping, observers, output files and checkpoints of
-//! a full `capflow run` build on it.
+//! plane-parallel fluid update), so a run does not depend on the thread count.
+//! [`Simulation::checkpoint`] and [`Simulation::restore`] save and restore the state
+//! bit for bit. [`observe`] samples the seed's shape measures in time and [`regime`]
+//! labels the run from theta(T); `capflow run` (src/run.rs) adds the scenario mapping,
+//! the output files and the checkpoint schedule.
 #![warn(missing_docs)]
 
 pub mod observe;

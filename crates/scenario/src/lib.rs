@@ -1,8 +1,9 @@
 //! # capflow-scenario
 //!
 //! Scenario files: strict TOML in the seed's dimensionless groups. One file drives the
-//! reduced-order theory (`capflow theory`) and, in later versions, the full simulation
-//! of the same case, so the two are compared on the same capsule and flow.
+//! reduced-order theory (`capflow theory`) and the full simulation (`capflow run`, with
+//! its numerics in `[simulation]`) of the same case, so the two are compared on the
+//! same capsule and flow (`capflow compare`).
 //!
 //! ```toml
 //! name = "fig6"
