@@ -532,7 +532,7 @@ impl<S: Storage> UniformBlock<S> {
                         }
                         let in_rows = force_rows
                             .as_ref()
-                            .is_none_or(|(zr, yr)| zr.contains(&z) && yr.contains(&y));
+                            .map_or(true, |(zr, yr)| zr.contains(&z) && yr.contains(&y));
                         let frow = force
                             .filter(|_| in_rows)
                             .map(|f| &f[(z * ny + y) * nx..(z * ny + y + 1) * nx]);
