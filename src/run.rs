@@ -297,9 +297,12 @@ impl RunState {
             o.samples.push(Sample::from_values(v));
         }
         let mut rest = &bytes[r.at..];
-        self.sim
-            .restore(&mut rest)
-            .map_err(|e| CommandError::Failed(format!("{}: {e}", path.display())))?;
+        self.sim.restore(&mut rest).map_err(|e| {
+            CommandError::Failed(format!(
+                "{}: the checkpoint is damaged or cut short ({e}); start the run again",
+                path.display()
+            ))
+        })?;
         Ok(())
     }
 

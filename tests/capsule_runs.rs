@@ -270,6 +270,32 @@ fn impossible_simulations_are_refused_with_one_line() {
         }
         assert!(!out.join("timeseries.csv").exists(), "{name}: nothing run");
     }
+    // a checkpoint cut short (a full disk, say) or from another scenario: one line
+    let cut = dir.join("cut");
+    run::run(
+        &scenario(&dir, SMALL),
+        &cut,
+        RunOptions {
+            stop_after: Some(10),
+            ..quiet()
+        },
+    )
+    .unwrap();
+    let ckpt = cut.join("checkpoint.bin");
+    let bytes = std::fs::read(&ckpt).unwrap();
+    std::fs::write(&ckpt, &bytes[..bytes.len() / 2]).unwrap();
+    let o = capflow(&["run", "--resume", cut.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("checkpoint"), "{err}");
+    std::fs::write(&ckpt, &bytes).unwrap();
+    std::fs::write(cut.join("scenario.toml"), SMALL.replace("0.05", "0.06")).unwrap();
+    let o = capflow(&["run", "--resume", cut.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("different scenario"), "{err}");
+
     let o = capflow(&["run", "--resume", dir.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
