@@ -177,16 +177,20 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                 progress: std::io::stderr().is_terminal(),
                 ..RunOptions::default()
             };
-            let report = match (resume, file, out) {
-                (Some(dir), _, _) => run::resume(&dir, opts)?,
-                (None, Some(f), Some(o)) => run::run(&f, &o, opts)?,
+            let printed = match (resume, file, out) {
+                (Some(dir), _, _) => run::resume_any(&dir, opts)?,
+                (None, Some(f), Some(o)) => run::run_any(&f, &o, opts)?,
                 _ => {
                     return Err(CommandError::Input(
                         "run: give FILE and --out DIR, or --resume DIR".into(),
                     ))
                 }
             };
-            print_report(&report);
+            print!("{}", printed.text);
+            println!("wrote:");
+            for f in &printed.files {
+                println!("  {}", f.display());
+            }
         }
         Command::Compare { file, out, threads } => {
             let opts = RunOptions {

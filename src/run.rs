@@ -160,7 +160,7 @@ fn build(path: &Path, text: &str) -> Result<RunState, CommandError> {
     let file = ScenarioFile::parse(path, text).map_err(input)?;
     if let Some(s) = &file.sweep {
         return Err(CommandError::Input(format!(
-            "{}: sweep: `capflow run` runs one case and this file sweeps {} cases; run `capflow theory` for sweeps, or one file per case",
+            "{}: sweep: this is one run and the file sweeps {} cases (`capflow run` runs them one by one; `compare` takes one case)",
             path.display(),
             s.len()
         )));
@@ -686,14 +686,232 @@ fn drive(st: &mut RunState, out: &Path, opts: &RunOptions) -> Result<RunReport, 
     })
 }
 
-/// `capflow run FILE --out DIR`.
+fn read_text(path: &Path) -> Result<String, CommandError> {
+    std::fs::read_to_string(path)
+        .map_err(|e| CommandError::Input(format!("{}: cannot read the file: {e}", path.display())))
+}
+
+/// `capflow run FILE --out DIR` for a file of one case (a sweep is refused here: see
+/// [`run_any`]).
 pub fn run(path: &Path, out: &Path, opts: RunOptions) -> Result<RunReport, CommandError> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        CommandError::Input(format!("{}: cannot read the file: {e}", path.display()))
-    })?;
-    let mut st = build(path, &text)?;
+    run_text(path, &read_text(path)?, out, opts)
+}
+
+/// Run the scenario `text` (read from `path`) into `out`.
+fn run_text(
+    path: &Path,
+    text: &str,
+    out: &Path,
+    opts: RunOptions,
+) -> Result<RunReport, CommandError> {
+    let mut st = build(path, text)?;
     write_atomic(&out.join("scenario.toml"), text.as_bytes())?;
     drive(&mut st, out, &opts)
+}
+
+/// What the CLI prints for a run or a sweep of runs.
+#[derive(Debug)]
+pub struct Printed {
+    /// Human-readable summary.
+    pub text: String,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+}
+
+/// `capflow run FILE --out DIR`: one case, or every case of a sweep ([`run_sweep`]).
+pub fn run_any(path: &Path, out: &Path, opts: RunOptions) -> Result<Printed, CommandError> {
+    let text = read_text(path)?;
+    let file = ScenarioFile::parse(path, &text).map_err(input)?;
+    if file.sweep.is_some() {
+        return sweep_printed(run_sweep(path, out, opts)?, out);
+    }
+    let r = run_text(path, &text, out, opts)?;
+    Ok(Printed {
+        text: r.text,
+        files: r.files,
+    })
+}
+
+/// `capflow run --resume DIR`: a run, or a sweep of runs, continued.
+pub fn resume_any(dir: &Path, opts: RunOptions) -> Result<Printed, CommandError> {
+    let scen = dir.join("scenario.toml");
+    let is_sweep = std::fs::read_to_string(&scen)
+        .ok()
+        .and_then(|t| t.parse::<toml::Table>().ok())
+        .is_some_and(|t| t.contains_key("sweep"));
+    if is_sweep {
+        let text = read_text(&scen)?;
+        return sweep_printed(sweep_cases(&scen, &text, dir, opts, true)?, dir);
+    }
+    let r = resume(dir, opts)?;
+    Ok(Printed {
+        text: r.text,
+        files: r.files,
+    })
+}
+
+/// A sweep's report, or the error (exit code 1) if a case failed.
+fn sweep_printed(r: SweepReport, out: &Path) -> Result<Printed, CommandError> {
+    if r.failed > 0 {
+        return Err(CommandError::Failed(format!(
+            "{} case(s) failed during the computation; their rows in {} say why",
+            r.failed,
+            out.join("runs.csv").display()
+        )));
+    }
+    Ok(Printed {
+        text: r.text,
+        files: r.files,
+    })
+}
+
+/// What a sweep of runs did.
+#[derive(Debug)]
+pub struct SweepReport {
+    /// Human-readable summary.
+    pub text: String,
+    /// Files written (the sweep's own; each case has its directory).
+    pub files: Vec<PathBuf>,
+    /// Cases finished.
+    pub done: usize,
+    /// Cases that failed during the computation (their rows say why).
+    pub failed: usize,
+}
+
+/// Columns of runs.csv after the case name and the sweep axes.
+const RUN_COLUMNS: [&str; 10] = [
+    "status",
+    "regime",
+    "flips",
+    "tumbling_rate",
+    "late_mean_D_xy",
+    "final_D_xy",
+    "final_theta",
+    "max_volume_drift",
+    "steps_done",
+    "wall_s",
+];
+
+/// `capflow run FILE --out DIR` for a file with a `[sweep]`: every case is a complete
+/// run in `DIR/case_NNN/` (with its own scenario.toml, so a case can also be resumed
+/// alone), one after the other; `DIR/runs.csv` gets a row per case as it ends (the
+/// swept values, status, regime, tumbling rate, late-time D_xy, volume drift): the
+/// simulated phase diagram. Every case is checked before the first one starts. A case
+/// that fails during the computation is recorded as failed and the others still run.
+/// `--resume DIR` keeps the finished cases and continues or starts the others.
+pub fn run_sweep(path: &Path, out: &Path, opts: RunOptions) -> Result<SweepReport, CommandError> {
+    let text = read_text(path)?;
+    // every case is checked (in sweep_cases) before anything is written
+    let file = ScenarioFile::parse(path, &text).map_err(input)?;
+    for c in file.cases().map_err(input)? {
+        SimulationCase::new(path, &c.scenario).map_err(|e| {
+            let at: Vec<String> = c.values.iter().map(|(p, v)| format!("{p} = {v}")).collect();
+            CommandError::Input(format!("{e} (in the sweep case {})", at.join(", ")))
+        })?;
+    }
+    write_atomic(&out.join("scenario.toml"), text.as_bytes())?;
+    sweep_cases(path, &text, out, opts, false)
+}
+
+/// The summary.json of a finished case in `dir`, if there is one.
+fn finished_case(dir: &Path) -> Option<serde_json::Value> {
+    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    (v["steps_done"] == v["steps"]).then_some(v)
+}
+
+fn sweep_cases(
+    path: &Path,
+    text: &str,
+    out: &Path,
+    opts: RunOptions,
+    resume_cases: bool,
+) -> Result<SweepReport, CommandError> {
+    let file = ScenarioFile::parse(path, text).map_err(input)?;
+    let cases = file.cases().map_err(input)?;
+    let label = |c: &capflow_scenario::Case| {
+        let at: Vec<String> = c.values.iter().map(|(p, v)| format!("{p} = {v}")).collect();
+        at.join(", ")
+    };
+    for c in &cases {
+        SimulationCase::new(path, &c.scenario)
+            .map_err(|e| CommandError::Input(format!("{e} (in the sweep case {})", label(c))))?;
+    }
+    let width = cases.len().to_string().len().max(3);
+    let mut header: Vec<String> = vec!["case".into()];
+    if let Some(c) = cases.first() {
+        header.extend(c.values.iter().map(|(p, _)| p.clone()));
+    }
+    header.extend(RUN_COLUMNS.iter().map(|s| s.to_string()));
+    let header: Vec<&str> = header.iter().map(String::as_str).collect();
+    let mut csv = Csv::new(&header);
+    let (mut failed, mut done) = (0, 0);
+    let as_json = |r: RunReport| {
+        serde_json::to_value(&r.summary).map_err(|e| CommandError::Failed(e.to_string()))
+    };
+    for (k, c) in cases.iter().enumerate() {
+        let name = format!("case_{k:0width$}");
+        let dir = out.join(&name);
+        if !opts.quiet {
+            eprintln!("{name} ({}/{}): {}", k + 1, cases.len(), label(c));
+        }
+        let result = match (resume_cases, finished_case(&dir)) {
+            (true, Some(v)) => Ok(v),
+            (true, None) if dir.join("checkpoint.bin").exists() => {
+                resume(&dir, opts).and_then(as_json)
+            }
+            _ => run_text(&dir.join("scenario.toml"), &c.text, &dir, opts).and_then(as_json),
+        };
+        let mut row: Vec<String> = vec![name.clone()];
+        row.extend(c.values.iter().map(|(_, v)| num(*v)));
+        match result {
+            Ok(v) => {
+                let status = if v["steps_done"] == v["steps"] {
+                    done += 1;
+                    "done"
+                } else {
+                    "stopped"
+                };
+                row.push(status.into());
+                row.push(v["regime"].as_str().unwrap_or("").into());
+                for key in [
+                    "flips",
+                    "tumbling_rate",
+                    "late_mean_d_xy",
+                    "final_d_xy",
+                    "final_theta",
+                    "max_volume_drift",
+                    "steps_done",
+                    "wall_s",
+                ] {
+                    row.push(v[key].as_f64().map_or("NaN".into(), num));
+                }
+            }
+            Err(e) if e.exit_code() == 1 => {
+                failed += 1;
+                row.push(format!("\"failed: {}\"", e.to_string().replace('"', "'")));
+                row.extend((1..RUN_COLUMNS.len()).map(|_| String::new()));
+            }
+            Err(e) => return Err(e),
+        }
+        csv.row(&row);
+        write_atomic(&out.join("runs.csv"), csv.as_str().as_bytes())?;
+    }
+    let text = format!(
+        "{}: {} cases: {} done, {} failed, {} stopped (continue those with `capflow run --resume {}`)\n",
+        file.base.name,
+        cases.len(),
+        done,
+        failed,
+        cases.len() - done - failed,
+        out.display()
+    );
+    Ok(SweepReport {
+        text,
+        files: vec![out.join("scenario.toml"), out.join("runs.csv")],
+        done,
+        failed,
+    })
 }
 
 /// `capflow run --resume DIR`: continue the run whose checkpoint is in `dir`.

@@ -214,7 +214,8 @@ fn capflow(args: &[&str]) -> std::process::Output {
 /// What cannot work is refused by `check` and `run` with exit code 2 and one line
 /// naming the key: tau out of range, Mach above the limit, a box too small, a
 /// membrane too stiff for the explicit coupling, a viscosity ratio other than 1, a
-/// sweep given to `run`, and a resume without a checkpoint.
+/// sweep with one impossible case (before any case runs), a damaged checkpoint, and a
+/// resume without one.
 #[test]
 fn impossible_simulations_are_refused_with_one_line() {
     let dir = tmp("refuse");
@@ -248,9 +249,9 @@ fn impossible_simulations_are_refused_with_one_line() {
             "capsule.viscosity_ratio",
         ),
         (
-            "sweep.toml",
-            format!("{SMALL}[sweep]\n\"capsule.capillary\" = [0.05, 0.1]\n"),
-            "sweep",
+            "sweepcase.toml",
+            format!("{SMALL}[sweep]\n\"capsule.capillary\" = [0.05, 0.0002]\n"),
+            "in the sweep case capsule.capillary = 0.0002",
         ),
     ];
     for (name, text, key) in &cases {
@@ -259,7 +260,7 @@ fn impossible_simulations_are_refused_with_one_line() {
         let ps = p.to_str().unwrap();
         let out = dir.join(format!("{name}.out"));
         let mut runs = vec![capflow(&["run", ps, "--out", out.to_str().unwrap()])];
-        if *name != "sweep.toml" {
+        if *name != "sweepcase.toml" {
             runs.push(capflow(&["check", ps]));
         }
         for o in runs {
@@ -301,4 +302,48 @@ fn impossible_simulations_are_refused_with_one_line() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     assert!(err.contains("scenario.toml"), "{err}");
+}
+
+/// A sweep of runs: one directory per case and a row per case in runs.csv; stopped
+/// part-way and resumed, it ends with the same rows as a sweep never interrupted.
+#[test]
+fn a_sweep_runs_every_case_and_resumes() {
+    let dir = tmp("sweep");
+    let text = format!(
+        "{}[sweep]\n\"capsule.capillary\" = [0.05, 0.1]\n",
+        SMALL.replace("t_end = 1.0", "t_end = 0.3")
+    );
+    let file = scenario(&dir, &text);
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let full = run::run_sweep(&file, &a, quiet()).unwrap();
+    assert_eq!((full.done, full.failed), (2, 0));
+    let rows = read(&a.join("runs.csv"));
+    let lines: Vec<&str> = rows.lines().collect();
+    assert_eq!(lines.len(), 3, "{rows}");
+    assert!(lines[0].starts_with("case,capsule.capillary,status,regime,"));
+    assert!(lines[1].starts_with("case_000,0.05,done,SW,"), "{rows}");
+    assert!(lines[2].starts_with("case_001,0.1,done,SW,"), "{rows}");
+    assert!(a.join("case_001/timeseries.csv").exists());
+    // the softer capsule deforms more
+    let late = |l: &str| -> f64 { l.split(',').nth(6).unwrap().parse().unwrap() };
+    assert!(late(lines[2]) > late(lines[1]), "{rows}");
+
+    let stop = RunOptions {
+        stop_after: Some(40),
+        ..quiet()
+    };
+    let part = run::run_sweep(&file, &b, stop).unwrap();
+    assert_eq!(part.done, 0);
+    assert!(read(&b.join("runs.csv")).contains(",stopped,"));
+    run::resume_any(&b, quiet()).unwrap();
+    let strip_wall = |t: String| -> Vec<String> {
+        t.lines()
+            .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string())
+            .collect()
+    };
+    assert_eq!(
+        strip_wall(read(&b.join("runs.csv"))),
+        strip_wall(rows),
+        "resumed sweep = uninterrupted sweep (wall time aside)"
+    );
 }

@@ -109,6 +109,13 @@ impl ScenarioFile {
             None => Ok(vec![Case {
                 values: Vec::new(),
                 scenario: spec::from_table(&self.path, &self.raw)?,
+                text: toml::to_string(&self.raw).map_err(|e| {
+                    ScenarioError::new(
+                        &self.path,
+                        None,
+                        format!("cannot write the case as TOML: {e}"),
+                    )
+                })?,
             }]),
             Some(s) => s.cases(&self.path, &self.raw),
         }

@@ -27,6 +27,9 @@ pub struct Case {
     pub values: Vec<(String, f64)>,
     /// The scenario with those values applied, validated.
     pub scenario: Scenario,
+    /// That scenario as TOML text, without the `[sweep]` table (comments are not
+    /// kept): a file of its own for a case run on its own.
+    pub text: String,
 }
 
 impl Sweep {
@@ -94,7 +97,14 @@ impl Sweep {
                     ..e
                 }
             })?;
-            out.push(Case { values, scenario });
+            let text = toml::to_string(&table).map_err(|e| {
+                ScenarioError::new(file, None, format!("cannot write the case as TOML: {e}"))
+            })?;
+            out.push(Case {
+                values,
+                scenario,
+                text,
+            });
             // odometer: last axis fastest
             for k in (0..idx.len()).rev() {
                 idx[k] += 1;
