@@ -260,9 +260,7 @@ fn impossible_simulations_are_refused_with_one_line() {
         let ps = p.to_str().unwrap();
         let out = dir.join(format!("{name}.out"));
         let mut runs = vec![capflow(&["run", ps, "--out", out.to_str().unwrap()])];
-        if *name != "sweepcase.toml" {
-            runs.push(capflow(&["check", ps]));
-        }
+        runs.push(capflow(&["check", ps]));
         for o in runs {
             let err = String::from_utf8_lossy(&o.stderr);
             assert_eq!(o.status.code(), Some(2), "{name}: {err}");
