@@ -7,7 +7,7 @@
 //! | file | content |
 //! |---|---|
 //! | `scenario.toml` | the scenario as run (a resume reads it back) |
-//! | `timeseries.csv` | `step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach` every `output.timeseries_dt` (lengths in R0, theta and phi unwrapped) |
+//! | `timeseries.csv` | `step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach,roughness` every `output.timeseries_dt` (lengths in R0, theta and phi unwrapped; roughness: a wrinkle indicator, capflow-engine's `Sample`) |
 //! | `summary.json` | regime, tumbling rate, steps, wall time, MLUPS, final and late-time shape, volume drift, the lattice numbers |
 //! | `timeseries.png` | D_xy(T) and theta(T) |
 //! | `membrane_NNNNNN.vtp`, `membrane.pvd` | the membrane every `output.vtk_dt`: node force and velocity, element stretches and Cauchy tensions; open the `.pvd` in ParaView for the time series |
@@ -30,7 +30,7 @@ use crate::plot::{self, Line};
 use crate::vtk;
 use capflow_core::glam::DVec3;
 use capflow_core::GridSetup;
-use capflow_engine::observe::COLUMNS;
+use capflow_engine::observe::{COLUMNS, NCOL};
 use capflow_engine::{regime, Capsule, Observer, Sample, Simulation};
 use capflow_membrane::Mesh;
 use capflow_scenario::{MeshKind, ScenarioFile, SimulationCase, TheoryCase};
@@ -201,7 +201,7 @@ fn build(path: &Path, text: &str) -> Result<RunState, CommandError> {
     })
 }
 
-const RUN_MAGIC: &[u8; 8] = b"CFRUN01\n";
+const RUN_MAGIC: &[u8; 8] = b"CFRUN02\n";
 
 fn put_u64(b: &mut Vec<u8>, v: u64) {
     b.extend_from_slice(&v.to_le_bytes());
@@ -290,7 +290,7 @@ impl RunState {
         let ns = r.u64()? as usize;
         o.samples.clear();
         for _ in 0..ns {
-            let mut v = [0.0; 11];
+            let mut v = [0.0; NCOL];
             for x in &mut v {
                 *x = r.f64()?;
             }
@@ -420,7 +420,10 @@ impl RunState {
         let t: Vec<f64> = s.iter().map(|x| x.t).collect();
         let th: Vec<f64> = s.iter().map(|x| x.theta).collect();
         let (label, flips) = regime::classify(&t, &th);
-        let last = s.last().copied().unwrap_or(Sample::from_values([0.0; 11]));
+        let last = s
+            .last()
+            .copied()
+            .unwrap_or(Sample::from_values([0.0; NCOL]));
         let half = s.iter().position(|x| x.t >= 0.5 * last.t).unwrap_or(0);
         let (dth, dph) = (last.theta - s[half].theta, last.phi - s[half].phi);
         let late: Vec<&Sample> = s.iter().filter(|x| x.t >= 0.75 * last.t).collect();

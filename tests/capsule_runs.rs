@@ -74,7 +74,7 @@ fn run_writes_its_outputs_and_the_capsule_deforms_along_the_extensional_axis() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach"
+        "step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach,roughness"
     );
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
@@ -92,6 +92,19 @@ fn run_writes_its_outputs_and_the_capsule_deforms_along_the_extensional_axis() {
     assert!((last[8] - 1.0).abs() < 1e-2, "volume {}", last[8]);
     assert!(last[9] > 1.0, "the membrane stretches: area {}", last[9]);
     assert!(last[10] > 0.0 && last[10] < 0.1, "Mach {}", last[10]);
+    // the wrinkle indicator: positive and small on the smooth initial mesh (about
+    // h^2 / (2 R0^2) for edge length h), and not grown over T = 1
+    assert!(
+        rows[0][11] > 0.0 && rows[0][11] < 0.1,
+        "roughness {}",
+        rows[0][11]
+    );
+    assert!(
+        last[11] < 1.5 * rows[0][11],
+        "roughness {} -> {}",
+        rows[0][11],
+        last[11]
+    );
 
     let json: serde_json::Value = serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
     for key in ["regime", "tumbling_rate", "steps", "wall_s", "mlups"] {

@@ -2,11 +2,12 @@
 //! time, with theta and phi unwrapped so that tumbling shows as a steady fall of theta.
 
 use crate::Capsule;
+use capflow_core::glam::DVec3;
 use capflow_membrane::geometry::area;
 use std::f64::consts::PI;
 
 /// Columns of timeseries.csv, in order.
-pub const COLUMNS: [&str; 11] = [
+pub const COLUMNS: [&str; NCOL] = [
     "step",
     "T",
     "D_xy",
@@ -18,7 +19,11 @@ pub const COLUMNS: [&str; 11] = [
     "volume_rel",
     "area_rel",
     "max_mach",
+    "roughness",
 ];
+
+/// Number of columns of a [`Sample`].
+pub const NCOL: usize = 12;
 
 /// One row of the time series. Lengths in units of R0.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -45,11 +50,16 @@ pub struct Sample {
     pub area_rel: f64,
     /// Largest Mach number in the fluid.
     pub max_mach: f64,
+    /// Median over the nodes of |x - mean of its neighbours| / R0 (the "umbrella"
+    /// Laplacian): a smooth surface keeps it near its initial value (about h^2 / (2 R)
+    /// for edge length h); wrinkles of a membrane under compression (Lac et al. 2004)
+    /// make it grow while the shape stays steady.
+    pub roughness: f64,
 }
 
 impl Sample {
     /// The row as numbers, in [`COLUMNS`] order.
-    pub fn values(&self) -> [f64; 11] {
+    pub fn values(&self) -> [f64; NCOL] {
         [
             self.step as f64,
             self.t,
@@ -62,11 +72,12 @@ impl Sample {
             self.volume_rel,
             self.area_rel,
             self.max_mach,
+            self.roughness,
         ]
     }
 
     /// The inverse of [`Sample::values`].
-    pub fn from_values(v: [f64; 11]) -> Self {
+    pub fn from_values(v: [f64; NCOL]) -> Self {
         Self {
             step: v[0] as u64,
             t: v[1],
@@ -79,8 +90,31 @@ impl Sample {
             volume_rel: v[8],
             area_rel: v[9],
             max_mach: v[10],
+            roughness: v[11],
         }
     }
+}
+
+/// The distinct neighbours of every node of a triangle mesh, as compressed rows.
+fn neighbours(nodes: usize, tris: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
+    let mut adj: Vec<Vec<u32>> = vec![Vec::new(); nodes];
+    for t in tris {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            adj[a as usize].push(b);
+            adj[b as usize].push(a);
+        }
+    }
+    let mut start = Vec::with_capacity(nodes + 1);
+    let mut list = Vec::new();
+    start.push(0);
+    for mut a in adj {
+        a.sort_unstable();
+        a.dedup();
+        list.extend(a);
+        start.push(list.len() as u32);
+    }
+    (start, list)
 }
 
 /// `x` moved by a multiple of `period` to lie within half a period of `reference`.
@@ -103,6 +137,8 @@ pub struct Observer {
     pub phi: f64,
     /// The rows so far.
     pub samples: Vec<Sample>,
+    /// Each node's neighbours (compressed rows), for the roughness.
+    neighbours: (Vec<u32>, Vec<u32>),
 }
 
 /// Below this D_xy the in-plane axes are not resolved and theta keeps its last value.
@@ -121,7 +157,23 @@ impl Observer {
             theta: theta0,
             phi: 0.0,
             samples: Vec::new(),
+            neighbours: neighbours(capsule.positions.len(), capsule.triangles()),
         }
+    }
+
+    /// The median umbrella distance of the nodes over R0 (see [`Sample::roughness`]).
+    pub fn roughness(&self, x: &[DVec3]) -> f64 {
+        let (start, list) = &self.neighbours;
+        let mut d: Vec<f64> = (0..x.len())
+            .map(|i| {
+                let nb = &list[start[i] as usize..start[i + 1] as usize];
+                let mean =
+                    nb.iter().map(|&j| x[j as usize]).sum::<DVec3>() / nb.len().max(1) as f64;
+                (x[i] - mean).length()
+            })
+            .collect();
+        d.sort_by(f64::total_cmp);
+        d.get(d.len() / 2).copied().unwrap_or(0.0) / self.r0
     }
 
     /// Record the capsule's state at `step`, time `t`, with the fluid's `max_mach`.
@@ -144,6 +196,7 @@ impl Observer {
             volume_rel: m.volume / self.volume0,
             area_rel: area(&capsule.positions, capsule.triangles()) / self.area0,
             max_mach,
+            roughness: self.roughness(&capsule.positions),
         };
         self.samples.push(s);
         s
