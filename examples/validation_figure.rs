@@ -29,7 +29,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let csv = std::fs::read_to_string(dir.join(name).join("timeseries.csv"))?;
         let mut pts = Vec::new();
         for row in csv.lines().skip(1) {
-            let c: Vec<f64> = row.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect();
+            let c: Vec<f64> = row
+                .split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect();
             pts.push((c[1], c[2]));
         }
         let t_end = pts.last().map_or(1.0, |p| p.0);
