@@ -296,6 +296,25 @@ fn simulation_report(
     }
 }
 
+/// theory.csv: `T,theta,phi,R,D_xy,eta` of a sampled trajectory.
+pub fn trajectory_csv(traj: &capflow_theory::Trajectory) -> Csv {
+    let mut csv = Csv::new(&["T", "theta", "phi", "R", "D_xy", "eta"]);
+    for i in 0..traj.t.len() {
+        csv.row(
+            &[
+                traj.t[i],
+                traj.theta[i],
+                traj.phi[i],
+                traj.r[i],
+                traj.d_xy[i],
+                traj.eta[i],
+            ]
+            .map(num),
+        );
+    }
+    csv
+}
+
 /// Options of `capflow theory`.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct TheoryOptions {
@@ -488,20 +507,7 @@ pub fn theory(path: &Path, out: &Path, opts: TheoryOptions) -> Result<TheoryRepo
         let tc = &theory_cases[0];
         let (traj, s) = solve(&tc.model, &tc.options, true)
             .map_err(|e| CommandError::Failed(format!("{}: {e}", path.display())))?;
-        let mut csv = Csv::new(&["T", "theta", "phi", "R", "D_xy", "eta"]);
-        for i in 0..traj.t.len() {
-            csv.row(
-                &[
-                    traj.t[i],
-                    traj.theta[i],
-                    traj.phi[i],
-                    traj.r[i],
-                    traj.d_xy[i],
-                    traj.eta[i],
-                ]
-                .map(num),
-            );
-        }
+        let csv = trajectory_csv(&traj);
         let wall_s = start.elapsed().as_secs_f64();
         let summary = SingleSummary {
             scenario: &file.base.name,

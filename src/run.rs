@@ -977,20 +977,7 @@ pub fn compare(
     o.sample_dt = o.sample_dt.min(o.t_end / 20.0);
     let (traj, _) = capflow_theory::solve(&tc.model, &o, true)
         .map_err(|e| CommandError::Failed(format!("{}: theory: {e}", path.display())))?;
-    let mut csv = Csv::new(&["T", "theta", "phi", "R", "D_xy", "eta"]);
-    for i in 0..traj.t.len() {
-        csv.row(
-            &[
-                traj.t[i],
-                traj.theta[i],
-                traj.phi[i],
-                traj.r[i],
-                traj.d_xy[i],
-                traj.eta[i],
-            ]
-            .map(num),
-        );
-    }
+    let csv = crate::commands::trajectory_csv(&traj);
     let theory_csv = out.join("theory.csv");
     write_atomic(&theory_csv, csv.as_str().as_bytes())?;
     let interp = |v: &[f64], t: f64| -> f64 {

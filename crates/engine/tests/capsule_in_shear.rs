@@ -6,21 +6,11 @@ use capflow_core::{BuildContext, FlowSpec, FluidSpec, GridSetup, KernelSpec, Law
 use capflow_engine::{Capsule, Simulation};
 use capflow_membrane::{Mesh, Parallelism};
 
-/// R0 = 4 lattice spacings, box 24^3 with Zou-He faces carrying u1 = 2 s x2, tau = 1
-/// (nu = 1/6), s = 1e-3 per step, capillary number mu 2s R0 / E = 0.05 (E = E_s).
-/// After 1500 steps (gammadot t = 3) the capsule has stretched along the extensional
-/// axis: the inclination lies between 0.35 and 0.8 rad (pi/4 at small deformation,
-/// falling as it deforms; measured 0.50), D_xy rose over the first 1000 steps and
-/// settled between 0.2 and 0.45 (measured 0.197, 0.286, 0.321, 0.334, 0.338, 0.338
-/// every 250 steps). The published converged value at Ca = 0.05 is 0.26 to 0.28; at
-/// R0 = 4 the kernel's width enlarges the effective radius (Kruger et al. 2011) and the
-/// box is only 6 R0 wide, so the coarse value is higher: the band is for this set-up,
-/// the convergence study belongs to the validation scenarios. The enclosed volume
-/// changes by less than 1 % (measured -6.6e-4).
-fn run(threads: usize, steps: u64) -> (Vec<f64>, Vec<DVec3>, f64, f64) {
-    let (r0, s, tau, ca) = (4.0, 1e-3, 1.0, 0.05);
-    let mu = (tau - 0.5) / 3.0;
-    let e = mu * 2.0 * s * r0 / ca;
+/// A spherical neo-Hookean capsule of radius `r0` (mesh level `level`) at the centre
+/// of a 24^3 box with Zou-He faces carrying simple shear u1 = 2 s x2, TRT 3/16, tau = 1,
+/// cosine kernel, membrane modulus `e` (lattice units).
+fn shear_simulation(r0: f64, level: u32, s: f64, e: f64) -> Simulation {
+    let tau = 1.0;
     let ctx = BuildContext {
         strain_rate: s,
         modulus: e,
@@ -45,8 +35,25 @@ fn run(threads: usize, steps: u64) -> (Vec<f64>, Vec<DVec3>, f64, f64) {
     .unwrap();
     let kernel = capflow_kernels::CosineSpec {}.build(&ctx).unwrap();
     let law = capflow_laws::NeoHookeanSpec {}.build(&ctx).unwrap();
-    let capsule = Capsule::new(Mesh::capsule(4, r0, 1.0, 1.0, 0.0), law);
-    let mut sim = Simulation::new(fluid, kernel, capsule);
+    let capsule = Capsule::new(Mesh::capsule(level, r0, 1.0, 1.0, 0.0), law);
+    Simulation::new(fluid, kernel, capsule)
+}
+
+/// R0 = 4 lattice spacings, box 24^3 with Zou-He faces carrying u1 = 2 s x2, tau = 1
+/// (nu = 1/6), s = 1e-3 per step, capillary number mu 2s R0 / E = 0.05 (E = E_s).
+/// After 1500 steps (gammadot t = 3) the capsule has stretched along the extensional
+/// axis: the inclination lies between 0.35 and 0.8 rad (pi/4 at small deformation,
+/// falling as it deforms; measured 0.50), D_xy rose over the first 1000 steps and
+/// settled between 0.2 and 0.45 (measured 0.197, 0.286, 0.321, 0.334, 0.338, 0.338
+/// every 250 steps). The published converged value at Ca = 0.05 is 0.26 to 0.28; at
+/// R0 = 4 the kernel's width enlarges the effective radius (Kruger et al. 2011) and the
+/// box is only 6 R0 wide, so the coarse value is higher: the band is for this set-up,
+/// the convergence study belongs to the validation scenarios. The enclosed volume
+/// changes by less than 1 % (measured -6.6e-4).
+fn run(threads: usize, steps: u64) -> (Vec<f64>, Vec<DVec3>, f64, f64) {
+    let (r0, s, tau, ca) = (4.0, 1e-3, 1.0, 0.05);
+    let mu = (tau - 0.5) / 3.0;
+    let mut sim = shear_simulation(r0, 4, s, mu * 2.0 * s * r0 / ca);
     sim.parallelism = Parallelism::Rayon;
     let pool = capflow_core_pool(threads);
     let v0 = sim.capsule.measures().volume;
@@ -99,35 +106,8 @@ fn results_do_not_depend_on_the_thread_count() {
 /// (None if it survives `steps`), with the cosine kernel: R0 = 4, 24^3, tau = 1,
 /// 2s = 2.08e-3 per step, the 512-element mesh.
 fn unstable_after(number: f64, steps: u64) -> Option<u64> {
-    let (r0, s, tau) = (4.0, 1.0416666666666667e-3, 1.0);
-    let mu = (tau - 0.5) / 3.0;
-    let e = number * mu;
-    let ctx = BuildContext {
-        strain_rate: s,
-        modulus: e,
-    };
-    let flow = capflow_flows::PlanarFlowSpec { xi: 1.0 }
-        .build(&ctx)
-        .unwrap();
-    let fluid = capflow_lbm::UniformLbmSpec {
-        collision: "trt".into(),
-        magic: 3.0 / 16.0,
-        precision: "f64".into(),
-        boundary: "zou_he".into(),
-    }
-    .build(
-        &ctx,
-        &GridSetup {
-            dims: [24, 24, 24],
-            tau,
-        },
-        flow,
-    )
-    .unwrap();
-    let kernel = capflow_kernels::CosineSpec {}.build(&ctx).unwrap();
-    let law = capflow_laws::NeoHookeanSpec {}.build(&ctx).unwrap();
-    let capsule = Capsule::new(Mesh::capsule(3, r0, 1.0, 1.0, 0.0), law);
-    let mut sim = Simulation::new(fluid, kernel, capsule);
+    let mu = (1.0 - 0.5) / 3.0;
+    let mut sim = shear_simulation(4.0, 3, 1.0416666666666667e-3, number * mu);
     for _ in 0..steps {
         if sim.step().is_err() {
             return Some(sim.steps);
