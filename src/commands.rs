@@ -205,16 +205,7 @@ pub fn check(path: &Path) -> Result<String, CommandError> {
     simulation_report(&mut out, path, &file, first)?;
     if file.base.simulation.is_some() && file.sweep.is_some() {
         // a sweep of runs: every case must be runnable (as `capflow run` checks)
-        for case in &cases {
-            SimulationCase::new(path, &case.scenario).map_err(|e| {
-                let at: Vec<String> = case
-                    .values
-                    .iter()
-                    .map(|(p, v)| format!("{p} = {v}"))
-                    .collect();
-                CommandError::Input(format!("{e} (in the sweep case {})", at.join(", ")))
-            })?;
-        }
+        crate::run::checked_cases(path, &file)?;
         let _ = writeln!(out, "ok: {} case(s) valid for `capflow run`", cases.len());
     }
     if let Some(note) = theory_note {

@@ -804,16 +804,31 @@ const RUN_COLUMNS: [&str; 10] = [
 /// `--resume DIR` keeps the finished cases and continues or starts the others.
 pub fn run_sweep(path: &Path, out: &Path, opts: RunOptions) -> Result<SweepReport, CommandError> {
     let text = read_text(path)?;
-    // every case is checked (in sweep_cases) before anything is written
+    // every case is checked before anything is written
     let file = ScenarioFile::parse(path, &text).map_err(input)?;
-    for c in file.cases().map_err(input)? {
-        SimulationCase::new(path, &c.scenario).map_err(|e| {
-            let at: Vec<String> = c.values.iter().map(|(p, v)| format!("{p} = {v}")).collect();
-            CommandError::Input(format!("{e} (in the sweep case {})", at.join(", ")))
-        })?;
-    }
+    checked_cases(path, &file)?;
     write_atomic(&out.join("scenario.toml"), text.as_bytes())?;
     sweep_cases(path, &text, out, opts, false)
+}
+
+/// "path = value, ..." of a sweep case.
+fn label(c: &capflow_scenario::Case) -> String {
+    let at: Vec<String> = c.values.iter().map(|(p, v)| format!("{p} = {v}")).collect();
+    at.join(", ")
+}
+
+/// The cases of `file`, each checked for `capflow run` (the first impossible one is the
+/// error, naming the case).
+pub fn checked_cases(
+    path: &Path,
+    file: &ScenarioFile,
+) -> Result<Vec<capflow_scenario::Case>, CommandError> {
+    let cases = file.cases().map_err(input)?;
+    for c in &cases {
+        SimulationCase::new(path, &c.scenario)
+            .map_err(|e| CommandError::Input(format!("{e} (in the sweep case {})", label(c))))?;
+    }
+    Ok(cases)
 }
 
 /// The summary.json of a finished case in `dir`, if there is one.
@@ -831,15 +846,7 @@ fn sweep_cases(
     resume_cases: bool,
 ) -> Result<SweepReport, CommandError> {
     let file = ScenarioFile::parse(path, text).map_err(input)?;
-    let cases = file.cases().map_err(input)?;
-    let label = |c: &capflow_scenario::Case| {
-        let at: Vec<String> = c.values.iter().map(|(p, v)| format!("{p} = {v}")).collect();
-        at.join(", ")
-    };
-    for c in &cases {
-        SimulationCase::new(path, &c.scenario)
-            .map_err(|e| CommandError::Input(format!("{e} (in the sweep case {})", label(c))))?;
-    }
+    let cases = checked_cases(path, &file)?;
     let width = cases.len().to_string().len().max(3);
     let mut header: Vec<String> = vec!["case".into()];
     if let Some(c) = cases.first() {
