@@ -31,7 +31,9 @@
 //!
 //! Assembly is race-free and deterministic: elements write their three forces to their
 //! own slots (parallel over elements), then every node sums its elements' slots in a
-//! fixed order (parallel over nodes). The result does not depend on the thread count.
+//! fixed order. The node sums run on one thread: at the seed's 4098 nodes a parallel
+//! pass cost more than it saved (n = 5, 2 threads: 0.199 ms with it, 0.183 ms without).
+//! The result does not depend on the thread count.
 
 use crate::Mesh;
 use capflow_core::glam::DVec3;
@@ -199,11 +201,7 @@ impl Membrane {
         };
         match par {
             Parallelism::Sequential => forces.iter_mut().enumerate().for_each(gather),
-            Parallelism::Rayon => forces
-                .par_iter_mut()
-                .enumerate()
-                .with_min_len(256)
-                .for_each(gather),
+            Parallelism::Rayon => forces.iter_mut().enumerate().for_each(gather),
         }
     }
 
