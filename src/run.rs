@@ -320,7 +320,7 @@ impl RunState {
     fn write_vtk(&self, out: &Path) -> Result<(), CommandError> {
         let c = &self.sim.capsule;
         let stretches = c.element_stretches();
-        let tensions = c.element_tensions();
+        let tensions = c.element_tensions(&stretches);
         let frame = vtk::MembraneFrame {
             positions: &c.positions,
             triangles: c.triangles(),

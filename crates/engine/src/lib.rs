@@ -92,12 +92,12 @@ impl Capsule {
         self.membrane.element_stretches(&self.positions)
     }
 
-    /// Cauchy principal tensions (per deformed length) of every element:
-    /// (dW/dl1 / l2, dW/dl2 / l1).
-    pub fn element_tensions(&self) -> Vec<(f64, f64)> {
-        self.element_stretches()
-            .into_iter()
-            .map(|(l1, l2)| {
+    /// Cauchy principal tensions (per deformed length), (dW/dl1 / l2, dW/dl2 / l1), of
+    /// elements with the principal `stretches` (from [`Capsule::element_stretches`]).
+    pub fn element_tensions(&self, stretches: &[(f64, f64)]) -> Vec<(f64, f64)> {
+        stretches
+            .iter()
+            .map(|&(l1, l2)| {
                 let (t1, t2) = self.law.tensions(l1, l2);
                 (t1 / l2, t2 / l1)
             })
