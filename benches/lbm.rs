@@ -1,6 +1,9 @@
 //! Lattice Boltzmann step of the uniform block: the matrix of `capflow bench lbm`
 //! (periodic N^3 box, f64 / f32 storage, BGK / TRT), one whole step per iteration,
-//! throughput in lattice-site updates. `cargo bench --bench lbm`.
+//! throughput in lattice-site updates; and the seed's two-level lattice against the
+//! uniform fine block on the seed's box (10 R0, fine block 4 R0, R0 = 8; Zou-He faces,
+//! imposed shear), one fine step per iteration (`capflow bench two-level` adds the
+//! errors). `cargo bench --bench lbm`.
 #![allow(missing_docs)]
 
 use capflow::bench::benchmark_block;
@@ -34,5 +37,51 @@ fn steps(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, steps);
+fn two_level(c: &mut Criterion) {
+    use capflow::core::{BuildContext, FlowSpec, FluidSpec, GridSetup};
+    let ctx = BuildContext {
+        strain_rate: 6.3e-4,
+        modulus: 1.0,
+    };
+    let grid = GridSetup {
+        dims: [80; 3],
+        tau: 1.0,
+        r0_cells: 8.0,
+    };
+    let mut g = c.benchmark_group("seed_box_r0_8");
+    g.sample_size(10);
+    let specs: [(&str, Box<dyn FluidSpec>); 2] = [
+        (
+            "uniform_80^3",
+            Box::new(capflow::lbm::UniformLbmSpec {
+                collision: "trt".into(),
+                magic: 3.0 / 16.0,
+                precision: "f64".into(),
+                boundary: "zou_he".into(),
+            }),
+        ),
+        (
+            "two_level_33^3_in_41^3",
+            Box::new(capflow::lbm::TwoLevelLbmSpec {
+                collision: "trt".into(),
+                magic: 3.0 / 16.0,
+                precision: "f64".into(),
+                boundary: "zou_he".into(),
+                fine_block: 4.0,
+            }),
+        ),
+    ];
+    for (name, spec) in specs {
+        let flow = capflow::flows::PlanarFlowSpec { xi: 1.0 }
+            .build(&ctx)
+            .unwrap();
+        let mut f = spec.build(&ctx, &grid, flow).unwrap();
+        g.bench_function(format!("{name}_fine_step"), |b| {
+            b.iter(|| f.step().unwrap())
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, steps, two_level);
 criterion_main!(benches);

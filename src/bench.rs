@@ -226,6 +226,7 @@ fn fluid_step(n: usize, pool: &rayon::ThreadPool, repeat: usize) -> Result<f64, 
         &GridSetup {
             dims: [n; 3],
             tau: 1.0,
+            r0_cells: n as f64 / 10.0,
         },
         flow,
     )
@@ -244,4 +245,174 @@ fn fluid_step(n: usize, pool: &rayon::ThreadPool, repeat: usize) -> Result<f64, 
         Ok(())
     })?;
     Ok(median(times))
+}
+
+/// Options of `capflow bench two-level`.
+#[derive(Clone, Debug)]
+pub struct TwoLevelBench {
+    /// R0 in fine lattice spacings.
+    pub r0: f64,
+    /// Box side in R0.
+    pub box_r0: f64,
+    /// Fine-block side in R0.
+    pub fine_block: f64,
+    /// Fine time steps per repetition.
+    pub steps: usize,
+    /// Fine time steps before the error is read and the timing starts.
+    pub warmup: usize,
+    /// Fine relaxation time.
+    pub tau: f64,
+    /// Worker threads (None: all cores).
+    pub threads: Option<usize>,
+    /// Repetitions; the median is reported.
+    pub repeat: usize,
+}
+
+/// The seed's lattice against a uniform fine one on the same box, carrying the imposed
+/// shear (Xi = 1, peak speed 0.05 at the box faces; TRT, f64, Zou-He faces): site
+/// updates and wall time per fine step (= per unit of physical time), and the largest
+/// deviation from the analytic field in the fine block's region and outside it.
+pub fn two_level(o: &TwoLevelBench) -> Result<String, CommandError> {
+    use capflow_core::{FlowSpec, FluidSolver, GridSetup};
+    if !(o.r0 >= 2.0 && o.box_r0 > 0.0 && o.fine_block > 0.0 && o.steps > 0 && o.repeat > 0) {
+        return Err(CommandError::Input(
+            "--r0 must be >= 2, --box, --fine-block > 0, --steps and --repeat >= 1".into(),
+        ));
+    }
+    if !(o.tau > 0.5 && o.tau <= 3.0) {
+        return Err(CommandError::Input("--tau must lie in (0.5, 3]".into()));
+    }
+    let pool = pool(o.threads)?;
+    let n = (o.box_r0 * o.r0).round() as usize;
+    let half = (n as f64 - 1.0) / 2.0;
+    let s = 0.025 / half;
+    let ctx = BuildContext {
+        strain_rate: s,
+        modulus: 1.0,
+    };
+    let bad = |e: capflow_core::CoreError| CommandError::Input(format!("two-level lattice: {e}"));
+    let flow = || capflow_flows::PlanarFlowSpec { xi: 1.0 }.build(&ctx);
+    let grid = GridSetup {
+        dims: [n; 3],
+        tau: o.tau,
+        r0_cells: o.r0,
+    };
+    let spec = capflow_lbm::TwoLevelLbmSpec {
+        collision: "trt".into(),
+        magic: 3.0 / 16.0,
+        precision: "f64".into(),
+        boundary: "zou_he".into(),
+        fine_block: o.fine_block,
+    };
+    let (nc, k) = spec.lattice(&grid).map_err(bad)?;
+    let trt = Collision::Trt { magic: 3.0 / 16.0 };
+    let mut two = capflow_lbm::TwoLevelSolver::<f64>::new(
+        nc,
+        k,
+        o.tau,
+        trt,
+        capflow_lbm::AxisBoundary::Velocity,
+        flow().map_err(bad)?,
+    )
+    .map_err(bad)?;
+    let mut uni = capflow_lbm::UniformSolver::<f64>::new(
+        &grid,
+        trt,
+        capflow_lbm::AxisBoundary::Velocity,
+        flow().map_err(bad)?,
+    );
+    let exact = flow().map_err(bad)?;
+    let time = |f: &mut dyn FluidSolver| -> Result<Vec<f64>, CommandError> {
+        let mut times = Vec::with_capacity(o.repeat);
+        pool.install(|| -> Result<(), CommandError> {
+            for _ in 0..o.repeat {
+                let t = Instant::now();
+                for _ in 0..o.steps {
+                    f.step().map_err(bad)?;
+                }
+                times.push(t.elapsed().as_secs_f64() / o.steps as f64);
+            }
+            Ok(())
+        })?;
+        Ok(times)
+    };
+    // the error after the warm-up
+    let err_two_before = {
+        pool.install(|| -> Result<(), CommandError> {
+            for _ in 0..o.warmup {
+                two.step().map_err(bad)?;
+                uni.step().map_err(bad)?;
+            }
+            Ok(())
+        })?;
+        two.deviation_from(&*exact)
+    };
+    let err_uni = {
+        let b = uni.block();
+        let (c, kf) = ((n - 1) as f64 / 2.0, 2.0 * k[0] as f64 / 2.0);
+        let (mut inside, mut outside): (f64, f64) = (0.0, 0.0);
+        let t = b.steps() as f64;
+        for z in 1..n - 1 {
+            for y in 1..n - 1 {
+                for x in 1..n - 1 {
+                    let r = DVec3::new(x as f64 - c, y as f64 - c, z as f64 - c);
+                    let d =
+                        (DVec3::from_array(b.moments(x, y, z).1) - exact.velocity(r, t)).length();
+                    if r.abs().max_element() < kf {
+                        inside = inside.max(d);
+                    } else {
+                        outside = outside.max(d);
+                    }
+                }
+            }
+        }
+        (inside, outside)
+    };
+    let t_two = median(time(&mut two)?);
+    let t_uni = median(time(&mut uni)?);
+    let m = 2 * k[0] + 1;
+    let up_two = (m * m * m) as f64 + 0.5 * (nc[0] * nc[1] * nc[2]) as f64;
+    let up_uni = (n * n * n) as f64;
+    let peak = 0.05;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "seed box {} R0, R0 = {} fine cells, fine block {} R0; imposed shear Xi = 1, s = {s:.3e} per fine step, tau_f = {}, TRT, f64, {} threads",
+        o.box_r0,
+        o.r0,
+        o.fine_block,
+        o.tau,
+        pool.current_num_threads()
+    );
+    let _ = writeln!(
+        out,
+        "uniform fine  {n}^3: {:.3e} updates per fine step, {:.3} ms per fine step ({:.1} MLUPS); max |u - u0| / 0.05: block region {:.3e}, outside {:.3e}",
+        up_uni,
+        t_uni * 1e3,
+        up_uni / t_uni * 1e-6,
+        err_uni.0 / peak,
+        err_uni.1 / peak
+    );
+    let _ = writeln!(
+        out,
+        "two-level     {m}^3 fine + {}^3 coarse: {:.3e} updates per fine step, {:.3} ms per fine step ({:.1} MLUPS); block {:.3e}, outside {:.3e}",
+        nc[0],
+        up_two,
+        t_two * 1e3,
+        up_two / t_two * 1e-6,
+        err_two_before.0 / peak,
+        err_two_before.1 / peak
+    );
+    let _ = writeln!(
+        out,
+        "updates ratio {:.2}, wall-time ratio {:.2} (errors after {} fine steps, strain 2 s t = {:.2}; times: medians of {} repetitions of {} steps)",
+        up_uni / up_two,
+        t_uni / t_two,
+        o.warmup,
+        2.0 * s * o.warmup as f64,
+        o.repeat,
+        o.steps
+    );
+    let _ = writeln!(out, "SPEEDUP {:.2}", t_uni / t_two);
+    Ok(out)
 }

@@ -237,16 +237,40 @@ fn simulation_report(
                 "defaults, no [simulation] table"
             };
             let _ = writeln!(out, "simulation ({origin}):");
+            let describe = |l: &capflow_core::FluidLayout| {
+                l.blocks
+                    .iter()
+                    .map(|b| {
+                        format!(
+                            "{} {}x{}x{} (spacing {})",
+                            b.name, b.dims[0], b.dims[1], b.dims[2], b.spacing
+                        )
+                    })
+                    .collect::<Vec<_>>()
+                    .join(" + ")
+            };
+            let mib = |l: &capflow_core::FluidLayout| l.bytes as f64 / (1u64 << 20) as f64;
             let _ = writeln!(
                 out,
-                "  lattice   {} x {} x {} sites ({:.2} M), R0 = {} cells, about {:.0} MiB (f64: two population arrays, force and velocity fields)",
-                c.dims[0],
-                c.dims[1],
-                c.dims[2],
+                "  lattice   {}: {}; {:.2} M sites, {:.3} M updates per step, about {:.0} MiB; R0 = {} cells",
+                c.fluid_tag,
+                describe(&c.layout),
                 c.sites() as f64 * 1e-6,
+                c.updates_per_step() * 1e-6,
+                mib(&c.layout),
                 c.r0,
-                (c.sites() * (19 * 8 * 2 + 48)) as f64 / (1u64 << 20) as f64
             );
+            if let Some((tag, l)) = &c.alternative {
+                let _ = writeln!(
+                    out,
+                    "  or        {tag}: {}; {:.2} M sites, {:.3} M updates per step, about {:.0} MiB ({:.2} x the updates)",
+                    describe(l),
+                    l.sites() as f64 * 1e-6,
+                    l.updates_per_step() * 1e-6,
+                    mib(l),
+                    l.updates_per_step() / c.updates_per_step()
+                );
+            }
             let _ = writeln!(
                 out,
                 "  fluid     tau = {}, nu = {:.6}, strain rate s = {:.6e} per step, 2s = {:.6e}",
@@ -262,10 +286,10 @@ fn simulation_report(
             );
             let _ = writeln!(
                 out,
-                "  limits    corner Mach {:.4} (limit {}), box half-width {:.1} >= {:.1} needed",
+                "  limits    corner Mach {:.4} (limit {}), coupling-grid half-width {:.1} >= {:.1} needed",
                 c.corner_mach,
                 capflow_scenario::MACH_LIMIT,
-                (c.dims[0] as f64 - 1.0) / 2.0,
+                (c.layout.coupling_dims[0] as f64 - 1.0) / 2.0,
                 capflow_scenario::ROOM_FACTOR * c.max_semi_axis + c.kernel_half_width as f64 + 1.0
             );
             let _ = writeln!(
@@ -273,7 +297,7 @@ fn simulation_report(
                 "  run       {} steps to T = {}, {:.3e} site updates; rows every {} steps, VTK every {}",
                 c.steps,
                 sc.run.t_end,
-                c.steps as f64 * c.sites() as f64,
+                c.steps as f64 * c.updates_per_step(),
                 c.timeseries_every,
                 c.vtk_every
             );

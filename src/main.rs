@@ -3,7 +3,7 @@
 //! Exit codes: 0 on success, 2 on bad input or usage, 1 on a failure during the
 //! computation (or while writing results).
 
-use capflow::bench::{self, LbmBench, MembraneBench};
+use capflow::bench::{self, LbmBench, MembraneBench, TwoLevelBench};
 use capflow::commands::{self, CommandError, TheoryOptions};
 use capflow::run::{self, RunOptions};
 use clap::{Parser, Subcommand};
@@ -68,7 +68,8 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
-    /// Measure throughput (medians of repetitions): `bench lbm`, `bench membrane`.
+    /// Measure throughput (medians of repetitions): `bench lbm`, `bench two-level`,
+    /// `bench membrane`.
     Bench {
         #[command(subcommand)]
         target: BenchTarget,
@@ -96,6 +97,35 @@ enum BenchTarget {
         threads: Option<usize>,
         /// Repetitions (the median is reported).
         #[arg(long, default_value_t = 5)]
+        repeat: usize,
+    },
+    /// The seed's two-level lattice against a uniform fine one on the same box: updates
+    /// and wall time per fine step, and the error of the imposed flow in each; the last
+    /// line is `SPEEDUP <wall-time ratio>`.
+    TwoLevel {
+        /// R0 in fine lattice spacings (the seed: 8 and 12).
+        #[arg(long, default_value_t = 8.0)]
+        r0: f64,
+        /// Box side in R0.
+        #[arg(long = "box", default_value_t = 10.0)]
+        box_r0: f64,
+        /// Fine-block side in R0.
+        #[arg(long, default_value_t = 4.0)]
+        fine_block: f64,
+        /// Fine steps per repetition.
+        #[arg(long, default_value_t = 100)]
+        steps: usize,
+        /// Fine steps before the error is read and the timing starts.
+        #[arg(long, default_value_t = 1000)]
+        warmup: usize,
+        /// Fine relaxation time.
+        #[arg(long, default_value_t = 1.0)]
+        tau: f64,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Repetitions (the median is reported).
+        #[arg(long, default_value_t = 3)]
         repeat: usize,
     },
     /// Membrane force evaluation on the seed's mesh (8 * 4^n elements).
@@ -217,6 +247,30 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                         steps,
                         precision,
                         collision,
+                        threads,
+                        repeat
+                    })?
+                )
+            }
+            BenchTarget::TwoLevel {
+                r0,
+                box_r0,
+                fine_block,
+                steps,
+                warmup,
+                tau,
+                threads,
+                repeat,
+            } => {
+                print!(
+                    "{}",
+                    bench::two_level(&TwoLevelBench {
+                        r0,
+                        box_r0,
+                        fine_block,
+                        steps,
+                        warmup,
+                        tau,
                         threads,
                         repeat
                     })?

@@ -175,6 +175,7 @@ fn build(path: &Path, text: &str) -> Result<RunState, CommandError> {
     let grid = GridSetup {
         dims: case.dims,
         tau: case.tau,
+        r0_cells: case.r0,
     };
     let fluid = capflow_scenario::fluid(path, sc, &ctx, &grid, flow).map_err(input)?;
     let kernel = capflow_scenario::kernel(path, sc, &ctx).map_err(input)?;
@@ -201,7 +202,7 @@ fn build(path: &Path, text: &str) -> Result<RunState, CommandError> {
     })
 }
 
-const RUN_MAGIC: &[u8; 8] = b"CFRUN02\n";
+const RUN_MAGIC: &[u8; 8] = b"CFRUN03\n";
 
 fn put_u64(b: &mut Vec<u8>, v: u64) {
     b.extend_from_slice(&v.to_le_bytes());
@@ -439,7 +440,7 @@ impl RunState {
             steps_done: self.sim.steps,
             t: last.t,
             wall_s: self.wall_s,
-            mlups: (self.sim.steps as f64 * c.sites() as f64) / self.wall_s.max(1e-9) * 1e-6,
+            mlups: (self.sim.steps as f64 * c.updates_per_step()) / self.wall_s.max(1e-9) * 1e-6,
             resumed: self.resumed,
             final_d_xy: last.d_xy,
             final_theta: last.theta,
@@ -552,7 +553,7 @@ impl Progress {
             start_step: st.sim.steps,
             total,
             next_line: st.sim.steps + total.div_ceil(10),
-            sites: st.case.sites() as f64,
+            sites: st.case.updates_per_step(),
             dt_seed: st.case.dt_seed(),
             t_end: st.t_end,
         }

@@ -225,14 +225,15 @@ fn capflow(args: &[&str]) -> std::process::Output {
 }
 
 /// What cannot work is refused by `check` and `run` with exit code 2 and one line
-/// naming the key: tau out of range, Mach above the limit, a box too small, a
+/// naming the key: tau out of range, Mach above the limit, a box or a two-level fine
+/// block too small, a
 /// membrane too stiff for the explicit coupling, a viscosity ratio other than 1, a
 /// sweep with one impossible case (before any case runs), a damaged checkpoint, and a
 /// resume without one.
 #[test]
 fn impossible_simulations_are_refused_with_one_line() {
     let dir = tmp("refuse");
-    let cases: [(&str, String, &str); 6] = [
+    let cases: [(&str, String, &str); 7] = [
         (
             "tau.toml",
             SMALL.replace("tau = 1.0", "tau = 0.5"),
@@ -247,6 +248,14 @@ fn impossible_simulations_are_refused_with_one_line() {
             "box.toml",
             SMALL.replace("box = 6", "box = 3"),
             "simulation.box",
+        ),
+        (
+            "block.toml",
+            SMALL.replace(
+                "tau = 1.0",
+                "tau = 1.0\nfluid = { type = \"lbm_two_level\", fine_block = 3.0 }",
+            ),
+            "simulation.fluid.fine_block",
         ),
         (
             "stiff.toml",
@@ -357,4 +366,59 @@ fn a_sweep_runs_every_case_and_resumes() {
         strip_wall(rows),
         "resumed sweep = uninterrupted sweep (wall time aside)"
     );
+}
+
+/// The same capsule on the seed's two-level lattice and on the uniform fine lattice of
+/// the same box (R0 = 4, box 10 R0, fine block 5 R0: 21^3 fine nodes in 21^3 coarse
+/// ones against 40^3): after T = 1 the deformation agrees to 2 % and the inclination
+/// to 0.01 rad (the capsule sees the same resolution; only the far field is coarser;
+/// measured 0.004 % and 0.002 rad), with 6 times fewer site updates. `check` reports both
+/// lattices.
+#[test]
+fn the_two_level_lattice_matches_the_uniform_one() {
+    let dir = tmp("two-level");
+    let base = SMALL
+        .replace("box = 6", "box = 10")
+        .replace("reynolds = 0.2", "reynolds = 0.1")
+        .replace("tau = 1.0", "tau = 1.5")
+        .replace(", fluid_slices = true", "");
+    let two = base.replace(
+        "tau = 1.5",
+        "tau = 1.5\nfluid = { type = \"lbm_two_level\", fine_block = 5.0 }",
+    );
+    let last = |text: &str, name: &str| {
+        let out = dir.join(name);
+        run::run(&scenario(&dir, text), &out, quiet()).unwrap();
+        let csv = read(&out.join("timeseries.csv"));
+        let row: Vec<f64> = csv
+            .lines()
+            .last()
+            .unwrap()
+            .split(',')
+            .map(|c| c.parse().unwrap())
+            .collect();
+        (row[2], row[3])
+    };
+    let (d_uni, th_uni) = last(&base, "uniform");
+    let (d_two, th_two) = last(&two, "two");
+    eprintln!("D_xy uniform {d_uni:.5} two-level {d_two:.5}; theta {th_uni:.4} {th_two:.4}");
+    assert!(d_uni > 0.1, "the capsule deforms: {d_uni}");
+    assert!(
+        (d_two - d_uni).abs() < 0.02 * d_uni,
+        "D_xy {d_two} against {d_uni}"
+    );
+    assert!(
+        (th_two - th_uni).abs() < 0.01,
+        "theta {th_two} against {th_uni}"
+    );
+    let p = dir.join("two.toml");
+    std::fs::write(&p, &two).unwrap();
+    let o = capflow(&["check", p.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{text}");
+    assert!(
+        text.contains("lbm_two_level: fine 21x21x21 (spacing 1) + coarse 21x21x21 (spacing 2)"),
+        "{text}"
+    );
+    assert!(text.contains("lbm_uniform: uniform 40x40x40"), "{text}");
 }

@@ -62,8 +62,9 @@ fn every_registered_tag_deserialises_and_builds() {
                 spec.build(
                     &ctx,
                     &capflow::core::GridSetup {
-                        dims: [6, 6, 6],
+                        dims: [24, 24, 24],
                         tau: 0.8,
+                        r0_cells: 2.0,
                     },
                     flow,
                 )
@@ -342,13 +343,16 @@ fn kernel_conformance() {
 /// Fluid solvers: an imposed linear flow (Eq. 3, Xi = 1 and 4) stays that flow (interior
 /// deviation below 1e-3 of the peak speed after 100 steps: the O(u^2) lattice error at
 /// speeds up to 0.02), the reported Mach number is the imposed flow's, and a checkpoint
-/// restores the state bit for bit.
+/// restores the state bit for bit. The box is 24^3 with R0 = 2 cells (a two-level
+/// solver's default fine block of 4 R0 is then 9^3 nodes); the points checked are the
+/// coupling grid's, two nodes clear of its faces.
 #[test]
 fn fluid_conformance() {
     use capflow::core::{FluidSpec, GridSetup, KernelSpec};
+    const N: usize = 24;
     for d in registry().iter().filter(|d| d.family == Family::Fluid) {
         for xi in [1.0, 4.0] {
-            let rate = 0.02 / ((1.0 + xi) * 5.5);
+            let rate = 0.02 / ((1.0 + xi) * (N - 1) as f64 / 2.0);
             let ctx = BuildContext {
                 strain_rate: rate,
                 modulus: 1.0,
@@ -359,8 +363,9 @@ fn fluid_conformance() {
                 .build(
                     &ctx,
                     &GridSetup {
-                        dims: [12, 12, 12],
+                        dims: [N; 3],
                         tau: 0.8,
+                        r0_cells: 2.0,
                     },
                     flow,
                 )
@@ -373,10 +378,11 @@ fn fluid_conformance() {
                 s.clear_forces();
                 s.step().unwrap();
             }
-            let interior: Vec<DVec3> = (2..10)
+            let m = g.dims;
+            let interior: Vec<DVec3> = (2..m[2] - 2)
                 .flat_map(|z| {
-                    (2..10).flat_map(move |y| {
-                        (2..10).map(move |x| DVec3::new(x as f64, y as f64, z as f64))
+                    (2..m[1] - 2).flat_map(move |y| {
+                        (2..m[0] - 2).map(move |x| DVec3::new(x as f64, y as f64, z as f64))
                     })
                 })
                 .map(|p| g.origin + p * g.spacing)
@@ -397,8 +403,9 @@ fn fluid_conformance() {
                 .build(
                     &ctx,
                     &GridSetup {
-                        dims: [12, 12, 12],
+                        dims: [N; 3],
                         tau: 0.8,
+                        r0_cells: 2.0,
                     },
                     capflow::flows::PlanarFlowSpec { xi }.build(&ctx).unwrap(),
                 )

@@ -76,13 +76,79 @@ pub struct FluidDiagnostics {
 }
 
 /// The lattice a fluid solver is built on, derived by the scenario layer from the
-/// physical set-up (box size in R0, R0 in cells, Reynolds number).
+/// physical set-up (box size in R0, R0 in cells, Reynolds number). All in the units of
+/// the coupling grid (the finest lattice).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GridSetup {
-    /// Sites along each axis of the (fine) block.
+    /// Sites along each axis of the whole box at the coupling grid's spacing.
     pub dims: [usize; 3],
-    /// Relaxation time tau (> 1/2); the kinematic viscosity is (tau - 1/2)/3.
+    /// Relaxation time tau (> 1/2) on the coupling grid; the kinematic viscosity is
+    /// (tau - 1/2)/3.
     pub tau: f64,
+    /// Lattice spacings per R0 on the coupling grid (sizes given in R0, such as a fine
+    /// block's, are converted with it).
+    pub r0_cells: f64,
+}
+
+/// One block of a fluid solver's lattice, as reported by [`FluidSpec::layout`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct BlockLayout {
+    /// What the block is ("uniform", "fine", "coarse").
+    pub name: &'static str,
+    /// Sites along each axis.
+    pub dims: [usize; 3],
+    /// Spacing in coupling-grid units (1 for the fine grid, 2 for a coarse block).
+    pub spacing: f64,
+    /// Site updates per coupling-grid time step, as a fraction of the block's sites
+    /// (1 for a block stepped every step, 1/2 for a coarse block of lattice ratio 2).
+    pub rate: f64,
+}
+
+/// How a fluid solver lays out its lattice for a set-up: reported by `capflow check`
+/// and used by the scenario layer's checks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FluidLayout {
+    /// The blocks.
+    pub blocks: Vec<BlockLayout>,
+    /// Sites of the coupling grid along each axis (where the capsule must fit).
+    pub coupling_dims: [usize; 3],
+    /// The scenario key that sizes the coupling grid (named when it is too small).
+    pub coupling_key: &'static str,
+    /// Memory of the populations, velocity and force fields, in bytes.
+    pub bytes: usize,
+}
+
+impl FluidLayout {
+    /// One uniform block of `dims` sites, with `bytes_per_site` of storage.
+    pub fn uniform(dims: [usize; 3], bytes_per_site: usize) -> Self {
+        Self {
+            blocks: vec![BlockLayout {
+                name: "uniform",
+                dims,
+                spacing: 1.0,
+                rate: 1.0,
+            }],
+            coupling_dims: dims,
+            coupling_key: "simulation.box",
+            bytes: dims.iter().product::<usize>() * bytes_per_site,
+        }
+    }
+
+    /// Sites in all blocks.
+    pub fn sites(&self) -> usize {
+        self.blocks
+            .iter()
+            .map(|b| b.dims.iter().product::<usize>())
+            .sum()
+    }
+
+    /// Site updates per coupling-grid time step (what MLUPS figures count).
+    pub fn updates_per_step(&self) -> f64 {
+        self.blocks
+            .iter()
+            .map(|b| b.rate * b.dims.iter().product::<usize>() as f64)
+            .sum()
+    }
 }
 
 /// Scenario-side description of a fluid solver (deserialised by tag).
@@ -97,6 +163,13 @@ pub trait FluidSpec: std::fmt::Debug + Send + Sync {
         grid: &GridSetup,
         flow: Box<dyn FlowField>,
     ) -> Result<Box<dyn FluidSolver>, CoreError>;
+
+    /// The lattice [`FluidSpec::build`] would make on `grid`, without building it (its
+    /// errors are those of `build`). Default: one uniform block of `grid.dims` with two
+    /// f64 population arrays and f64 velocity and force fields.
+    fn layout(&self, grid: &GridSetup) -> Result<FluidLayout, CoreError> {
+        Ok(FluidLayout::uniform(grid.dims, 2 * 19 * 8 + 48))
+    }
 }
 
 /// A fluid solver advanced one (fine) time step at a time.

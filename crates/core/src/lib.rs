@@ -43,7 +43,10 @@ pub mod plugin;
 
 pub use error::CoreError;
 pub use flow::{BuildContext, FlowField, FlowSpec, PlanarRates};
-pub use fluid::{FluidDiagnostics, FluidSolver, FluidSpec, GridGeometry, GridSetup, Stencils};
+pub use fluid::{
+    BlockLayout, FluidDiagnostics, FluidLayout, FluidSolver, FluidSpec, GridGeometry, GridSetup,
+    Stencils,
+};
 pub use kernel::{DeltaKernel, KernelProperties, KernelSpec};
 pub use law::{ConstitutiveLaw, LawSpec};
 pub use plugin::{registry, Family, PluginDescriptor};

@@ -29,6 +29,7 @@ fn shear_simulation(r0: f64, level: u32, s: f64, e: f64) -> Simulation {
         &GridSetup {
             dims: [24, 24, 24],
             tau,
+            r0_cells: 4.0,
         },
         flow,
     )

@@ -229,6 +229,13 @@ pub struct SimulationCase {
     pub max_semi_axis: f64,
     /// Half-width of the kernel's support.
     pub kernel_half_width: usize,
+    /// The fluid solver's lattice (blocks, coupling grid, memory).
+    pub layout: capflow_core::FluidLayout,
+    /// The fluid plugin's tag.
+    pub fluid_tag: String,
+    /// The other lattice the scene could use (the uniform block for a two-level run and
+    /// the default two-level lattice for a uniform one), with its tag, when it fits.
+    pub alternative: Option<(String, capflow_core::FluidLayout)>,
     /// Steps between timeseries rows.
     pub timeseries_every: u64,
     /// Steps between VTK files (0: none).
@@ -298,12 +305,36 @@ impl SimulationCase {
         // semi-axes of the equal-volume ellipsoid, Mesh::shaped
         let cr = (c.r2 * c.r3).cbrt();
         let max_semi_axis = r0 * 1f64.max(c.r2).max(c.r3) / cr;
+        let grid = capflow_core::GridSetup {
+            dims: [n; 3],
+            tau: sim.tau,
+            r0_cells: r0,
+        };
+        let (layout, fluid_tag) = with_fluid_spec(file, sc, |spec| {
+            (spec.layout(&grid), spec.typetag_name().to_string())
+        })?;
+        let layout = layout.map_err(|e| core_error(file, "simulation.fluid", e))?;
+        let other = if fluid_tag == "lbm_two_level" {
+            "lbm_uniform"
+        } else {
+            "lbm_two_level"
+        };
+        let alternative = default_plugin::<dyn FluidSpec>(file, "simulation.fluid", other)
+            .ok()
+            .and_then(|s| s.layout(&grid).ok())
+            .map(|l| (other.to_string(), l));
         let need = ROOM_FACTOR * max_semi_axis + h as f64 + 1.0;
-        let have = (n as f64 - 1.0) / 2.0;
+        let m = layout.coupling_dims.iter().copied().min().unwrap_or(0);
+        let have = (m as f64 - 1.0) / 2.0;
         if need > have {
+            let (what, fix) = if layout.coupling_key == "simulation.box" {
+                ("the box", "enlarge `box` (in R0)")
+            } else {
+                ("the fine block", "enlarge the fluid's `fine_block` (in R0)")
+            };
             return err(
-                "simulation.box",
-                format!("the box ({n} sites, half-width {have:.1}) is too small for the capsule: {ROOM_FACTOR} x its largest semi-axis ({max_semi_axis:.2}) + the kernel's support ({h}) + 1 = {need:.1} sites; enlarge `box` (in R0)"),
+                layout.coupling_key,
+                format!("{what} ({m} sites, half-width {have:.1}) is too small for the capsule: {ROOM_FACTOR} x its largest semi-axis ({max_semi_axis:.2}) + the kernel's support ({h}) + 1 = {need:.1} sites; {fix}"),
             );
         }
         let membrane_number = modulus / nu;
@@ -329,6 +360,9 @@ impl SimulationCase {
             membrane_number,
             max_semi_axis,
             kernel_half_width: h,
+            layout,
+            fluid_tag,
+            alternative,
             timeseries_every: every(sim.output.timeseries_dt),
             vtk_every: if sim.output.vtk_dt > 0.0 {
                 every(sim.output.vtk_dt)
@@ -353,9 +387,14 @@ impl SimulationCase {
         2.0 * self.strain_rate
     }
 
-    /// Lattice sites.
+    /// Lattice sites of all blocks.
     pub fn sites(&self) -> usize {
-        self.dims.iter().product()
+        self.layout.sites()
+    }
+
+    /// Site updates per (coupling-grid) time step, over all blocks.
+    pub fn updates_per_step(&self) -> f64 {
+        self.layout.updates_per_step()
     }
 }
 
@@ -368,17 +407,24 @@ pub fn fluid(
     grid: &capflow_core::GridSetup,
     flow: Box<dyn FlowField>,
 ) -> Result<Box<dyn capflow_core::FluidSolver>, ScenarioError> {
-    let given = sc.simulation.as_ref().and_then(|s| s.fluid.as_deref());
-    let default: Box<dyn FluidSpec>;
-    let spec = match given {
-        Some(f) => f,
-        None => {
-            default = default_plugin(file, "simulation.fluid", "lbm_uniform")?;
-            &*default
-        }
-    };
-    spec.build(ctx, grid, flow)
+    with_fluid_spec(file, sc, |spec| spec.build(ctx, grid, flow))?
         .map_err(|e| core_error(file, "simulation.fluid", e))
+}
+
+/// Call `f` with the fluid spec of a scenario (the given one, or the default
+/// `lbm_uniform`).
+fn with_fluid_spec<R>(
+    file: &Path,
+    sc: &Scenario,
+    f: impl FnOnce(&dyn FluidSpec) -> R,
+) -> Result<R, ScenarioError> {
+    match sc.simulation.as_ref().and_then(|s| s.fluid.as_deref()) {
+        Some(spec) => Ok(f(spec)),
+        None => {
+            let d: Box<dyn FluidSpec> = default_plugin(file, "simulation.fluid", "lbm_uniform")?;
+            Ok(f(&*d))
+        }
+    }
 }
 
 /// The kernel of a scenario (the default `cosine` when none is given).

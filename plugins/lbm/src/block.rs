@@ -55,6 +55,10 @@ pub enum AxisBoundary {
     /// on the first and last sites, driven by the block's imposed flow
     /// ([`UniformBlock::with_imposed_flow`]); the seed's boundary, Eq. (3) on all faces.
     Velocity,
+    /// Faces whose sites a multi-block solver overwrites after every step (the fine
+    /// block's interface): the step pulls across them with periodic wrap-around, and
+    /// the wrapped values, which land on the face sites only, are discarded.
+    Interface,
 }
 
 /// The imposed flow that drives the `Velocity` faces, with the lattice position of the
@@ -255,26 +259,65 @@ impl<S: Storage> UniformBlock<S> {
             for y in 0..ny {
                 for x in 0..nx {
                     let (rho, u, grad) = state([x, y, z]);
-                    for i in 0..Q {
-                        let e = E[i].map(|v| v as f64);
-                        let mut qg = 0.0;
-                        for a in 0..3 {
-                            for b in 0..3 {
-                                let qab = e[a] * e[b] - if a == b { CS2 } else { 0.0 };
-                                qg += qab * grad[a][b];
-                            }
-                        }
+                    let f = smooth_state(rho, u, &grad, [self.tau - 1.0, self.tau_odd() - 1.0]);
+                    for (i, fi) in f.iter().enumerate() {
                         let k = self.index(i, x, y, z);
-                        self.f[k] = S::store(
-                            equilibrium(i, rho, u) - (self.tau - 1.0) * W[i] * rho * qg / CS2,
-                            W[i],
-                        );
+                        self.f[k] = S::store(*fi, W[i]);
                     }
                 }
             }
         }
         self.steps = 0;
         self.refresh_velocity();
+    }
+
+    /// Relaxation time tau (of the even moments).
+    pub fn tau(&self) -> f64 {
+        self.tau
+    }
+
+    /// Relaxation time of the odd moments: tau for BGK, 1/2 + Lambda / (tau - 1/2) for TRT.
+    pub fn tau_odd(&self) -> f64 {
+        match self.collision {
+            Collision::Bgk => self.tau,
+            Collision::Trt { magic } => 0.5 + magic / (self.tau - 0.5),
+        }
+    }
+
+    /// The 19 (post-collision) populations of site (x, y, z).
+    pub fn site(&self, x: usize, y: usize, z: usize) -> [f64; Q] {
+        std::array::from_fn(|i| self.f[self.index(i, x, y, z)].load(W[i]))
+    }
+
+    /// The 19 pre-collision populations of site (x, y, z) at the current time: what the
+    /// last step pulled from its neighbours (from the previous state, with periodic
+    /// wrap; meaningful for sites whose neighbours are all inside the block, and until
+    /// the next step). Zero before the first step.
+    pub fn pre_collision_site(&self, x: usize, y: usize, z: usize) -> [f64; Q] {
+        let n = self.n;
+        std::array::from_fn(|i| {
+            let p = [x, y, z];
+            let s =
+                [0, 1, 2].map(|a| (p[a] as i64 - E[i][a] as i64).rem_euclid(n[a] as i64) as usize);
+            self.g[self.index(i, s[0], s[1], s[2])].load(W[i])
+        })
+    }
+
+    /// Overwrite the populations of site (x, y, z), as a post-collision state without
+    /// body force there (its stored velocity becomes momentum / density): how a
+    /// multi-block solver imposes the interface values of a block.
+    pub fn set_site(&mut self, x: usize, y: usize, z: usize, f: &[f64; Q]) {
+        let (mut rho, mut m) = (0.0, [0.0; 3]);
+        for (i, fi) in f.iter().enumerate() {
+            let k = self.index(i, x, y, z);
+            self.f[k] = S::store(*fi, W[i]);
+            rho += fi;
+            for a in 0..3 {
+                m[a] += fi * E[i][a] as f64;
+            }
+        }
+        let s = (z * self.n[1] + y) * self.n[0] + x;
+        self.velocity[s] = m.map(|v| v / rho);
     }
 
     /// Recompute the stored velocity field from the populations.
@@ -340,10 +383,10 @@ impl<S: Storage> UniformBlock<S> {
         self.boundaries
     }
 
-    /// Write the complete state (steps, populations, force field) as little-endian
-    /// bytes; [`UniformBlock::restore`] reads it back bit for bit.
+    /// Write the complete state (steps, populations, force and velocity fields) as
+    /// little-endian bytes; [`UniformBlock::restore`] reads it back bit for bit.
     pub fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
-        out.write_all(b"CFLB")?;
+        out.write_all(b"CFL2")?;
         out.write_all(S::NAME.as_bytes())?;
         out.write_all(&self.steps.to_le_bytes())?;
         out.write_all(&(self.f.len() as u64).to_le_bytes())?;
@@ -352,7 +395,7 @@ impl<S: Storage> UniformBlock<S> {
         }
         let force = self.force.as_deref().unwrap_or(&[]);
         out.write_all(&(force.len() as u64).to_le_bytes())?;
-        for f in force {
+        for f in force.iter().chain(&self.velocity) {
             for c in f {
                 out.write_all(&c.to_bits().to_le_bytes())?;
             }
@@ -366,7 +409,7 @@ impl<S: Storage> UniformBlock<S> {
         let bad = |m: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, m.to_string());
         let mut tag = [0u8; 7];
         input.read_exact(&mut tag)?;
-        if &tag[..4] != b"CFLB" || &tag[4..] != S::NAME.as_bytes() {
+        if &tag[..4] != b"CFL2" || &tag[4..] != S::NAME.as_bytes() {
             return Err(bad("not a checkpoint of this lattice block and storage"));
         }
         let mut b8 = [0u8; 8];
@@ -398,11 +441,19 @@ impl<S: Storage> UniformBlock<S> {
             }
             Some(force)
         };
+        // the velocity field as the last collision computed it (with f32 storage it
+        // differs in the last bits from the stored populations' moments)
+        let mut velocity = vec![[0.0; 3]; self.velocity.len()];
+        for v in &mut velocity {
+            for c in v.iter_mut() {
+                *c = f64::from_bits(u64_(input)?);
+            }
+        }
         self.f = f;
         self.force = force;
         self.force_rows = None;
         self.steps = steps;
-        self.refresh_velocity();
+        self.velocity = velocity;
         Ok(())
     }
 
@@ -445,10 +496,7 @@ impl<S: Storage> UniformBlock<S> {
         let [nx, ny, nz] = self.n;
         let plane = Q * nx * ny;
         let omega = 1.0 / self.tau;
-        let omega_odd = match self.collision {
-            Collision::Bgk => omega,
-            Collision::Trt { magic } => 1.0 / (0.5 + magic / (self.tau - 0.5)),
-        };
+        let omega_odd = 1.0 / self.tau_odd();
         let src = &self.f;
         let force = self.force.as_deref();
         let force_rows = self.force_rows.clone();
@@ -558,6 +606,69 @@ impl<S: Storage> UniformBlock<S> {
         std::mem::swap(&mut self.f, &mut self.g);
         self.steps += 1;
     }
+}
+
+/// The populations of a smooth flow state to first order in the gradients: the
+/// equilibrium (Eq. 18) plus the Chapman-Enskog non-equilibrium part
+/// f1_i = -tau (d_t + e_i . grad) f_eq_i, which for an incompressible flow (d_t u =
+/// -u . grad u - grad p / rho, the pressure terms cancelling) is, to O(u grad u),
+///
+/// f1_i = -tau+ w_i rho (3 e_i.G.e_i - tr G)
+///        -tau- w_i rho (9 (e_i.u)(e_i.G.e_i) - 3 (u_a e_ib + e_ia u_b) G_ab),
+///
+/// with `grad[a][b] = G_ab = d u_b / d x_a` in lattice units: the even part (the viscous
+/// stress) with the even relaxation time, the odd part (no mass, no momentum: it only
+/// sets the third moment) with the odd one (the same for BGK). `factors` are the
+/// multipliers of the two parts: (tau+, tau-) before collision, (tau+ - 1, tau- - 1)
+/// after it (see [`UniformBlock::initialise`]). The odd part is what makes the state of
+/// a linear flow the lattice's own steady state to O(u grad u), not only to O(grad u):
+/// a multi-block interface built from the even part alone sheds an error of that order.
+#[inline]
+pub fn smooth_state(
+    rho: f64,
+    u: [f64; 3],
+    grad: &[[f64; 3]; 3],
+    [even, odd]: [f64; 2],
+) -> [f64; Q] {
+    let g = grad;
+    let trace = g[0][0] + g[1][1] + g[2][2];
+    // e.G.e = e.S.e with S the symmetric part; (u_a e_b + e_a u_b) G_ab = e.v with
+    // v_b = sum_a (u_a G_ab + G_ba u_a)
+    let s = [
+        [
+            g[0][0],
+            0.5 * (g[0][1] + g[1][0]),
+            0.5 * (g[0][2] + g[2][0]),
+        ],
+        [0.0, g[1][1], 0.5 * (g[1][2] + g[2][1])],
+        [0.0, 0.0, g[2][2]],
+    ];
+    let mut v = [0.0; 3];
+    for (b, vb) in v.iter_mut().enumerate() {
+        *vb = u[0] * (g[0][b] + g[b][0]) + u[1] * (g[1][b] + g[b][1]) + u[2] * (g[2][b] + g[b][2]);
+    }
+    let uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+    let mut f = [0.0; Q];
+    for (i, fi) in f.iter_mut().enumerate() {
+        let e = E[i];
+        let ef = e.map(|c| c as f64);
+        let mut ege = 0.0;
+        for a in 0..3 {
+            if e[a] != 0 {
+                ege += s[a][a];
+                for b in a + 1..3 {
+                    ege += 2.0 * ef[a] * ef[b] * s[a][b];
+                }
+            }
+        }
+        let eu = ef[0] * u[0] + ef[1] * u[1] + ef[2] * u[2];
+        let ev = ef[0] * v[0] + ef[1] * v[1] + ef[2] * v[2];
+        let plus = 3.0 * ege - trace;
+        let minus = 9.0 * eu * ege - 3.0 * ev;
+        let feq = 1.0 + 3.0 * eu + 4.5 * eu * eu - 1.5 * uu;
+        *fi = W[i] * rho * (feq - even * plus - odd * minus);
+    }
+    f
 }
 
 /// grad[a][b] = d u_b / d x_a from a glam gradient with col(j)[i] = d u_i / d x_j.
@@ -1165,6 +1276,56 @@ mod tests {
                 (3.5..4.5).contains(&ratio),
                 "Xi = {xi}: deviation ratio {ratio} on halving the speed"
             );
+        }
+    }
+
+    /// The smooth state's moments: density rho, momentum rho u (the odd part carries
+    /// none for a divergence-free gradient), and the non-equilibrium stress
+    /// -even rho (G + G^T) / 3 of Chapman-Enskog; and it equals the term-by-term sums
+    /// of its formula.
+    #[test]
+    fn smooth_state_moments() {
+        let (rho, u) = (1.013, [0.031, -0.017, 0.022]);
+        let g = [
+            [0.004, -0.002, 0.001],
+            [0.003, -0.0015, 0.0007],
+            [-0.0009, 0.0011, -0.0025],
+        ];
+        let (even, odd) = (0.35, -0.6);
+        let f = smooth_state(rho, u, &g, [even, odd]);
+        let mut m0 = 0.0;
+        let mut m1 = [0.0; 3];
+        let mut m2 = [[0.0; 3]; 3];
+        for i in 0..Q {
+            let e = E[i].map(|v| v as f64);
+            m0 += f[i];
+            for a in 0..3 {
+                m1[a] += f[i] * e[a];
+                for b in 0..3 {
+                    m2[a][b] += f[i] * e[a] * e[b];
+                }
+            }
+            // the formula, term by term
+            let (mut ege, mut mixed) = (0.0, 0.0);
+            for a in 0..3 {
+                for b in 0..3 {
+                    ege += e[a] * e[b] * g[a][b];
+                    mixed += (u[a] * e[b] + e[a] * u[b]) * g[a][b];
+                }
+            }
+            let eu = e[0] * u[0] + e[1] * u[1] + e[2] * u[2];
+            let direct = equilibrium(i, rho, u)
+                - W[i] * rho * (even * (3.0 * ege) + odd * (9.0 * eu * ege - 3.0 * mixed));
+            assert!((f[i] - direct).abs() < 1e-16, "population {i}");
+        }
+        assert!((m0 - rho).abs() < 1e-15);
+        for a in 0..3 {
+            assert!((m1[a] - rho * u[a]).abs() < 1e-16, "momentum {a}");
+            for b in 0..3 {
+                let eq = rho * u[a] * u[b] + if a == b { rho * CS2 } else { 0.0 };
+                let neq = -even * rho * (g[a][b] + g[b][a]) / 3.0;
+                assert!((m2[a][b] - eq - neq).abs() < 1e-15, "stress {a}{b}");
+            }
         }
     }
 

@@ -13,7 +13,9 @@
 //!
 //! Registered as the fluid-solver plugin `lbm_uniform` ([`plugin`]), with the
 //! immersed-boundary transfers (spreading Eq. 22, interpolation Eq. 25 with any delta
-//! kernel) and bit-exact checkpoints.
+//! kernel) and bit-exact checkpoints; and the seed's two-level lattice, a fine block
+//! around the capsule inside a coarse block of twice the spacing, as `lbm_two_level`
+//! ([`twolevel`]).
 //!
 //! Still to come (the uniform-block issue): the fast in-place kernel. Today's two-array
 //! pull kernel runs at 25-34 MLUPS on this machine's two cores, an order of magnitude
@@ -23,6 +25,8 @@
 pub mod block;
 pub mod d3q19;
 pub mod plugin;
+pub mod twolevel;
 
 pub use block::{AxisBoundary, Collision, Storage, UniformBlock};
 pub use plugin::{UniformLbmSpec, UniformSolver};
+pub use twolevel::{TwoLevelLbmSpec, TwoLevelSolver};

@@ -14,8 +14,8 @@ use crate::block::{AxisBoundary, Collision, Storage, UniformBlock};
 use crate::d3q19::CS2;
 use capflow_core::glam::DVec3;
 use capflow_core::{
-    BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics, FluidSolver,
-    FluidSpec, GridGeometry, GridSetup, PluginDescriptor, Stencils,
+    BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics, FluidLayout,
+    FluidSolver, FluidSpec, GridGeometry, GridSetup, PluginDescriptor, Stencils,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -52,23 +52,30 @@ fn default_boundary() -> String {
     "zou_he".into()
 }
 
-#[typetag::serde(name = "lbm_uniform")]
-impl FluidSpec for UniformLbmSpec {
-    fn build(
-        &self,
-        _ctx: &BuildContext,
+/// The scenario's choices common to the lattice Boltzmann plugins, checked.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Choices {
+    pub collision: Collision,
+    pub boundary: AxisBoundary,
+    /// f32 storage (else f64).
+    pub single: bool,
+}
+
+impl Choices {
+    pub(crate) fn parse(
+        collision: &str,
+        magic: f64,
+        precision: &str,
+        boundary: &str,
         grid: &GridSetup,
-        flow: Box<dyn FlowField>,
-    ) -> Result<Box<dyn FluidSolver>, CoreError> {
-        let collision = match self.collision.as_str() {
+    ) -> Result<Self, CoreError> {
+        let collision = match collision {
             "bgk" => Collision::Bgk,
-            "trt" if self.magic > 0.0 && self.magic.is_finite() => {
-                Collision::Trt { magic: self.magic }
-            }
+            "trt" if magic > 0.0 && magic.is_finite() => Collision::Trt { magic },
             "trt" => {
                 return Err(CoreError::bad(
                     "magic",
-                    format!("must be > 0 (got {})", self.magic),
+                    format!("must be > 0 (got {magic})"),
                 ))
             }
             other => {
@@ -84,7 +91,7 @@ impl FluidSpec for UniformLbmSpec {
                 format!("must exceed 1/2 (got {})", grid.tau),
             ));
         }
-        let boundary = match self.boundary.as_str() {
+        let boundary = match boundary {
             "zou_he" => {
                 if grid.dims.iter().any(|&n| n < 3) {
                     return Err(CoreError::bad(
@@ -102,18 +109,70 @@ impl FluidSpec for UniformLbmSpec {
                 ))
             }
         };
-        match self.precision.as_str() {
-            "f64" => Ok(Box::new(UniformSolver::<f64>::new(
-                grid, collision, boundary, flow,
-            ))),
-            "f32" => Ok(Box::new(UniformSolver::<f32>::new(
-                grid, collision, boundary, flow,
-            ))),
-            other => Err(CoreError::bad(
-                "precision",
-                format!("`{other}`: expected \"f64\" or \"f32\""),
-            )),
-        }
+        let single = match precision {
+            "f64" => false,
+            "f32" => true,
+            other => {
+                return Err(CoreError::bad(
+                    "precision",
+                    format!("`{other}`: expected \"f64\" or \"f32\""),
+                ))
+            }
+        };
+        Ok(Self {
+            collision,
+            boundary,
+            single,
+        })
+    }
+
+    /// Bytes per site: two population arrays, the velocity and the force field.
+    pub(crate) fn bytes_per_site(&self) -> usize {
+        2 * 19 * if self.single { 4 } else { 8 } + 48
+    }
+}
+
+#[typetag::serde(name = "lbm_uniform")]
+impl FluidSpec for UniformLbmSpec {
+    fn build(
+        &self,
+        _ctx: &BuildContext,
+        grid: &GridSetup,
+        flow: Box<dyn FlowField>,
+    ) -> Result<Box<dyn FluidSolver>, CoreError> {
+        let c = self.choices(grid)?;
+        Ok(if c.single {
+            Box::new(UniformSolver::<f32>::new(
+                grid,
+                c.collision,
+                c.boundary,
+                flow,
+            ))
+        } else {
+            Box::new(UniformSolver::<f64>::new(
+                grid,
+                c.collision,
+                c.boundary,
+                flow,
+            ))
+        })
+    }
+
+    fn layout(&self, grid: &GridSetup) -> Result<FluidLayout, CoreError> {
+        let c = self.choices(grid)?;
+        Ok(FluidLayout::uniform(grid.dims, c.bytes_per_site()))
+    }
+}
+
+impl UniformLbmSpec {
+    fn choices(&self, grid: &GridSetup) -> Result<Choices, CoreError> {
+        Choices::parse(
+            &self.collision,
+            self.magic,
+            &self.precision,
+            &self.boundary,
+            grid,
+        )
     }
 }
 
@@ -158,11 +217,22 @@ impl<S: Storage> UniformSolver<S> {
             .with_boundaries([boundary; 3])
             .with_imposed_flow(flow, centre);
         block.initialise_to_imposed_flow();
+        Self::from_block(block)
+    }
+
+    /// A solver on a prepared block, its coupling grid centred on the block's centre.
+    pub fn from_block(block: UniformBlock<S>) -> Self {
+        let centre = block.dims().map(|n| (n - 1) as f64 / 2.0);
         Self {
             block,
             origin: -DVec3::from_array(centre),
             touched: Some((0..0, 0..0)),
         }
+    }
+
+    /// The underlying block, mutable (for a multi-block solver's interface values).
+    pub fn block_mut(&mut self) -> &mut UniformBlock<S> {
+        &mut self.block
     }
 
     /// The underlying block.
@@ -262,12 +332,29 @@ impl<S: Storage> FluidSolver for UniformSolver<S> {
 
     fn stencils(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut Stencils) {
         out.clear();
-        for p in points {
-            self.for_stencil(kernel, *p, |site, w| {
-                out.site.push(site as u32);
-                out.weight.push(w);
-            });
-            out.end_point();
+        // Chunks of points in parallel, joined in point order: the same stencils as a
+        // serial pass, for any thread count.
+        const CHUNK: usize = 256;
+        let parts: Vec<Stencils> = points
+            .par_chunks(CHUNK)
+            .map(|chunk| {
+                let mut part = Stencils::default();
+                part.clear();
+                for p in chunk {
+                    self.for_stencil(kernel, *p, |site, w| {
+                        part.site.push(site as u32);
+                        part.weight.push(w);
+                    });
+                    part.end_point();
+                }
+                part
+            })
+            .collect();
+        for part in parts {
+            let base = out.site.len() as u32;
+            out.start.extend(part.start[1..].iter().map(|s| s + base));
+            out.site.extend_from_slice(&part.site);
+            out.weight.extend_from_slice(&part.weight);
         }
     }
 
@@ -391,6 +478,7 @@ mod tests {
             &GridSetup {
                 dims: [14, 12, 10],
                 tau: 0.8,
+                r0_cells: 4.0,
             },
             Collision::Trt { magic: 0.1875 },
             AxisBoundary::Velocity,

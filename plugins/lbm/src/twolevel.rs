@@ -1,0 +1,1273 @@
+//! The seed's two-level lattice (section 2.2.2): a fine block around the capsule inside
+//! a coarse block that fills the box, lattice ratio 2 (dx_c = 2 dx_f), registered as the
+//! fluid-solver plugin `type = "lbm_two_level"`.
+//!
+//! # Scaling
+//! Acoustic scaling: dt_c = 2 dt_f, so lattice velocities are the same on both grids,
+//! and the same physical viscosity needs tau_f = 1/2 + 2 (tau_c - 1/2) (seed, after Eq.
+//! 20). The coarse block advances once per two fine steps; the engine sees fine steps
+//! only, and body forces live on the fine block (the coupling grid).
+//!
+//! # Interface (vertex-based, after Dupuis & Chopard 2003 and Yu, Mei & Shyy 2002)
+//! The grids overlap: the fine block's surface nodes coincide with coarse nodes at
+//! every second fine node (the block spans coarse nodes `c0 ..= c0 + k` along each axis,
+//! `2 k + 1` fine nodes). Per coarse step, t -> t + 1:
+//!
+//! 1. the coarse block steps (its nodes inside the fine block hold values restricted from
+//!    the fine block at t, so the coarse nodes on the interface pull fine-resolved data);
+//! 2. the fine block steps to t + 1/2 from its surface nodes set from the coarse
+//!    interface nodes at t;
+//! 3. the fine surface nodes are set from the mean of the coarse interface states at t
+//!    and t + 1 (linear in time, second order), and the fine block steps to t + 1;
+//! 4. restriction: every coarse node strictly inside the fine block is set from its
+//!    coincident fine node, and the fine surface from the coarse interface at t + 1.
+//!
+//! Coarse to fine (Dupuis & Chopard): the coarse interface node's state crosses as its
+//! density, velocity and *pre-collision* non-equilibrium populations f_i - f_eq_i (what
+//! its last step pulled), interpolated along the surface with the cubic four-point rule
+//! (-1, 9, 9, -1)/16 (a tensor product on the faces), and the fine surface node receives
+//! f_eq(rho, u) plus that non-equilibrium part rescaled by the relaxation times: the
+//! first-order part is tau times the gradient in lattice units (half on the fine grid),
+//! and the fine node stores it after its own collision, (1 - 1/tau_f) of it, so the even
+//! part is multiplied by (tau_f - 1) / (2 tau_c) and the odd part by
+//! (tau_f- - 1) / (2 tau_c-) with the odd relaxation times (TRT; the same for BGK).
+//! Taking the pre-collision part keeps the factor finite at tau_c = 1 (tau_f = 3/2, the
+//! validation runs' choice), where the post-collision part that the arrays hold
+//! vanishes. Edges and corners of the block need no special case.
+//!
+//! Fine to coarse, the coarse node takes the equilibrium of the fine node's density and
+//! velocity and keeps its own non-equilibrium part: the fine solution sets the conserved
+//! moments, the coarse lattice the non-equilibrium part that belongs to its spacing
+//! (`restrict`).
+//!
+//! Measured against the alternatives (docs/lbm.md): linear interpolation along the
+//! surface left a Taylor-Green vortex of 24 coarse nodes per wavelength 7 times less
+//! accurate than the uniform coarse lattice; rebuilding the coarse non-equilibrium part
+//! at restriction from the fine velocity gradient fed back a linearly growing error; and
+//! a regularised surface state built from the finite-difference velocity gradient
+//! instead of the coarse populations (first order only) missed the lattice's
+//! higher-order non-equilibrium terms (a capsule's D_xy 0.26 % off the uniform lattice's
+//! against 0.004 %, and twice the uniform error for BGK at tau_f = 3/2).
+//!
+//! This variant conserves mass and momentum to the order of the interpolation, not to
+//! round-off: the nodal schemes exchange values, not fluxes (volumetric schemes, Rohde et
+//! al. 2006, conserve exactly but reconstruct only to first order at the interface). The
+//! drift is measured in the tests and reported in docs/lbm.md.
+
+use crate::block::{smooth_state, AxisBoundary, Collision, Storage, UniformBlock};
+use crate::d3q19::{equilibrium, CS2, E, OPP, Q};
+use crate::plugin::{Choices, UniformSolver};
+use capflow_core::glam::{DMat3, DVec3};
+use capflow_core::{
+    BlockLayout, BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics,
+    FluidLayout, FluidSolver, FluidSpec, GridGeometry, GridSetup, PluginDescriptor, Stencils,
+};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// The imposed flow seen from a grid whose lattice units are `scale` coupling-grid units
+/// in length and in time.
+#[derive(Debug)]
+struct Scaled {
+    flow: Arc<dyn FlowField>,
+    scale: f64,
+}
+
+impl FlowField for Scaled {
+    fn velocity(&self, x: DVec3, t: f64) -> DVec3 {
+        self.flow.velocity(x * self.scale, t * self.scale)
+    }
+    fn gradient(&self, x: DVec3, t: f64) -> DMat3 {
+        self.flow.gradient(x * self.scale, t * self.scale) * self.scale
+    }
+}
+
+/// The state exchanged at the interface: density, velocity and the pre-collision
+/// non-equilibrium populations f_i - f_eq_i(rho, u) of a coarse node.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Macro {
+    rho: f64,
+    u: [f64; 3],
+    neq: [f64; Q],
+}
+
+impl Macro {
+    fn add(&mut self, o: &Macro, w: f64) {
+        self.rho += w * o.rho;
+        for a in 0..3 {
+            self.u[a] += w * o.u[a];
+        }
+        for i in 0..Q {
+            self.neq[i] += w * o.neq[i];
+        }
+    }
+
+    /// From pre-collision populations.
+    fn from_populations(f: &[f64; Q]) -> Self {
+        let (mut rho, mut m) = (0.0, [0.0; 3]);
+        for (i, fi) in f.iter().enumerate() {
+            rho += fi;
+            for a in 0..3 {
+                m[a] += fi * E[i][a] as f64;
+            }
+        }
+        let u = m.map(|v| v / rho);
+        Self {
+            rho,
+            u,
+            neq: std::array::from_fn(|i| f[i] - equilibrium(i, rho, u)),
+        }
+    }
+
+    const VALUES: usize = 4 + Q;
+
+    fn values(&self) -> [f64; Self::VALUES] {
+        let mut v = [0.0; Self::VALUES];
+        v[0] = self.rho;
+        v[1..4].copy_from_slice(&self.u);
+        v[4..].copy_from_slice(&self.neq);
+        v
+    }
+
+    fn from_values(v: &[f64; Self::VALUES]) -> Self {
+        Self {
+            rho: v[0],
+            u: [v[1], v[2], v[3]],
+            neq: std::array::from_fn(|i| v[4 + i]),
+        }
+    }
+}
+
+/// 1/16: the cubic (four-point) interpolation at a midpoint has weights
+/// (-1, 9, 9, -1) / 16.
+const MID: f64 = 1.0 / 16.0;
+
+/// Index of coarse node `c` in arrays over `c0 - 1 ..= c0 + k + 1` per axis.
+fn cube_index(c0: [usize; 3], k: [usize; 3], c: [usize; 3]) -> usize {
+    let d = [0, 1, 2].map(|a| c[a] + 1 - c0[a]);
+    (d[2] * (k[1] + 3) + d[1]) * (k[0] + 3) + d[0]
+}
+
+/// The coarse and fine block of the two-level lattice, in the coupling grid's (fine)
+/// lattice units.
+#[derive(Debug)]
+pub struct TwoLevelSolver<S: Storage> {
+    fine: UniformSolver<S>,
+    coarse: UniformBlock<S>,
+    /// Coarse index of the fine block's node 0 along each axis.
+    c0: [usize; 3],
+    /// Coarse spacings across the fine block along each axis.
+    k: [usize; 3],
+    /// Interface state at the coarse nodes of the block (dense over its coarse nodes,
+    /// set on the surface only) at the current coarse time level t ...
+    now: Vec<Macro>,
+    /// ... and at t + 1, once the coarse block has stepped.
+    next: Vec<Macro>,
+    /// The fine block's surface nodes.
+    surface: Vec<[usize; 3]>,
+    /// Work space: the populations of the surface nodes (or restricted coarse nodes).
+    buf: Vec<[f64; Q]>,
+    /// Work space: the interface state between the two time levels.
+    blend: Vec<Macro>,
+    /// Fine steps since the last coarse step (0 or 1).
+    phase: u8,
+}
+
+impl<S: Storage> TwoLevelSolver<S> {
+    /// A coarse block of `coarse_dims` nodes with a fine block of `k` coarse spacings
+    /// (`2 k + 1` fine nodes) per axis at its centre, fine relaxation time `tau_fine`,
+    /// the outer faces `boundary` (Zou-He driven by `flow`, or periodic), initialised to
+    /// `flow`. `flow` is in fine lattice units with its origin at the box centre, which
+    /// must then be a coarse node: `coarse_dims - 1 - k` even on every axis.
+    pub fn new(
+        coarse_dims: [usize; 3],
+        k: [usize; 3],
+        tau_fine: f64,
+        collision: Collision,
+        boundary: AxisBoundary,
+        flow: Box<dyn FlowField>,
+    ) -> Result<Self, CoreError> {
+        if !(tau_fine > 0.5 && tau_fine.is_finite()) {
+            return Err(CoreError::bad(
+                "tau",
+                format!("must exceed 1/2 (got {tau_fine})"),
+            ));
+        }
+        let mut c0 = [0; 3];
+        for a in 0..3 {
+            let (nc, ka) = (coarse_dims[a], k[a]);
+            if ka < 2 || ka + 5 > nc || (nc - 1 - ka) % 2 != 0 {
+                return Err(CoreError::bad(
+                    "fine_block",
+                    format!("a fine block of {ka} coarse spacings does not sit centred in {nc} coarse nodes with 2 to spare on each side"),
+                ));
+            }
+            c0[a] = (nc - 1 - ka) / 2;
+        }
+        let flow: Arc<dyn FlowField> = Arc::from(flow);
+        let tau_c = 0.5 + 0.5 * (tau_fine - 0.5);
+        let centre_c = coarse_dims.map(|n| (n - 1) as f64 / 2.0);
+        let mut coarse = UniformBlock::<S>::new(coarse_dims, tau_c, collision)
+            .with_boundaries([boundary; 3])
+            .with_imposed_flow(
+                Box::new(Scaled {
+                    flow: flow.clone(),
+                    scale: 2.0,
+                }),
+                centre_c,
+            );
+        coarse.initialise_to_imposed_flow();
+        let m = k.map(|v| 2 * v + 1);
+        let centre_f = k.map(|v| v as f64);
+        let mut fine = UniformBlock::<S>::new(m, tau_fine, collision)
+            .with_boundaries([AxisBoundary::Interface; 3])
+            .with_imposed_flow(Box::new(Scaled { flow, scale: 1.0 }), centre_f);
+        fine.initialise_to_imposed_flow();
+        let mut surface = Vec::new();
+        for z in 0..m[2] {
+            for y in 0..m[1] {
+                for x in 0..m[0] {
+                    let p = [x, y, z];
+                    if (0..3).any(|a| p[a] == 0 || p[a] == m[a] - 1) {
+                        surface.push(p);
+                    }
+                }
+            }
+        }
+        let cube = k.iter().map(|v| v + 3).product();
+        let mut s = Self {
+            fine: UniformSolver::from_block(fine),
+            coarse,
+            c0,
+            k,
+            now: vec![Macro::default(); cube],
+            next: vec![Macro::default(); cube],
+            buf: Vec::with_capacity(surface.len()),
+            blend: Vec::with_capacity(cube),
+            surface,
+            phase: 0,
+        };
+        s.now = s.interface();
+        s.set_surface(0.0);
+        Ok(s)
+    }
+
+    /// Set both blocks from `state(x) = (rho, u, grad u)` at position `x` relative to
+    /// the box centre, all in fine lattice units (as [`UniformBlock::initialise`]).
+    pub fn initialise(&mut self, state: impl Fn(DVec3) -> (f64, [f64; 3], [[f64; 3]; 3])) {
+        let k = self.k;
+        let nc = self.coarse.dims();
+        self.coarse.initialise(|c| {
+            let x = DVec3::from_array([0, 1, 2].map(|a| 2.0 * c[a] as f64 - (nc[a] - 1) as f64));
+            let (rho, u, g) = state(x);
+            (rho, u, g.map(|r| r.map(|v| 2.0 * v)))
+        });
+        self.fine.block_mut().initialise(|p| {
+            state(DVec3::from_array(
+                [0, 1, 2].map(|a| p[a] as f64 - k[a] as f64),
+            ))
+        });
+        self.phase = 0;
+        self.now = self.interface();
+        self.set_surface(0.0);
+    }
+
+    /// The fine block (the coupling grid).
+    pub fn fine(&self) -> &UniformBlock<S> {
+        self.fine.block()
+    }
+
+    /// The coarse block (its nodes inside the fine block hold restricted values).
+    pub fn coarse(&self) -> &UniformBlock<S> {
+        &self.coarse
+    }
+
+    /// Coarse index of the fine block's node 0 along each axis.
+    pub fn fine_offset(&self) -> [usize; 3] {
+        self.c0
+    }
+
+    /// Index of coarse node `c` in the interface arrays, which cover the block's coarse
+    /// nodes and one more on each side (`c0 - 1 ..= c0 + k + 1` per axis).
+    fn cube_index(&self, c: [usize; 3]) -> usize {
+        cube_index(self.c0, self.k, c)
+    }
+
+    /// The interface state at the coarse nodes on the planes of the block's faces
+    /// (extended by one node beyond the block's edges, for the cubic interpolation):
+    /// the pre-collision populations that the coarse block's last step pulled there.
+    /// Before its first step, the pre-collision state of the smooth initial field
+    /// (equilibrium plus the first-order part with the coarse tau's, the gradient by
+    /// central differences).
+    fn interface(&self) -> Vec<Macro> {
+        let nc = self.coarse.dims();
+        let vel = self.coarse.velocity_field();
+        let at = |c: [usize; 3]| vel[(c[2] * nc[1] + c[1]) * nc[0] + c[0]];
+        let factors = [self.coarse.tau(), self.coarse.tau_odd()];
+        let mut out = vec![Macro::default(); self.now.len()];
+        let (c0, k) = (self.c0, self.k);
+        for cz in c0[2] - 1..=c0[2] + k[2] + 1 {
+            for cy in c0[1] - 1..=c0[1] + k[1] + 1 {
+                for cx in c0[0] - 1..=c0[0] + k[0] + 1 {
+                    let c = [cx, cy, cz];
+                    if !(0..3).any(|a| c[a] == c0[a] || c[a] == c0[a] + k[a]) {
+                        continue;
+                    }
+                    let pre = if self.coarse.steps() == 0 {
+                        let (rho, u) = self.coarse.moments(c[0], c[1], c[2]);
+                        let mut grad = [[0.0; 3]; 3];
+                        for (a, g) in grad.iter_mut().enumerate() {
+                            let (mut lo, mut hi) = (c, c);
+                            lo[a] -= 1;
+                            hi[a] += 1;
+                            let (ul, uh) = (at(lo), at(hi));
+                            for b in 0..3 {
+                                g[b] = 0.5 * (uh[b] - ul[b]);
+                            }
+                        }
+                        smooth_state(rho, u, &grad, factors)
+                    } else {
+                        self.coarse.pre_collision_site(c[0], c[1], c[2])
+                    };
+                    out[self.cube_index(c)] = Macro::from_populations(&pre);
+                }
+            }
+        }
+        out
+    }
+
+    /// Set the fine surface nodes from the interface state at the time fraction `theta`
+    /// (0: t, 1/2: t + 1/2) of the coarse step.
+    fn set_surface(&mut self, theta: f64) {
+        // the pre-collision non-equilibrium part scales as tau times the gradient in
+        // lattice units (half on the fine grid); after the fine collision it is
+        // (1 - 1/tau_f) of that: even part (tau_f - 1) / (2 tau_c), odd part the same
+        // with the odd relaxation times
+        let scale = {
+            let (f, c) = (self.fine.block(), &self.coarse);
+            [
+                (f.tau() - 1.0) / (2.0 * c.tau()),
+                (f.tau_odd() - 1.0) / (2.0 * c.tau_odd()),
+            ]
+        };
+        let (c0, k) = (self.c0, self.k);
+        let src: &[Macro] = if theta == 0.0 {
+            &self.now
+        } else {
+            self.blend.clear();
+            self.blend
+                .extend(self.now.iter().zip(&self.next).map(|(a, b)| {
+                    let mut m = Macro::default();
+                    m.add(a, 1.0 - theta);
+                    m.add(b, theta);
+                    m
+                }));
+            &self.blend
+        };
+        self.buf.resize(self.surface.len(), [0.0; Q]);
+        self.buf
+            .par_iter_mut()
+            .zip(self.surface.par_iter())
+            .with_min_len(64)
+            .for_each(|(out, p)| {
+                // coarse nodes along each axis: the coincident one (even fine index), or
+                // the four around the midpoint with cubic weights (odd)
+                let nb = [0, 1, 2].map(|a| {
+                    let h = c0[a] + p[a] / 2;
+                    if p[a] % 2 == 0 {
+                        (1, [(h, 1.0); 4])
+                    } else {
+                        (
+                            4,
+                            [
+                                (h - 1, -MID),
+                                (h, 0.5 + MID),
+                                (h + 1, 0.5 + MID),
+                                (h + 2, -MID),
+                            ],
+                        )
+                    }
+                });
+                let mut m = Macro::default();
+                for &(cz, wz) in &nb[2].1[..nb[2].0] {
+                    for &(cy, wy) in &nb[1].1[..nb[1].0] {
+                        for &(cx, wx) in &nb[0].1[..nb[0].0] {
+                            m.add(&src[cube_index(c0, k, [cx, cy, cz])], wx * wy * wz);
+                        }
+                    }
+                }
+                *out = std::array::from_fn(|i| {
+                    let j = OPP[i];
+                    let (even, odd) = (0.5 * (m.neq[i] + m.neq[j]), 0.5 * (m.neq[i] - m.neq[j]));
+                    equilibrium(i, m.rho, m.u) + scale[0] * even + scale[1] * odd
+                });
+            });
+        let block = self.fine.block_mut();
+        for (p, f) in self.surface.iter().zip(&self.buf) {
+            block.set_site(p[0], p[1], p[2], f);
+        }
+    }
+
+    /// Set every coarse node strictly inside the fine block from its coincident fine
+    /// node: the equilibrium of the fine node's density and velocity, plus the coarse
+    /// node's own non-equilibrium part (what its collision just left, relative to its
+    /// own equilibrium). The fine solution sets the conserved moments; the coarse
+    /// lattice keeps the non-equilibrium part that belongs to its own spacing, to every
+    /// order. (Rebuilding it instead from the fine velocity gradient, first order only,
+    /// loses the coarse lattice's O(Kn^2) part: in the Taylor-Green test the two blocks
+    /// then feed each other an error that grows linearly, 0.44 % of the amplitude after
+    /// 300 fine steps against 0.005 % this way.)
+    fn restrict(&mut self) {
+        let (c0, k) = (self.c0, self.k);
+        let fine = self.fine.block();
+        let coarse = &self.coarse;
+        let inner: Vec<[usize; 3]> = (1..k[2])
+            .flat_map(|dz| (1..k[1]).flat_map(move |dy| (1..k[0]).map(move |dx| [dx, dy, dz])))
+            .collect();
+        self.buf.resize(inner.len(), [0.0; Q]);
+        self.buf
+            .par_iter_mut()
+            .zip(inner.par_iter())
+            .with_min_len(64)
+            .for_each(|(out, d)| {
+                let p = d.map(|v| 2 * v);
+                let (rho, u) = fine.moments(p[0], p[1], p[2]);
+                let c = [0, 1, 2].map(|a| c0[a] + d[a]);
+                let old = coarse.site(c[0], c[1], c[2]);
+                let (rc, uc) = coarse.moments(c[0], c[1], c[2]);
+                *out = std::array::from_fn(|i| {
+                    equilibrium(i, rho, u) + (old[i] - equilibrium(i, rc, uc))
+                });
+            });
+        for (d, f) in inner.iter().zip(&self.buf) {
+            self.coarse
+                .set_site(c0[0] + d[0], c0[1] + d[1], c0[2] + d[2], f);
+        }
+    }
+
+    /// Volume (in fine cells) that coarse node `c` stands for: its cell of 2^3 fine
+    /// cells less the part that the fine block's inner nodes cover (the fine nodes
+    /// strictly inside the block, each one fine cell). The coarse nodes strictly inside
+    /// get 0, those on the interface 6 (face), 7.5 (edge) or 7.875 (corner).
+    fn coarse_weight(&self, c: [usize; 3]) -> f64 {
+        let mut covered = 1.0;
+        for a in 0..3 {
+            let (lo, hi) = (
+                2.0 * self.c0[a] as f64 + 0.5,
+                2.0 * (self.c0[a] + self.k[a]) as f64 - 0.5,
+            );
+            let x = 2.0 * c[a] as f64;
+            covered *= ((x + 1.0).min(hi) - (x - 1.0).max(lo)).max(0.0);
+        }
+        8.0 - covered
+    }
+
+    /// The largest deviation |u - u_ref| of the velocity from `reference` (positions and
+    /// time in fine lattice units, origin at the box centre), over the fine block's
+    /// inner nodes and over the coarse nodes outside the block (the outer faces left
+    /// out), at the current time.
+    pub fn deviation_from(&self, reference: &dyn FlowField) -> (f64, f64) {
+        let t = self.time();
+        let fine = self.fine();
+        let m = fine.dims();
+        let k = self.k;
+        let mut inside: f64 = 0.0;
+        for z in 1..m[2] - 1 {
+            for y in 1..m[1] - 1 {
+                for x in 1..m[0] - 1 {
+                    let r = DVec3::from_array([x, y, z].map(|v| v as f64))
+                        - DVec3::from_array(k.map(|v| v as f64));
+                    let u = DVec3::from_array(fine.moments(x, y, z).1);
+                    inside = inside.max((u - reference.velocity(r, t)).length());
+                }
+            }
+        }
+        let nc = self.coarse.dims();
+        let mut outside: f64 = 0.0;
+        for z in 1..nc[2] - 1 {
+            for y in 1..nc[1] - 1 {
+                for x in 1..nc[0] - 1 {
+                    if self.coarse_weight([x, y, z]) < 8.0 {
+                        continue;
+                    }
+                    let r = DVec3::from_array(
+                        [0, 1, 2].map(|a| 2.0 * [x, y, z][a] as f64 - (nc[a] - 1) as f64),
+                    );
+                    let u = DVec3::from_array(self.coarse.moments(x, y, z).1);
+                    outside = outside.max((u - reference.velocity(r, t)).length());
+                }
+            }
+        }
+        (inside, outside)
+    }
+
+    /// Total mass in fine-cell volumes: coarse nodes weighted by
+    /// [`TwoLevelSolver::coarse_weight`], plus the fine nodes strictly inside the block
+    /// (a partition of the box; summed in a fixed order).
+    pub fn mass(&self) -> f64 {
+        self.diagnostics().mass
+    }
+}
+
+impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
+    fn geometry(&self) -> GridGeometry {
+        self.fine.geometry()
+    }
+
+    fn time(&self) -> f64 {
+        self.fine.time()
+    }
+
+    fn dt(&self) -> f64 {
+        1.0
+    }
+
+    fn clear_forces(&mut self) {
+        self.fine.clear_forces();
+    }
+
+    fn stencils(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut Stencils) {
+        self.fine.stencils(kernel, points, out);
+    }
+
+    fn spread_stencils(&mut self, stencils: &Stencils, forces: &[DVec3]) {
+        self.fine.spread_stencils(stencils, forces);
+    }
+
+    fn interpolate_stencils(&self, stencils: &Stencils, out: &mut [DVec3]) {
+        self.fine.interpolate_stencils(stencils, out);
+    }
+
+    fn step(&mut self) -> Result<(), CoreError> {
+        // The fine surface is set right after each fine step, for the next one, so that
+        // between steps the fine block (its velocity field included) is complete.
+        if self.phase == 0 {
+            self.coarse.step();
+            self.next = self.interface();
+            self.fine.step()?;
+            self.set_surface(0.5);
+            self.phase = 1;
+        } else {
+            self.fine.step()?;
+            self.restrict();
+            // the interface state at t + 1 starts the next coarse step
+            std::mem::swap(&mut self.now, &mut self.next);
+            self.set_surface(0.0);
+            self.phase = 0;
+        }
+        Ok(())
+    }
+
+    fn diagnostics(&self) -> FluidDiagnostics {
+        let mut mass = 0.0;
+        let mut momentum = [0.0; 3];
+        let mut max_u2: f64 = 0.0;
+        let nc = self.coarse.dims();
+        for z in 0..nc[2] {
+            for y in 0..nc[1] {
+                for x in 0..nc[0] {
+                    let w = self.coarse_weight([x, y, z]);
+                    if w == 0.0 {
+                        continue;
+                    }
+                    let (rho, u) = self.coarse.moments(x, y, z);
+                    mass += w * rho;
+                    for a in 0..3 {
+                        momentum[a] += w * rho * u[a];
+                    }
+                    max_u2 = max_u2.max(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+                }
+            }
+        }
+        let fine = self.fine.block();
+        let m = fine.dims();
+        for z in 1..m[2] - 1 {
+            for y in 1..m[1] - 1 {
+                for x in 1..m[0] - 1 {
+                    let (rho, u) = fine.moments(x, y, z);
+                    mass += rho;
+                    for a in 0..3 {
+                        momentum[a] += rho * u[a];
+                    }
+                    max_u2 = max_u2.max(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+                }
+            }
+        }
+        FluidDiagnostics {
+            mass,
+            momentum,
+            max_mach: (max_u2 / CS2).sqrt(),
+        }
+    }
+
+    fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
+        out.write_all(b"CF2L")?;
+        out.write_all(S::NAME.as_bytes())?;
+        out.write_all(&[self.phase])?;
+        out.write_all(&(self.now.len() as u64).to_le_bytes())?;
+        for m in self.now.iter().chain(&self.next) {
+            for v in m.values() {
+                out.write_all(&v.to_bits().to_le_bytes())?;
+            }
+        }
+        self.coarse.checkpoint(out)?;
+        self.fine.checkpoint(out)
+    }
+
+    fn restore(&mut self, input: &mut dyn std::io::Read) -> std::io::Result<()> {
+        let bad = |m: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, m.to_string());
+        let mut tag = [0u8; 8];
+        input.read_exact(&mut tag)?;
+        if &tag[..4] != b"CF2L" || &tag[4..7] != S::NAME.as_bytes() || tag[7] > 1 {
+            return Err(bad(
+                "not a checkpoint of this two-level lattice and storage",
+            ));
+        }
+        let mut b8 = [0u8; 8];
+        input.read_exact(&mut b8)?;
+        if u64::from_le_bytes(b8) as usize != self.now.len() {
+            return Err(bad("the checkpoint is of a fine block of another size"));
+        }
+        let mut macros = Vec::with_capacity(2 * self.now.len());
+        for _ in 0..2 * self.now.len() {
+            let mut v = [0.0; Macro::VALUES];
+            for x in &mut v {
+                input.read_exact(&mut b8)?;
+                *x = f64::from_bits(u64::from_le_bytes(b8));
+            }
+            macros.push(Macro::from_values(&v));
+        }
+        // restore into a copy first, so that a failure leaves the solver as it was
+        let mut coarse = self.coarse.clone();
+        coarse.restore(input)?;
+        self.fine.restore(input)?;
+        self.coarse = coarse;
+        self.next = macros.split_off(self.now.len());
+        self.now = macros;
+        self.phase = tag[7];
+        Ok(())
+    }
+}
+
+/// Scenario spec of the two-level lattice.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TwoLevelLbmSpec {
+    /// `"trt"` (default) or `"bgk"`, on both blocks.
+    #[serde(default = "default_collision")]
+    pub collision: String,
+    /// TRT magic parameter Lambda, > 0; default 3/16 (the same on both blocks).
+    #[serde(default = "default_magic")]
+    pub magic: f64,
+    /// Population storage `"f64"` (default) or `"f32"`.
+    #[serde(default = "default_precision")]
+    pub precision: String,
+    /// Outer faces of the coarse block: `"zou_he"` (default) or `"periodic"`.
+    #[serde(default = "default_boundary")]
+    pub boundary: String,
+    /// Side of the fine block in R0 (default 4, the seed's), centred on the capsule.
+    #[serde(default = "default_fine_block")]
+    pub fine_block: f64,
+}
+
+fn default_collision() -> String {
+    "trt".into()
+}
+fn default_magic() -> f64 {
+    3.0 / 16.0
+}
+fn default_precision() -> String {
+    "f64".into()
+}
+fn default_boundary() -> String {
+    "zou_he".into()
+}
+fn default_fine_block() -> f64 {
+    4.0
+}
+
+impl TwoLevelLbmSpec {
+    /// The coarse nodes and the fine block's coarse spacings per axis that
+    /// [`FluidSpec::build`] uses on `grid`.
+    pub fn lattice(&self, grid: &GridSetup) -> Result<([usize; 3], [usize; 3]), CoreError> {
+        self.plan(grid).map(|(_, nc, k)| (nc, k))
+    }
+
+    /// The checked choices and the sizes: coarse nodes and fine-block spacings (coarse)
+    /// per axis.
+    fn plan(&self, grid: &GridSetup) -> Result<(Choices, [usize; 3], [usize; 3]), CoreError> {
+        let c = Choices::parse(
+            &self.collision,
+            self.magic,
+            &self.precision,
+            &self.boundary,
+            grid,
+        )?;
+        if !(self.fine_block.is_finite() && self.fine_block > 0.0) {
+            return Err(CoreError::bad(
+                "fine_block",
+                format!("must be > 0 (in R0; got {})", self.fine_block),
+            ));
+        }
+        // the box's n fine sites span n - 1 fine spacings: cover them with coarse ones
+        let nc = grid.dims.map(|n| (n.max(2) - 1).div_ceil(2) + 1);
+        let half = self.fine_block * grid.r0_cells / 2.0;
+        let mut k = [0; 3];
+        for a in 0..3 {
+            let mut ka = (half.round() as usize).max(2);
+            if (nc[a] - 1 - ka.min(nc[a] - 1)) % 2 != 0 {
+                ka += 1; // keep the block centred on a coarse node
+            }
+            if ka + 5 > nc[a] {
+                return Err(CoreError::bad(
+                    "fine_block",
+                    format!(
+                        "{} R0 ({} fine spacings) leaves no room in the box of {} coarse nodes (the block needs 2 coarse nodes to spare on each side); shrink fine_block or enlarge the box",
+                        self.fine_block,
+                        2 * ka,
+                        nc[a]
+                    ),
+                ));
+            }
+            k[a] = ka;
+        }
+        Ok((c, nc, k))
+    }
+}
+
+#[typetag::serde(name = "lbm_two_level")]
+impl FluidSpec for TwoLevelLbmSpec {
+    fn build(
+        &self,
+        _ctx: &BuildContext,
+        grid: &GridSetup,
+        flow: Box<dyn FlowField>,
+    ) -> Result<Box<dyn FluidSolver>, CoreError> {
+        let (c, nc, k) = self.plan(grid)?;
+        Ok(if c.single {
+            Box::new(TwoLevelSolver::<f32>::new(
+                nc,
+                k,
+                grid.tau,
+                c.collision,
+                c.boundary,
+                flow,
+            )?)
+        } else {
+            Box::new(TwoLevelSolver::<f64>::new(
+                nc,
+                k,
+                grid.tau,
+                c.collision,
+                c.boundary,
+                flow,
+            )?)
+        })
+    }
+
+    fn layout(&self, grid: &GridSetup) -> Result<FluidLayout, CoreError> {
+        let (c, nc, k) = self.plan(grid)?;
+        let m = k.map(|v| 2 * v + 1);
+        let sites = |d: [usize; 3]| d.iter().product::<usize>();
+        Ok(FluidLayout {
+            blocks: vec![
+                BlockLayout {
+                    name: "fine",
+                    dims: m,
+                    spacing: 1.0,
+                    rate: 1.0,
+                },
+                BlockLayout {
+                    name: "coarse",
+                    dims: nc,
+                    spacing: 2.0,
+                    rate: 0.5,
+                },
+            ],
+            coupling_dims: m,
+            coupling_key: "simulation.fluid.fine_block",
+            bytes: (sites(m) + sites(nc)) * c.bytes_per_site(),
+        })
+    }
+}
+
+capflow_core::inventory::submit! {
+    PluginDescriptor {
+        family: Family::Fluid,
+        tag: "lbm_two_level",
+        summary: "D3Q19 lattice Boltzmann, the seed's two-level grid: a fine block around the capsule in a coarse block (ratio 2)",
+        docs: "D3Q19 lattice Boltzmann on two blocks (seed section 2.2.2): a fine block centred on the\n\
+               capsule inside a coarse block (dx_c = 2 dx_f, dt_c = 2 dt_f, tau_f = 1/2 + 2 (tau_c - 1/2))\n\
+               that fills the box; vertex-based interface (Dupuis-Chopard), the state crossing as\n\
+               density, velocity and stress (rescaled to each grid's tau), linear in space and time.\n\
+               Parameters:\n\
+               \x20 fine_block side of the fine block in R0, default 4 (the seed's); the box is the\n\
+               \x20            scenario's `box`; the resolution r0_cells is the fine block's\n\
+               \x20 collision  \"trt\" (default) or \"bgk\"\n\
+               \x20 magic      TRT Lambda, > 0, default 3/16\n\
+               \x20 precision  \"f64\" (default) or \"f32\"\n\
+               \x20 boundary   outer faces: \"zou_he\" (default) or \"periodic\"",
+        example: "{ type = \"lbm_two_level\", fine_block = 4.0, collision = \"trt\", precision = \"f64\" }",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    pub(super) use super::*;
+    use capflow_core::FlowSpec;
+    use std::f64::consts::PI;
+
+    fn planar(xi: f64, s: f64) -> Box<dyn FlowField> {
+        capflow_flows::PlanarFlowSpec { xi }
+            .build(&BuildContext {
+                strain_rate: s,
+                modulus: 1.0,
+            })
+            .unwrap()
+    }
+
+    /// Largest deviation from the imposed flow over the fine block's inner nodes, and
+    /// over the coarse nodes outside the block (not on the outer faces), relative to the
+    /// peak imposed speed in the box.
+    pub(super) fn deviation(s: &TwoLevelSolver<f64>, exact: &dyn FlowField) -> (f64, f64) {
+        let fine = s.fine();
+        let m = fine.dims();
+        let k = s.k;
+        let mut fine_dev: f64 = 0.0;
+        for z in 1..m[2] - 1 {
+            for y in 1..m[1] - 1 {
+                for x in 1..m[0] - 1 {
+                    let r = DVec3::new(
+                        x as f64 - k[0] as f64,
+                        y as f64 - k[1] as f64,
+                        z as f64 - k[2] as f64,
+                    );
+                    let u = DVec3::from_array(fine.moments(x, y, z).1);
+                    fine_dev = fine_dev.max((u - exact.velocity(r, 0.0)).length());
+                }
+            }
+        }
+        let nc = s.coarse().dims();
+        let (mut coarse_dev, mut peak): (f64, f64) = (0.0, 0.0);
+        for z in 1..nc[2] - 1 {
+            for y in 1..nc[1] - 1 {
+                for x in 1..nc[0] - 1 {
+                    let r =
+                        DVec3::from_array([x, y, z].map(|c| 2.0 * c as f64 - (nc[0] - 1) as f64));
+                    let want = exact.velocity(r, 0.0);
+                    peak = peak.max(want.length());
+                    if s.coarse_weight([x, y, z]) < 8.0 {
+                        continue;
+                    }
+                    let u = DVec3::from_array(s.coarse().moments(x, y, z).1);
+                    coarse_dev = coarse_dev.max((u - want).length());
+                }
+            }
+        }
+        (fine_dev / peak, coarse_dev / peak)
+    }
+
+    /// The same on a uniform block of the same box whose spacing is `h` fine spacings:
+    /// the largest deviation over its inner nodes in the region of the fine block (within
+    /// `k` fine spacings of the centre) and outside it (beyond `k + 2`), relative to the
+    /// same peak.
+    fn uniform_deviation(
+        b: &UniformBlock<f64>,
+        h: f64,
+        k: usize,
+        exact: &dyn FlowField,
+    ) -> (f64, f64) {
+        let n = b.dims()[0];
+        let c = (n - 1) as f64 / 2.0;
+        let (mut inside, mut outside, mut peak): (f64, f64, f64) = (0.0, 0.0, 0.0);
+        for z in 1..n - 1 {
+            for y in 1..n - 1 {
+                for x in 1..n - 1 {
+                    let r = DVec3::from_array([x, y, z].map(|p| h * (p as f64 - c)));
+                    let want = exact.velocity(r, 0.0);
+                    peak = peak.max(want.length());
+                    let dev = (DVec3::from_array(b.moments(x, y, z).1) - want).length();
+                    let d = r.abs().max_element();
+                    if d < k as f64 {
+                        inside = inside.max(dev);
+                    } else if d > k as f64 + 2.0 {
+                        outside = outside.max(dev);
+                    }
+                }
+            }
+        }
+        (inside / peak, outside / peak)
+    }
+
+    /// An imposed planar flow (Eq. 3) with Zou-He faces on the coarse block passes the
+    /// interface: after 400 fine steps its largest deviation from the analytic field, in
+    /// the fine block and in the coarse block, is no larger than the largest deviation of
+    /// the uniform solver on the same box at the coarse spacing (17^3 nodes; the
+    /// two-level lattice adds a 17^3 fine block in the middle), for Xi = 1, 4 and 8.
+    ///
+    /// Both are O(u^2) errors (they fall 4-fold when the rate halves): the uniform
+    /// solver's come from the Zou-He edges and corners, the interface's from the
+    /// lattice's cubic (non-Galilean-invariant) error term, which scales with tau
+    /// rather than tau - 1/2 and so differs between the grids. They are of the same size
+    /// (about 1e-3 of the peak speed at peak Mach 0.11, the largest at the box corners in
+    /// both, where the interface changes it by less than 1 %); the uniform *fine* lattice (33^3)
+    /// is printed for reference.
+    #[test]
+    fn imposed_flow_passes_the_interface() {
+        let trt = Collision::Trt { magic: 0.1875 };
+        for (xi, s) in [(1.0, 0.002), (4.0, 0.0008), (8.0, 0.0004)] {
+            let mut two = TwoLevelSolver::<f64>::new(
+                [17; 3],
+                [8; 3],
+                0.8,
+                trt,
+                AxisBoundary::Velocity,
+                planar(xi, s),
+            )
+            .unwrap();
+            let uniform = |n: usize, tau: f64, h: f64| {
+                let c = (n - 1) as f64 / 2.0;
+                let flow = Box::new(Scaled {
+                    flow: Arc::from(planar(xi, s)),
+                    scale: h,
+                });
+                let mut b = UniformBlock::<f64>::new([n; 3], tau, trt)
+                    .with_boundaries([AxisBoundary::Velocity; 3])
+                    .with_imposed_flow(flow, [c; 3]);
+                b.initialise_to_imposed_flow();
+                b
+            };
+            let mut coarse = uniform(17, two.coarse().tau(), 2.0);
+            let mut fine = uniform(33, 0.8, 1.0);
+            for step in 0..400 {
+                two.step().unwrap();
+                fine.step();
+                if step % 2 == 0 {
+                    coarse.step();
+                }
+            }
+            let exact = planar(xi, s);
+            let (f, c) = deviation(&two, &*exact);
+            let (ci, co) = uniform_deviation(&coarse, 2.0, 8, &*exact);
+            let (fi, fo) = uniform_deviation(&fine, 1.0, 8, &*exact);
+            eprintln!("Xi = {xi}: two-level {f:.3e} (fine block) {c:.3e} (coarse); uniform coarse {ci:.3e} / {co:.3e}; uniform fine {fi:.3e} / {fo:.3e}");
+            // the largest deviation is at the same Zou-He corner in both: allow the
+            // interface to move it by 1 %
+            let bound = 1.01 * ci.max(co);
+            assert!(
+                f.max(c) <= bound,
+                "Xi = {xi}: two-level {f:.3e} / {c:.3e} vs uniform {bound:.3e}"
+            );
+        }
+    }
+
+    /// The Taylor-Green vortex u = U (-cos kx sin ky, sin kx cos ky, 0) with its pressure,
+    /// at position `r` (fine lattice units) and fine time `t`, decaying at 2 nu k^2.
+    pub(super) struct TaylorGreen {
+        pub(super) u0: f64,
+        pub(super) k: f64,
+        pub(super) nu: f64,
+    }
+
+    impl TaylorGreen {
+        pub(super) fn amplitude(&self, t: f64) -> f64 {
+            self.u0 * (-2.0 * self.nu * self.k * self.k * t).exp()
+        }
+        pub(super) fn state(&self, r: DVec3) -> (f64, [f64; 3], [[f64; 3]; 3]) {
+            let (u0, k) = (self.u0, self.k);
+            let (sx, cx, sy, cy) = (
+                (k * r.x).sin(),
+                (k * r.x).cos(),
+                (k * r.y).sin(),
+                (k * r.y).cos(),
+            );
+            let p = -0.25 * u0 * u0 * ((2.0 * k * r.x).cos() + (2.0 * k * r.y).cos());
+            let g = u0 * k;
+            (
+                1.0 + p / CS2,
+                [-u0 * cx * sy, u0 * sx * cy, 0.0],
+                [
+                    [g * sx * sy, g * cx * cy, 0.0],
+                    [-g * cx * cy, -g * sx * sy, 0.0],
+                    [0.0; 3],
+                ],
+            )
+        }
+        pub(super) fn velocity(&self, r: DVec3, t: f64) -> DVec3 {
+            let a = self.amplitude(t) / self.u0;
+            DVec3::from_array(self.state(r).1) * a
+        }
+    }
+
+    /// RMS deviation from `tg` at time `t` over `points` (position, velocity), relative
+    /// to the amplitude then.
+    pub(super) fn rms(
+        points: impl Iterator<Item = (DVec3, [f64; 3])>,
+        tg: &TaylorGreen,
+        t: f64,
+    ) -> f64 {
+        let (mut sum, mut count) = (0.0, 0.0);
+        for (r, u) in points {
+            sum += (DVec3::from_array(u) - tg.velocity(r, t)).length_squared();
+            count += 1.0;
+        }
+        (sum / count).sqrt() / tg.amplitude(t)
+    }
+
+    pub(super) fn periodic_two_level<S: Storage>(
+        tau_f: f64,
+        collision: Collision,
+        tg: &TaylorGreen,
+    ) -> TwoLevelSolver<S> {
+        let mut two = TwoLevelSolver::<S>::new(
+            [24; 3],
+            [11; 3],
+            tau_f,
+            collision,
+            AxisBoundary::Periodic,
+            planar(1.0, 1e-9), // replaced by the vortex; periodic faces ignore it
+        )
+        .unwrap();
+        two.initialise(|r| tg.state(r));
+        two
+    }
+
+    /// A Taylor-Green vortex (period 48 fine spacings, U = 0.02) in a periodic box of
+    /// 24^3 coarse nodes with a 23^3 fine block in the middle, against the uniform
+    /// coarse (24^3) and fine (48^3) lattices after 300 fine steps (a third of an
+    /// e-folding). TRT 3/16: in the fine block's region the two-level error lies
+    /// between the two and closer to the fine one (measured: 2.39e-3, 1.21e-3, 1.73e-4
+    /// of the amplitude); with f32 storage it is that of f64 to 1 %. BGK: both uniform
+    /// lattices have the same error (3.03e-4, 2.93e-4), the two-level one is within
+    /// 25 % of it (3.67e-4). Over 1000 fine steps the total mass drifts by less than
+    /// 1e-6 of itself (measured 2.5e-7: the vertex scheme exchanges values, not fluxes,
+    /// so it does not conserve mass to round-off; see the module docs).
+    #[test]
+    fn taylor_green_across_the_interface() {
+        let tau_f = 0.8;
+        let tg = TaylorGreen {
+            u0: 0.02,
+            k: 2.0 * PI / 48.0,
+            nu: (tau_f - 0.5) / 3.0,
+        };
+        let steps = 300;
+        let t = steps as f64;
+        let inside = |r: DVec3| r.abs().max_element() < 11.0;
+        let sites = |n: usize, h: f64| {
+            (0..n * n * n)
+                .map(move |s| [s % n, (s / n) % n, s / (n * n)])
+                .map(move |p| (p, DVec3::from_array(p.map(|c| h * c as f64 - 23.0))))
+        };
+        fn block_error<S: Storage>(two: &TwoLevelSolver<S>, tg: &TaylorGreen, t: f64) -> f64 {
+            let n = 23;
+            rms(
+                (0..n * n * n)
+                    .map(|s| [s % n, (s / n) % n, s / (n * n)])
+                    .filter(|p| p.iter().all(|&c| c > 0 && c < n - 1))
+                    .map(|p| {
+                        let r = DVec3::from_array(p.map(|c| c as f64 - 11.0));
+                        (r, two.fine().moments(p[0], p[1], p[2]).1)
+                    }),
+                tg,
+                t,
+            )
+        }
+        for collision in [Collision::Trt { magic: 0.1875 }, Collision::Bgk] {
+            let mut two = periodic_two_level::<f64>(tau_f, collision, &tg);
+            let uniform = |n: usize, tau: f64, h: f64| {
+                let mut b = UniformBlock::<f64>::new([n; 3], tau, collision);
+                b.initialise(|p| {
+                    let r = DVec3::from_array(p.map(|c| h * c as f64 - 23.0));
+                    let (rho, u, g) = tg.state(r);
+                    (rho, u, g.map(|row| row.map(|v| h * v)))
+                });
+                b
+            };
+            let mut coarse = uniform(24, two.coarse().tau(), 2.0);
+            let mut fine = uniform(48, tau_f, 1.0);
+            let mass0 = two.mass();
+            for step in 0..steps {
+                two.step().unwrap();
+                fine.step();
+                if step % 2 == 0 {
+                    coarse.step();
+                }
+            }
+            let e_coarse = rms(
+                sites(24, 2.0)
+                    .filter(|(_, r)| inside(*r))
+                    .map(|(p, r)| (r, coarse.moments(p[0], p[1], p[2]).1)),
+                &tg,
+                t,
+            );
+            let e_fine = rms(
+                sites(48, 1.0)
+                    .filter(|(_, r)| inside(*r))
+                    .map(|(p, r)| (r, fine.moments(p[0], p[1], p[2]).1)),
+                &tg,
+                t,
+            );
+            let e_two = block_error(&two, &tg, t);
+            eprintln!("{collision:?}: Taylor-Green rms error in the block: coarse {e_coarse:.3e}, two-level {e_two:.3e}, fine {e_fine:.3e}");
+            if matches!(collision, Collision::Bgk) {
+                // BGK's error here does not depend on the spacing (coarse and fine
+                // within 4 %: not a truncation error), so there is no "between": the
+                // interface may add a quarter of it
+                assert!(
+                    (e_coarse - e_fine).abs() < 0.05 * e_coarse,
+                    "BGK: coarse {e_coarse:.3e} and fine {e_fine:.3e} differ"
+                );
+                assert!(
+                    e_two < 1.25 * e_coarse,
+                    "BGK: two-level {e_two:.3e} against {e_coarse:.3e}"
+                );
+                continue;
+            }
+            assert!(
+                e_fine < e_two && e_two < e_coarse,
+                "{collision:?}: two-level {e_two:.3e} not between fine {e_fine:.3e} and coarse {e_coarse:.3e}"
+            );
+            assert!(
+                e_two - e_fine < e_coarse - e_two,
+                "{collision:?}: two-level {e_two:.3e} closer to coarse {e_coarse:.3e} than to fine {e_fine:.3e}"
+            );
+            {
+                let mut single = periodic_two_level::<f32>(tau_f, collision, &tg);
+                for _ in 0..steps {
+                    single.step().unwrap();
+                }
+                let e32 = block_error(&single, &tg, t);
+                eprintln!("f32: {e32:.4e} against f64 {e_two:.4e}");
+                assert!(
+                    (e32 - e_two).abs() < 0.01 * e_two,
+                    "f32 {e32:.4e} vs f64 {e_two:.4e}"
+                );
+                for _ in steps..1000 {
+                    two.step().unwrap();
+                }
+                let drift = (two.mass() - mass0) / mass0;
+                eprintln!("mass drift over 1000 fine steps: {drift:.3e}");
+                assert!(drift.abs() < 1e-6, "mass drift {drift:.3e}");
+            }
+        }
+    }
+
+    /// 10^4 fine steps of an imposed shear (Xi = 4) in 13^3 coarse nodes with a 9^3 fine
+    /// block, at tau_c = 0.55 (tau_f = 0.6, the lowest the issue asks for) and at the
+    /// default tau_f = 1: the deviation from the analytic field settles (its value at
+    /// 10^4 steps is within 2 % of that at 2000) and stays of the uniform solver's size
+    /// (below 1e-2 of the peak speed), so no interface mode grows.
+    #[test]
+    fn long_run_is_steady_and_stable() {
+        for tau_f in [0.6, 1.0] {
+            let s = 0.0008;
+            let mut two = TwoLevelSolver::<f64>::new(
+                [13; 3],
+                [4; 3],
+                tau_f,
+                Collision::Trt { magic: 0.1875 },
+                AxisBoundary::Velocity,
+                planar(4.0, s),
+            )
+            .unwrap();
+            let exact = planar(4.0, s);
+            let mut at = Vec::new();
+            for step in 1..=10_000 {
+                two.step().unwrap();
+                if step == 2000 || step == 10_000 {
+                    let (f, c) = deviation(&two, &*exact);
+                    assert!(f.is_finite() && c.is_finite(), "tau_f = {tau_f}: blew up");
+                    at.push(f.max(c));
+                }
+            }
+            eprintln!(
+                "tau_f = {tau_f}: deviation {:.4e} at 2000, {:.4e} at 10^4 steps",
+                at[0], at[1]
+            );
+            assert!(at[1] < 1e-2, "tau_f = {tau_f}: deviation {:.3e}", at[1]);
+            assert!(
+                (at[1] / at[0] - 1.0).abs() < 0.02,
+                "tau_f = {tau_f}: deviation went from {:.4e} to {:.4e}",
+                at[0],
+                at[1]
+            );
+        }
+    }
+
+    /// A checkpoint taken between the two fine steps of a coarse step restores every
+    /// bit: the continued runs agree exactly; and the result does not depend on the
+    /// thread count.
+    #[test]
+    fn checkpoint_mid_step_and_threads() {
+        let make = || {
+            TwoLevelSolver::<f32>::new(
+                [13; 3],
+                [4; 3],
+                0.9,
+                Collision::Bgk,
+                AxisBoundary::Velocity,
+                planar(2.0, 0.001),
+            )
+            .unwrap()
+        };
+        let mut a = make();
+        for _ in 0..7 {
+            a.step().unwrap();
+        }
+        let mut saved = Vec::new();
+        a.checkpoint(&mut saved).unwrap();
+        let mut b = make();
+        b.restore(&mut saved.as_slice()).unwrap();
+        assert!(b.restore(&mut &saved[..saved.len() / 2]).is_err());
+        for _ in 0..5 {
+            a.step().unwrap();
+            b.step().unwrap();
+        }
+        let (mut x, mut y) = (Vec::new(), Vec::new());
+        a.checkpoint(&mut x).unwrap();
+        b.checkpoint(&mut y).unwrap();
+        assert!(x == y, "restored run differs");
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut s = make();
+            pool.install(|| (0..12).for_each(|_| s.step().unwrap()));
+            let mut out = Vec::new();
+            s.checkpoint(&mut out).unwrap();
+            out
+        };
+        assert!(run(1) == run(3), "thread count changes the result");
+    }
+
+    /// The spec plans the seed's lattice: box 10 R0 and fine block 4 R0 at R0 = 8 fine
+    /// cells is 41^3 coarse nodes and a 33^3 fine block; a block that leaves no room is
+    /// refused with the key named.
+    #[test]
+    fn spec_layout() {
+        let spec = TwoLevelLbmSpec {
+            collision: default_collision(),
+            magic: default_magic(),
+            precision: default_precision(),
+            boundary: default_boundary(),
+            fine_block: default_fine_block(),
+        };
+        let grid = GridSetup {
+            dims: [80; 3],
+            tau: 1.0,
+            r0_cells: 8.0,
+        };
+        let l = spec.layout(&grid).unwrap();
+        assert_eq!(l.coupling_dims, [33; 3]);
+        assert_eq!(l.blocks[1].dims, [41; 3]);
+        assert!((l.updates_per_step() - (33f64.powi(3) + 0.5 * 41f64.powi(3))).abs() < 1e-9);
+        let big = TwoLevelLbmSpec {
+            fine_block: 9.5,
+            ..spec
+        };
+        let e = big.layout(&grid).unwrap_err().to_string();
+        assert!(e.contains("fine_block"), "{e}");
+    }
+}
