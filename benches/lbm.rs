@@ -68,6 +68,7 @@ fn two_level(c: &mut Criterion) {
                 precision: "f64".into(),
                 boundary: "zou_he".into(),
                 fine_block: 4.0,
+                mass_correction: true,
             }),
         ),
     ];

@@ -303,6 +303,7 @@ pub fn two_level(o: &TwoLevelBench) -> Result<String, CommandError> {
         precision: "f64".into(),
         boundary: "zou_he".into(),
         fine_block: o.fine_block,
+        mass_correction: true,
     };
     let (nc, k) = spec.lattice(&grid).map_err(bad)?;
     let trt = Collision::Trt { magic: 3.0 / 16.0 };

@@ -284,6 +284,12 @@ impl<S: Storage> UniformBlock<S> {
         }
     }
 
+    /// Population `i` (post-collision) of site (x, y, z).
+    #[inline]
+    pub fn population(&self, i: usize, x: usize, y: usize, z: usize) -> f64 {
+        self.f[self.index(i, x, y, z)].load(W[i])
+    }
+
     /// The 19 (post-collision) populations of site (x, y, z).
     pub fn site(&self, x: usize, y: usize, z: usize) -> [f64; Q] {
         std::array::from_fn(|i| self.f[self.index(i, x, y, z)].load(W[i]))
@@ -295,10 +301,15 @@ impl<S: Storage> UniformBlock<S> {
     /// the next step). Zero before the first step.
     pub fn pre_collision_site(&self, x: usize, y: usize, z: usize) -> [f64; Q] {
         let n = self.n;
+        let p = [x, y, z];
         std::array::from_fn(|i| {
-            let p = [x, y, z];
-            let s =
-                [0, 1, 2].map(|a| (p[a] as i64 - E[i][a] as i64).rem_euclid(n[a] as i64) as usize);
+            let s = [0, 1, 2].map(|a| match E[i][a] {
+                1 if p[a] == 0 => n[a] - 1,
+                1 => p[a] - 1,
+                -1 if p[a] + 1 == n[a] => 0,
+                -1 => p[a] + 1,
+                _ => p[a],
+            });
             self.g[self.index(i, s[0], s[1], s[2])].load(W[i])
         })
     }

@@ -49,10 +49,18 @@
 //! higher-order non-equilibrium terms (a capsule's D_xy 0.26 % off the uniform lattice's
 //! against 0.004 %, and twice the uniform error for BGK at tau_f = 3/2).
 //!
-//! This variant conserves mass and momentum to the order of the interpolation, not to
-//! round-off: the nodal schemes exchange values, not fluxes (volumetric schemes, Rohde et
-//! al. 2006, conserve exactly but reconstruct only to first order at the interface). The
-//! drift is measured in the tests and reported in docs/lbm.md.
+//! Mass: the vertex exchange moves values, not fluxes, so by itself it conserves mass
+//! only to the order of the interpolation (measured: 2.5e-7 of the mass per 1000 fine
+//! steps in the Taylor-Green test). The solver books every transfer that changes the
+//! total (the fine inner nodes' exchange with the surface, and the coarse streaming
+//! between nodes of different volume, see [`TwoLevelSolver::mass`]) and at the end of
+//! each coarse step gives the sum back over the block's coarse surface nodes, as the
+//! same density change on each (rest populations only). Mass then holds to round-off;
+//! the correction is a global one at the interface, not a conservative flux exchange
+//! (a local, per-node give-back was tried and is wrong: the booked terms cancel only in
+//! total, and their local sums are O(rho u) — it put a 1.6e-2 error into the imposed
+//! flow). Momentum is conserved to the order of the interpolation.
+//!
 
 use crate::block::{smooth_state, AxisBoundary, Collision, Storage, UniformBlock};
 use crate::d3q19::{equilibrium, CS2, E, OPP, Q};
@@ -139,6 +147,16 @@ impl Macro {
     }
 }
 
+/// The sum of `term` over `items`, in chunks of fixed size summed in parallel and then in
+/// order: the same bits for any thread count.
+fn chunked_sum<T: Sync>(items: &[T], term: impl Fn(&T) -> f64 + Sync) -> f64 {
+    let parts: Vec<f64> = items
+        .par_chunks(4096)
+        .map(|c| c.iter().map(&term).sum())
+        .collect();
+    parts.iter().sum()
+}
+
 /// 1/16: the cubic (four-point) interpolation at a midpoint has weights
 /// (-1, 9, 9, -1) / 16.
 const MID: f64 = 1.0 / 16.0;
@@ -172,6 +190,20 @@ pub struct TwoLevelSolver<S: Storage> {
     blend: Vec<Macro>,
     /// Fine steps since the last coarse step (0 or 1).
     phase: u8,
+    /// The weighted-mass change of the current coarse step so far: what the correction
+    /// at the end of the coarse step gives back.
+    defect: f64,
+    /// The coarse links whose streaming changes the weighted mass: (site, population,
+    /// weight difference w(site + e_i) - w(site)).
+    coarse_links: Vec<([usize; 3], usize, f64)>,
+    /// The fine links across the block's surface: (surface node, population i pointing
+    /// inward, the inner node it enters).
+    fine_links: Vec<([usize; 3], usize, [usize; 3])>,
+    /// The block's coarse surface nodes, and the volume (fine cells) they stand for.
+    coarse_surface: Vec<[usize; 3]>,
+    surface_volume: f64,
+    /// Whether the mass defect is corrected (the default).
+    reflux: bool,
 }
 
 impl<S: Storage> TwoLevelSolver<S> {
@@ -247,7 +279,14 @@ impl<S: Storage> TwoLevelSolver<S> {
             blend: Vec::with_capacity(cube),
             surface,
             phase: 0,
+            defect: 0.0,
+            reflux: true,
+            coarse_links: Vec::new(),
+            fine_links: Vec::new(),
+            coarse_surface: Vec::new(),
+            surface_volume: 0.0,
         };
+        s.links();
         s.now = s.interface();
         s.set_surface(0.0);
         Ok(s)
@@ -273,6 +312,15 @@ impl<S: Storage> TwoLevelSolver<S> {
         self.set_surface(0.0);
     }
 
+    /// Switch the mass correction at the interface on (the default) or off: at the end
+    /// of each coarse step the mass that the exchange made or lost (every transfer
+    /// between the blocks and between coarse nodes of different volume, booked as it
+    /// happens) is given back over the block's coarse surface nodes.
+    pub fn set_mass_correction(&mut self, on: bool) {
+        self.reflux = on;
+        self.defect = 0.0;
+    }
+
     /// The fine block (the coupling grid).
     pub fn fine(&self) -> &UniformBlock<S> {
         self.fine.block()
@@ -288,12 +336,6 @@ impl<S: Storage> TwoLevelSolver<S> {
         self.c0
     }
 
-    /// Index of coarse node `c` in the interface arrays, which cover the block's coarse
-    /// nodes and one more on each side (`c0 - 1 ..= c0 + k + 1` per axis).
-    fn cube_index(&self, c: [usize; 3]) -> usize {
-        cube_index(self.c0, self.k, c)
-    }
-
     /// The interface state at the coarse nodes on the planes of the block's faces
     /// (extended by one node beyond the block's edges, for the cubic interpolation):
     /// the pre-collision populations that the coarse block's last step pulled there.
@@ -305,36 +347,45 @@ impl<S: Storage> TwoLevelSolver<S> {
         let vel = self.coarse.velocity_field();
         let at = |c: [usize; 3]| vel[(c[2] * nc[1] + c[1]) * nc[0] + c[0]];
         let factors = [self.coarse.tau(), self.coarse.tau_odd()];
-        let mut out = vec![Macro::default(); self.now.len()];
         let (c0, k) = (self.c0, self.k);
-        for cz in c0[2] - 1..=c0[2] + k[2] + 1 {
-            for cy in c0[1] - 1..=c0[1] + k[1] + 1 {
-                for cx in c0[0] - 1..=c0[0] + k[0] + 1 {
-                    let c = [cx, cy, cz];
-                    if !(0..3).any(|a| c[a] == c0[a] || c[a] == c0[a] + k[a]) {
-                        continue;
+        let one = |c: [usize; 3]| {
+            let pre = if self.coarse.steps() == 0 {
+                let (rho, u) = self.coarse.moments(c[0], c[1], c[2]);
+                let mut grad = [[0.0; 3]; 3];
+                for (a, g) in grad.iter_mut().enumerate() {
+                    let (mut lo, mut hi) = (c, c);
+                    lo[a] -= 1;
+                    hi[a] += 1;
+                    let (ul, uh) = (at(lo), at(hi));
+                    for b in 0..3 {
+                        g[b] = 0.5 * (uh[b] - ul[b]);
                     }
-                    let pre = if self.coarse.steps() == 0 {
-                        let (rho, u) = self.coarse.moments(c[0], c[1], c[2]);
-                        let mut grad = [[0.0; 3]; 3];
-                        for (a, g) in grad.iter_mut().enumerate() {
-                            let (mut lo, mut hi) = (c, c);
-                            lo[a] -= 1;
-                            hi[a] += 1;
-                            let (ul, uh) = (at(lo), at(hi));
-                            for b in 0..3 {
-                                g[b] = 0.5 * (uh[b] - ul[b]);
-                            }
-                        }
-                        smooth_state(rho, u, &grad, factors)
-                    } else {
-                        self.coarse.pre_collision_site(c[0], c[1], c[2])
-                    };
-                    out[self.cube_index(c)] = Macro::from_populations(&pre);
                 }
-            }
-        }
-        out
+                smooth_state(rho, u, &grad, factors)
+            } else {
+                self.coarse.pre_collision_site(c[0], c[1], c[2])
+            };
+            Macro::from_populations(&pre)
+        };
+        // every node of the cube around the block; those off the face planes stay unset
+        let side = k.map(|v| v + 3);
+        (0..side[0] * side[1] * side[2])
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|j| {
+                let d = [
+                    j % side[0],
+                    (j / side[0]) % side[1],
+                    j / (side[0] * side[1]),
+                ];
+                let c = [0, 1, 2].map(|a| c0[a] + d[a] - 1);
+                if (0..3).any(|a| c[a] == c0[a] || c[a] == c0[a] + k[a]) {
+                    one(c)
+                } else {
+                    Macro::default()
+                }
+            })
+            .collect()
     }
 
     /// Set the fine surface nodes from the interface state at the time fraction `theta`
@@ -463,6 +514,101 @@ impl<S: Storage> TwoLevelSolver<S> {
         8.0 - covered
     }
 
+    /// Whether coarse node `c` is on the block's surface (0 < weight < 8).
+    fn on_surface(&self, c: [usize; 3]) -> bool {
+        let inside = (0..3).all(|a| (self.c0[a]..=self.c0[a] + self.k[a]).contains(&c[a]));
+        inside && (0..3).any(|a| c[a] == self.c0[a] || c[a] == self.c0[a] + self.k[a])
+    }
+
+    /// The links that change the total mass, found once: coarse pairs (y, y + e_i)
+    /// with different weights (next to the block's surface), and fine pairs between a
+    /// surface node and an inner node.
+    fn links(&mut self) {
+        let (c0, k) = (self.c0, self.k);
+        let lo = c0.map(|v| v - 1);
+        let hi = [0, 1, 2].map(|a| c0[a] + k[a] + 1);
+        let mut coarse = Vec::new();
+        for yz in lo[2]..=hi[2] {
+            for yy in lo[1]..=hi[1] {
+                for yx in lo[0]..=hi[0] {
+                    let y = [yx, yy, yz];
+                    let wy = self.coarse_weight(y);
+                    for i in 1..Q {
+                        let z = [0, 1, 2].map(|a| (y[a] as i64 + E[i][a] as i64) as usize);
+                        if (0..3).any(|a| z[a] < lo[a] || z[a] > hi[a]) {
+                            continue; // both outside the block's cells: weight 8 and 8
+                        }
+                        let dw = self.coarse_weight(z) - wy;
+                        if dw != 0.0 {
+                            coarse.push((y, i, dw));
+                        }
+                    }
+                }
+            }
+        }
+        let m = self.fine.block().dims();
+        let inner = |p: [i64; 3]| (0..3).all(|a| p[a] > 0 && p[a] < m[a] as i64 - 1);
+        let mut fine = Vec::new();
+        for s in &self.surface {
+            for i in 1..Q {
+                let n = [0, 1, 2].map(|a| s[a] as i64 + E[i][a] as i64);
+                if inner(n) {
+                    fine.push((*s, i, n.map(|v| v as usize)));
+                }
+            }
+        }
+        self.coarse_links = coarse;
+        self.fine_links = fine;
+        self.coarse_surface.clear();
+        for cz in c0[2]..=c0[2] + k[2] {
+            for cy in c0[1]..=c0[1] + k[1] {
+                for cx in c0[0]..=c0[0] + k[0] {
+                    if self.on_surface([cx, cy, cz]) {
+                        self.coarse_surface.push([cx, cy, cz]);
+                    }
+                }
+            }
+        }
+        self.surface_volume = self
+            .coarse_surface
+            .iter()
+            .map(|&c| self.coarse_weight(c))
+            .sum();
+    }
+
+    /// Add to `defect` the weighted-mass change that the coarse step from the stored
+    /// state will make: streaming moves f_i(y) to y + e_i, which changes the weighted
+    /// sum by (w(y + e_i) - w(y)) f_i(y) wherever the weights differ.
+    fn coarse_defect(&mut self) {
+        let c = &self.coarse;
+        self.defect += chunked_sum(&self.coarse_links, |&(y, i, dw)| {
+            dw * c.population(i, y[0], y[1], y[2])
+        });
+    }
+
+    /// Add to `defect` the change of the fine inner nodes' mass that the fine step from
+    /// the stored state will make: what they pull from the surface less what they send
+    /// onto it.
+    fn fine_defect(&mut self) {
+        let f = self.fine.block();
+        self.defect += chunked_sum(&self.fine_links, |&(s, i, n)| {
+            // f_i(s) enters the inner node n, which sends f_opp(n) back onto s
+            f.population(i, s[0], s[1], s[2]) - f.population(OPP[i], n[0], n[1], n[2])
+        });
+    }
+
+    /// Give back the coarse step's mass defect: the total, spread over the block's
+    /// coarse surface nodes in proportion to the volume each stands for, comes off their
+    /// rest populations (mass only; the same density change on every surface node).
+    fn reflux(&mut self) {
+        let drho = std::mem::take(&mut self.defect) / self.surface_volume;
+        for &c in &self.coarse_surface {
+            let mut f = self.coarse.site(c[0], c[1], c[2]);
+            f[0] -= drho;
+            self.coarse.set_site(c[0], c[1], c[2], &f);
+        }
+    }
+
     /// The largest deviation |u - u_ref| of the velocity from `reference` (positions and
     /// time in fine lattice units, origin at the box centre), over the fine block's
     /// inner nodes and over the coarse nodes outside the block (the outer faces left
@@ -543,13 +689,25 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
         // The fine surface is set right after each fine step, for the next one, so that
         // between steps the fine block (its velocity field included) is complete.
         if self.phase == 0 {
+            if self.reflux {
+                self.coarse_defect();
+            }
             self.coarse.step();
             self.next = self.interface();
+            if self.reflux {
+                self.fine_defect();
+            }
             self.fine.step()?;
             self.set_surface(0.5);
             self.phase = 1;
         } else {
+            if self.reflux {
+                self.fine_defect();
+            }
             self.fine.step()?;
+            if self.reflux {
+                self.reflux();
+            }
             self.restrict();
             // the interface state at t + 1 starts the next coarse step
             std::mem::swap(&mut self.now, &mut self.next);
@@ -611,6 +769,7 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
                 out.write_all(&v.to_bits().to_le_bytes())?;
             }
         }
+        out.write_all(&self.defect.to_bits().to_le_bytes())?;
         self.coarse.checkpoint(out)?;
         self.fine.checkpoint(out)
     }
@@ -638,6 +797,8 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
             }
             macros.push(Macro::from_values(&v));
         }
+        input.read_exact(&mut b8)?;
+        let defect = f64::from_bits(u64::from_le_bytes(b8));
         // restore into a copy first, so that a failure leaves the solver as it was
         let mut coarse = self.coarse.clone();
         coarse.restore(input)?;
@@ -645,6 +806,7 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
         self.coarse = coarse;
         self.next = macros.split_off(self.now.len());
         self.now = macros;
+        self.defect = defect;
         self.phase = tag[7];
         Ok(())
     }
@@ -669,6 +831,10 @@ pub struct TwoLevelLbmSpec {
     /// Side of the fine block in R0 (default 4, the seed's), centred on the capsule.
     #[serde(default = "default_fine_block")]
     pub fine_block: f64,
+    /// Give the interface's mass defect back each coarse step (default true): total
+    /// mass then holds to round-off with periodic faces.
+    #[serde(default = "default_mass_correction")]
+    pub mass_correction: bool,
 }
 
 fn default_collision() -> String {
@@ -685,6 +851,9 @@ fn default_boundary() -> String {
 }
 fn default_fine_block() -> f64 {
     4.0
+}
+fn default_mass_correction() -> bool {
+    true
 }
 
 impl TwoLevelLbmSpec {
@@ -746,23 +915,13 @@ impl FluidSpec for TwoLevelLbmSpec {
     ) -> Result<Box<dyn FluidSolver>, CoreError> {
         let (c, nc, k) = self.plan(grid)?;
         Ok(if c.single {
-            Box::new(TwoLevelSolver::<f32>::new(
-                nc,
-                k,
-                grid.tau,
-                c.collision,
-                c.boundary,
-                flow,
-            )?)
+            let mut s = TwoLevelSolver::<f32>::new(nc, k, grid.tau, c.collision, c.boundary, flow)?;
+            s.set_mass_correction(self.mass_correction);
+            Box::new(s)
         } else {
-            Box::new(TwoLevelSolver::<f64>::new(
-                nc,
-                k,
-                grid.tau,
-                c.collision,
-                c.boundary,
-                flow,
-            )?)
+            let mut s = TwoLevelSolver::<f64>::new(nc, k, grid.tau, c.collision, c.boundary, flow)?;
+            s.set_mass_correction(self.mass_correction);
+            Box::new(s)
         })
     }
 
@@ -807,7 +966,9 @@ capflow_core::inventory::submit! {
                \x20 collision  \"trt\" (default) or \"bgk\"\n\
                \x20 magic      TRT Lambda, > 0, default 3/16\n\
                \x20 precision  \"f64\" (default) or \"f32\"\n\
-               \x20 boundary   outer faces: \"zou_he\" (default) or \"periodic\"",
+               \x20 boundary   outer faces: \"zou_he\" (default) or \"periodic\"\n\
+               \x20 mass_correction  give the interface's mass defect back each coarse step\n\
+               \x20            (default true: mass to round-off with periodic faces)",
         example: "{ type = \"lbm_two_level\", fine_block = 4.0, collision = \"trt\", precision = \"f64\" }",
     }
 }
@@ -1041,8 +1202,9 @@ mod tests {
     /// of the amplitude); with f32 storage it is that of f64 to 1 %. BGK: both uniform
     /// lattices have the same error (3.03e-4, 2.93e-4), the two-level one is within
     /// 25 % of it (3.67e-4). Over 1000 fine steps the total mass drifts by less than
-    /// 1e-6 of itself (measured 2.5e-7: the vertex scheme exchanges values, not fluxes,
-    /// so it does not conserve mass to round-off; see the module docs).
+    /// 1e-13 of itself (round-off; measured 3e-15) with the interface's mass correction,
+    /// and by more than 1e-8 without it (measured 2.5e-7: the vertex exchange moves
+    /// values, not fluxes; see the module docs).
     #[test]
     fn taylor_green_across_the_interface() {
         let tau_f = 0.8;
@@ -1147,8 +1309,19 @@ mod tests {
                     two.step().unwrap();
                 }
                 let drift = (two.mass() - mass0) / mass0;
-                eprintln!("mass drift over 1000 fine steps: {drift:.3e}");
-                assert!(drift.abs() < 1e-6, "mass drift {drift:.3e}");
+                // the same without the correction: the exchange's own defect
+                let mut raw = periodic_two_level::<f64>(tau_f, collision, &tg);
+                raw.set_mass_correction(false);
+                let raw0 = raw.mass();
+                for _ in 0..1000 {
+                    raw.step().unwrap();
+                }
+                let raw_drift = (raw.mass() - raw0) / raw0;
+                eprintln!(
+                    "mass drift over 1000 fine steps: {drift:.3e} ({raw_drift:.3e} uncorrected)"
+                );
+                assert!(drift.abs() < 1e-13, "mass drift {drift:.3e}");
+                assert!(raw_drift.abs() > 1e-8, "uncorrected drift {raw_drift:.3e}");
             }
         }
     }
@@ -1253,6 +1426,7 @@ mod tests {
             precision: default_precision(),
             boundary: default_boundary(),
             fine_block: default_fine_block(),
+            mass_correction: true,
         };
         let grid = GridSetup {
             dims: [80; 3],
