@@ -39,16 +39,16 @@ pub struct UniformLbmSpec {
     pub boundary: String,
 }
 
-fn default_collision() -> String {
+pub(crate) fn default_collision() -> String {
     "trt".into()
 }
-fn default_magic() -> f64 {
+pub(crate) fn default_magic() -> f64 {
     3.0 / 16.0
 }
-fn default_precision() -> String {
+pub(crate) fn default_precision() -> String {
     "f64".into()
 }
-fn default_boundary() -> String {
+pub(crate) fn default_boundary() -> String {
     "zou_he".into()
 }
 

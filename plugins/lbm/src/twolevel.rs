@@ -64,7 +64,9 @@
 
 use crate::block::{smooth_state, AxisBoundary, Collision, Storage, UniformBlock};
 use crate::d3q19::{equilibrium, CS2, E, OPP, Q};
-use crate::plugin::{Choices, UniformSolver};
+use crate::plugin::{
+    default_boundary, default_collision, default_magic, default_precision, Choices, UniformSolver,
+};
 use capflow_core::glam::{DMat3, DVec3};
 use capflow_core::{
     BlockLayout, BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics,
@@ -837,18 +839,6 @@ pub struct TwoLevelLbmSpec {
     pub mass_correction: bool,
 }
 
-fn default_collision() -> String {
-    "trt".into()
-}
-fn default_magic() -> f64 {
-    3.0 / 16.0
-}
-fn default_precision() -> String {
-    "f64".into()
-}
-fn default_boundary() -> String {
-    "zou_he".into()
-}
 fn default_fine_block() -> f64 {
     4.0
 }
@@ -988,45 +978,23 @@ mod tests {
             .unwrap()
     }
 
-    /// Largest deviation from the imposed flow over the fine block's inner nodes, and
-    /// over the coarse nodes outside the block (not on the outer faces), relative to the
-    /// peak imposed speed in the box.
+    /// [`TwoLevelSolver::deviation_from`] relative to the peak imposed speed at the
+    /// coarse block's nodes.
     pub(super) fn deviation(s: &TwoLevelSolver<f64>, exact: &dyn FlowField) -> (f64, f64) {
-        let fine = s.fine();
-        let m = fine.dims();
-        let k = s.k;
-        let mut fine_dev: f64 = 0.0;
-        for z in 1..m[2] - 1 {
-            for y in 1..m[1] - 1 {
-                for x in 1..m[0] - 1 {
-                    let r = DVec3::new(
-                        x as f64 - k[0] as f64,
-                        y as f64 - k[1] as f64,
-                        z as f64 - k[2] as f64,
-                    );
-                    let u = DVec3::from_array(fine.moments(x, y, z).1);
-                    fine_dev = fine_dev.max((u - exact.velocity(r, 0.0)).length());
-                }
-            }
-        }
         let nc = s.coarse().dims();
-        let (mut coarse_dev, mut peak): (f64, f64) = (0.0, 0.0);
+        let mut peak: f64 = 0.0;
         for z in 1..nc[2] - 1 {
             for y in 1..nc[1] - 1 {
                 for x in 1..nc[0] - 1 {
-                    let r =
-                        DVec3::from_array([x, y, z].map(|c| 2.0 * c as f64 - (nc[0] - 1) as f64));
-                    let want = exact.velocity(r, 0.0);
-                    peak = peak.max(want.length());
-                    if s.coarse_weight([x, y, z]) < 8.0 {
-                        continue;
-                    }
-                    let u = DVec3::from_array(s.coarse().moments(x, y, z).1);
-                    coarse_dev = coarse_dev.max((u - want).length());
+                    let r = DVec3::from_array(
+                        [0, 1, 2].map(|a| 2.0 * [x, y, z][a] as f64 - (nc[a] - 1) as f64),
+                    );
+                    peak = peak.max(exact.velocity(r, 0.0).length());
                 }
             }
         }
-        (fine_dev / peak, coarse_dev / peak)
+        let (inside, outside) = s.deviation_from(exact);
+        (inside / peak, outside / peak)
     }
 
     /// The same on a uniform block of the same box whose spacing is `h` fine spacings:
