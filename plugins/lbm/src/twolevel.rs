@@ -688,6 +688,21 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
     }
 
     fn step(&mut self) -> Result<(), CoreError> {
+        // Body force on a surface node would be lost (the surface is overwritten from
+        // the coarse block): the capsule has grown or drifted out of the fine block.
+        if let Some(force) = self.fine.block().force_field() {
+            let m = self.fine.block().dims();
+            if let Some(p) = self
+                .surface
+                .iter()
+                .find(|p| force[(p[2] * m[1] + p[1]) * m[0] + p[0]] != [0.0; 3])
+            {
+                return Err(CoreError::Unsupported(format!(
+                    "the capsule's forces reach the fine block's surface (node {p:?} of {m:?}) at fine step {}: the block is too small for the capsule now; enlarge the fluid's `fine_block`",
+                    self.fine.block().steps()
+                )));
+            }
+        }
         // The fine surface is set right after each fine step, for the next one, so that
         // between steps the fine block (its velocity field included) is complete.
         if self.phase == 0 {
@@ -966,7 +981,7 @@ capflow_core::inventory::submit! {
 #[cfg(test)]
 mod tests {
     pub(super) use super::*;
-    use capflow_core::FlowSpec;
+    use capflow_core::{FlowSpec, KernelSpec};
     use std::f64::consts::PI;
 
     fn planar(xi: f64, s: f64) -> Box<dyn FlowField> {
@@ -1381,6 +1396,33 @@ mod tests {
             out
         };
         assert!(run(1) == run(3), "thread count changes the result");
+    }
+
+    /// A force spread onto the fine block's surface (a capsule grown out of the block)
+    /// stops the run with a clear error instead of being lost.
+    #[test]
+    fn force_on_the_surface_is_refused() {
+        let mut two = TwoLevelSolver::<f64>::new(
+            [13; 3],
+            [4; 3],
+            0.9,
+            Collision::Bgk,
+            AxisBoundary::Velocity,
+            planar(1.0, 0.001),
+        )
+        .unwrap();
+        let kernel = capflow_kernels::CosineSpec {}
+            .build(&BuildContext::default())
+            .unwrap();
+        let f = [DVec3::new(1e-4, 0.0, 0.0)];
+        // the fine block spans -4 ..= 4: a point at the centre is fine, one at 3 is not
+        two.clear_forces();
+        two.spread(&*kernel, &[DVec3::ZERO], &f);
+        two.step().unwrap();
+        two.clear_forces();
+        two.spread(&*kernel, &[DVec3::new(3.0, 0.0, 0.0)], &f);
+        let e = two.step().unwrap_err().to_string();
+        assert!(e.contains("fine_block"), "{e}");
     }
 
     /// The spec plans the seed's lattice: box 10 R0 and fine block 4 R0 at R0 = 8 fine
