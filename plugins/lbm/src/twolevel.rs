@@ -963,8 +963,9 @@ capflow_core::inventory::submit! {
         summary: "D3Q19 lattice Boltzmann, the seed's two-level grid: a fine block around the capsule in a coarse block (ratio 2)",
         docs: "D3Q19 lattice Boltzmann on two blocks (seed section 2.2.2): a fine block centred on the\n\
                capsule inside a coarse block (dx_c = 2 dx_f, dt_c = 2 dt_f, tau_f = 1/2 + 2 (tau_c - 1/2))\n\
-               that fills the box; vertex-based interface (Dupuis-Chopard), the state crossing as\n\
-               density, velocity and stress (rescaled to each grid's tau), linear in space and time.\n\
+               that fills the box; vertex-based interface (Dupuis-Chopard): density, velocity and the\n\
+               non-equilibrium populations cross, rescaled by the relaxation times, cubic along the\n\
+               interface and linear in time; the exchange's mass defect is given back.\n\
                Parameters:\n\
                \x20 fine_block side of the fine block in R0, default 4 (the seed's); the box is the\n\
                \x20            scenario's `box`; the resolution r0_cells is the fine block's\n\
