@@ -56,8 +56,9 @@ pub enum AxisBoundary {
     /// ([`UniformBlock::with_imposed_flow`]); the seed's boundary, Eq. (3) on all faces.
     Velocity,
     /// Faces whose sites a multi-block solver overwrites after every step (the fine
-    /// block's interface): the step pulls across them with periodic wrap-around, and
-    /// the wrapped values, which land on the face sites only, are discarded.
+    /// block's interface): the step does not update the rows on these faces (they keep
+    /// stale values until overwritten) and pulls across them with periodic wrap-around,
+    /// the wrapped values landing on the face sites only.
     Interface,
 }
 
@@ -524,10 +525,18 @@ impl<S: Storage> UniformBlock<S> {
             .zip(self.velocity.par_chunks_mut(nx * ny))
             .enumerate()
             .for_each(|(z, (out, vel))| {
+                // Interface faces are overwritten after the step: their rows are skipped
+                // (left stale), the end sites of the other rows are computed anyway.
+                let skip = |axis: usize, c: usize, n: usize| {
+                    bounds[axis] == AxisBoundary::Interface && (c == 0 || c + 1 == n)
+                };
+                if skip(2, z, nz) {
+                    return;
+                }
                 ROW.with(|row| {
                     let mut row = row.borrow_mut();
                     row.resize((Q + 9) * nx, 0.0);
-                    for y in 0..ny {
+                    for y in (0..ny).filter(|&y| !skip(1, y, ny)) {
                         // pull the 19 rows
                         for i in 0..Q {
                             let [ex, ey, ez] = E[i];
