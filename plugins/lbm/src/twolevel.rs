@@ -190,6 +190,8 @@ pub struct TwoLevelSolver<S: Storage> {
     buf: Vec<[f64; Q]>,
     /// Work space: the interface state between the two time levels.
     blend: Vec<Macro>,
+    /// The coarse nodes strictly inside the block, as offsets from `c0`.
+    inner: Vec<[usize; 3]>,
     /// Fine steps since the last coarse step (0 or 1).
     phase: u8,
     /// The weighted-mass change of the current coarse step so far: what the correction
@@ -279,6 +281,9 @@ impl<S: Storage> TwoLevelSolver<S> {
             next: vec![Macro::default(); cube],
             buf: Vec::with_capacity(surface.len()),
             blend: Vec::with_capacity(cube),
+            inner: (1..k[2])
+                .flat_map(|dz| (1..k[1]).flat_map(move |dy| (1..k[0]).map(move |dx| [dx, dy, dz])))
+                .collect(),
             surface,
             phase: 0,
             defect: 0.0,
@@ -289,7 +294,7 @@ impl<S: Storage> TwoLevelSolver<S> {
             surface_volume: 0.0,
         };
         s.links();
-        s.now = s.interface();
+        s.refresh_interface(false);
         s.set_surface(0.0);
         Ok(s)
     }
@@ -310,7 +315,7 @@ impl<S: Storage> TwoLevelSolver<S> {
             ))
         });
         self.phase = 0;
-        self.now = self.interface();
+        self.refresh_interface(false);
         self.set_surface(0.0);
     }
 
@@ -343,8 +348,9 @@ impl<S: Storage> TwoLevelSolver<S> {
     /// the pre-collision populations that the coarse block's last step pulled there.
     /// Before its first step, the pre-collision state of the smooth initial field
     /// (equilibrium plus the first-order part with the coarse tau's, the gradient by
-    /// central differences).
-    fn interface(&self) -> Vec<Macro> {
+    /// central differences). Written into `out` (dense over the cube around the block;
+    /// the nodes off the face planes are left as they are).
+    fn interface_into(&self, out: &mut [Macro]) {
         let nc = self.coarse.dims();
         let vel = self.coarse.velocity_field();
         let at = |c: [usize; 3]| vel[(c[2] * nc[1] + c[1]) * nc[0] + c[0]];
@@ -369,12 +375,11 @@ impl<S: Storage> TwoLevelSolver<S> {
             };
             Macro::from_populations(&pre)
         };
-        // every node of the cube around the block; those off the face planes stay unset
         let side = k.map(|v| v + 3);
-        (0..side[0] * side[1] * side[2])
-            .into_par_iter()
+        out.par_iter_mut()
+            .enumerate()
             .with_min_len(256)
-            .map(|j| {
+            .for_each(|(j, m)| {
                 let d = [
                     j % side[0],
                     (j / side[0]) % side[1],
@@ -382,12 +387,16 @@ impl<S: Storage> TwoLevelSolver<S> {
                 ];
                 let c = [0, 1, 2].map(|a| c0[a] + d[a] - 1);
                 if (0..3).any(|a| c[a] == c0[a] || c[a] == c0[a] + k[a]) {
-                    one(c)
-                } else {
-                    Macro::default()
+                    *m = one(c);
                 }
-            })
-            .collect()
+            });
+    }
+
+    /// [`TwoLevelSolver::interface_into`] the current (`now`) or the next level.
+    fn refresh_interface(&mut self, next: bool) {
+        let mut buf = std::mem::take(if next { &mut self.next } else { &mut self.now });
+        self.interface_into(&mut buf);
+        *(if next { &mut self.next } else { &mut self.now }) = buf;
     }
 
     /// Set the fine surface nodes from the interface state at the time fraction `theta`
@@ -469,19 +478,17 @@ impl<S: Storage> TwoLevelSolver<S> {
     /// lattice keeps the non-equilibrium part that belongs to its own spacing, to every
     /// order. (Rebuilding it instead from the fine velocity gradient, first order only,
     /// loses the coarse lattice's O(Kn^2) part: in the Taylor-Green test the two blocks
-    /// then feed each other an error that grows linearly, 0.44 % of the amplitude after
-    /// 300 fine steps against 0.005 % this way.)
+    /// then feed each other an error that grows linearly: measured with the
+    /// gradient-based surface state of docs/lbm.md, 0.44 % of the amplitude after 300
+    /// fine steps against 0.005 % this way.)
     fn restrict(&mut self) {
-        let (c0, k) = (self.c0, self.k);
+        let c0 = self.c0;
         let fine = self.fine.block();
         let coarse = &self.coarse;
-        let inner: Vec<[usize; 3]> = (1..k[2])
-            .flat_map(|dz| (1..k[1]).flat_map(move |dy| (1..k[0]).map(move |dx| [dx, dy, dz])))
-            .collect();
-        self.buf.resize(inner.len(), [0.0; Q]);
+        self.buf.resize(self.inner.len(), [0.0; Q]);
         self.buf
             .par_iter_mut()
-            .zip(inner.par_iter())
+            .zip(self.inner.par_iter())
             .with_min_len(64)
             .for_each(|(out, d)| {
                 let p = d.map(|v| 2 * v);
@@ -493,7 +500,7 @@ impl<S: Storage> TwoLevelSolver<S> {
                     equilibrium(i, rho, u) + (old[i] - equilibrium(i, rc, uc))
                 });
             });
-        for (d, f) in inner.iter().zip(&self.buf) {
+        for (d, f) in self.inner.iter().zip(&self.buf) {
             self.coarse
                 .set_site(c0[0] + d[0], c0[1] + d[1], c0[2] + d[2], f);
         }
@@ -710,7 +717,7 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
                 self.coarse_defect();
             }
             self.coarse.step();
-            self.next = self.interface();
+            self.refresh_interface(true);
             if self.reflux {
                 self.fine_defect();
             }
