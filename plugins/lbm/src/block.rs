@@ -19,6 +19,7 @@
 //! the periodic wrap at the two ends), then collided site by site.
 
 use crate::d3q19::{equilibrium, CS2, E, OPP, Q, W};
+use crate::kernel;
 use capflow_core::glam::DVec3;
 use capflow_core::FlowField;
 use rayon::prelude::*;
@@ -36,6 +37,21 @@ pub enum Collision {
         /// Lambda = (tau - 1/2)(tau_odd - 1/2).
         magic: f64,
     },
+}
+
+/// How the step sweeps the block (all three give the same populations, bit for bit).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Kernel {
+    /// Every row by passes over the row, one per quantity (pull, moments, velocity,
+    /// nine pairs), each stored in a row buffer: the reference, and the path of rows
+    /// with body force or on y and z boundaries under the other kernels.
+    Passes,
+    /// Rows without force whose pull crosses no y or z boundary by the fused kernel,
+    /// one site at a time (portable).
+    Fused,
+    /// As `Fused`, four sites per instruction with AVX2 where the CPU has it.
+    #[default]
+    FusedSimd,
 }
 
 /// What bounds the block along one axis.
@@ -92,6 +108,13 @@ pub trait Storage: Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static {
     fn bits(self) -> u64;
     /// The inverse of [`Storage::bits`].
     fn from_bits(b: u64) -> Self;
+    /// Collide a row with the vectorised kernel for this storage where the CPU has one
+    /// ([`kernel::Row`]); false where there is none (the caller then takes the portable
+    /// path). Internal.
+    #[doc(hidden)]
+    fn row_simd(_row: &mut kernel::Row<'_, Self>, _omega: f64, _omega_odd: f64) -> bool {
+        false
+    }
 }
 
 impl Storage for f64 {
@@ -106,6 +129,17 @@ impl Storage for f64 {
     }
     fn bits(self) -> u64 {
         self.to_bits()
+    }
+    #[allow(unsafe_code)]
+    fn row_simd(row: &mut kernel::Row<'_, Self>, omega: f64, omega_odd: f64) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if kernel::has_avx2() {
+            // SAFETY: the CPU has AVX2 and FMA
+            unsafe { kernel::avx2::row_f64(row, omega, omega_odd) };
+            return true;
+        }
+        let _ = (row, omega, omega_odd);
+        false
     }
     fn from_bits(b: u64) -> Self {
         f64::from_bits(b)
@@ -124,6 +158,17 @@ impl Storage for f32 {
     }
     fn bits(self) -> u64 {
         self.to_bits() as u64
+    }
+    #[allow(unsafe_code)]
+    fn row_simd(row: &mut kernel::Row<'_, Self>, omega: f64, omega_odd: f64) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if kernel::has_avx2() {
+            // SAFETY: the CPU has AVX2 and FMA
+            unsafe { kernel::avx2::row_f32(row, omega, omega_odd) };
+            return true;
+        }
+        let _ = (row, omega, omega_odd);
+        false
     }
     fn from_bits(b: u64) -> Self {
         f32::from_bits(b as u32)
@@ -148,6 +193,7 @@ pub struct UniformBlock<S: Storage = f64> {
     /// The velocity field (Eq. 27) of the current state, x fastest, kept up to date by
     /// the collision (which computes it anyway).
     velocity: Vec<[f64; 3]>,
+    kernel: Kernel,
     steps: u64,
 }
 
@@ -172,6 +218,7 @@ impl<S: Storage> UniformBlock<S> {
             force_rows: None,
             imposed: None,
             velocity: vec![[0.0; 3]; sites],
+            kernel: Kernel::default(),
             steps: 0,
         };
         s.initialise(|_| (1.0, [0.0; 3], [[0.0; 3]; 3]));
@@ -197,6 +244,17 @@ impl<S: Storage> UniformBlock<S> {
         }
         self.boundaries = boundaries;
         self
+    }
+
+    /// The same block swept by `kernel` (the default is the fastest here).
+    pub fn with_kernel(mut self, kernel: Kernel) -> Self {
+        self.kernel = kernel;
+        self
+    }
+
+    /// The kernel that sweeps the block.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
     }
 
     /// The imposed flow, in lattice units, that drives the `Velocity` faces; `origin` is
@@ -516,6 +574,7 @@ impl<S: Storage> UniformBlock<S> {
         let imposed = self.imposed.as_deref();
         let time = (self.steps + 1) as f64;
         let tau = self.tau;
+        let kernel_choice = self.kernel;
         assert!(
             imposed.is_some() || !bounds.contains(&AxisBoundary::Velocity),
             "velocity faces need an imposed flow (with_imposed_flow)"
@@ -533,10 +592,40 @@ impl<S: Storage> UniformBlock<S> {
                 if skip(2, z, nz) {
                     return;
                 }
+                // rows whose pull crosses no wall and whose sites lie on no face
+                let interior = |axis: usize, c: usize, n: usize| match bounds[axis] {
+                    AxisBoundary::Periodic => true,
+                    _ => c != 0 && c + 1 != n,
+                };
+                let fused = kernel_choice != Kernel::Passes;
+                let simd = kernel_choice == Kernel::FusedSimd && kernel::has_avx2();
                 ROW.with(|row| {
                     let mut row = row.borrow_mut();
                     row.resize((Q + 9) * nx, 0.0);
                     for y in (0..ny).filter(|&y| !skip(1, y, ny)) {
+                        let in_rows = force_rows
+                            .as_ref()
+                            .map_or(true, |(zr, yr)| zr.contains(&z) && yr.contains(&y));
+                        let frow = force
+                            .filter(|_| in_rows)
+                            .map(|f| &f[(z * ny + y) * nx..(z * ny + y + 1) * nx]);
+                        let forced = frow.is_some_and(|r| {
+                            r.iter().any(|f| f[0] != 0.0 || f[1] != 0.0 || f[2] != 0.0)
+                        });
+                        if fused && !forced && nx >= 3 && interior(1, y, ny) && interior(2, z, nz) {
+                            // the fast path: no force, no wall or face in y and z
+                            let ctx = SiteCtx {
+                                src,
+                                bounds,
+                                dims: [nx, ny, nz],
+                                imposed,
+                                time,
+                                tau,
+                            };
+                            let vel = &mut vel[y * nx..(y + 1) * nx];
+                            fast_row(&ctx, out, vel, [y, z], [omega, omega_odd], simd);
+                            continue;
+                        }
                         // pull the 19 rows
                         for i in 0..Q {
                             let [ex, ey, ez] = E[i];
@@ -598,12 +687,6 @@ impl<S: Storage> UniformBlock<S> {
                                 tau,
                             );
                         }
-                        let in_rows = force_rows
-                            .as_ref()
-                            .map_or(true, |(zr, yr)| zr.contains(&z) && yr.contains(&y));
-                        let frow = force
-                            .filter(|_| in_rows)
-                            .map(|f| &f[(z * ny + y) * nx..(z * ny + y + 1) * nx]);
                         let (pulled, work) = row.split_at_mut(Q * nx);
                         collide_row(
                             pulled,
@@ -746,44 +829,171 @@ fn velocity_faces<S: Storage>(
     };
     for x in (0..nx).step_by(stride) {
         let normals = [face(0, x), fy, fz];
-        let count = normals.iter().filter(|&&s| s != 0).count();
-        if count == 0 {
+        if normals.iter().all(|&s| s == 0) {
             continue;
         }
-        let r = DVec3::new(
-            x as f64 - im.origin[0],
-            y as f64 - im.origin[1],
-            z as f64 - im.origin[2],
-        );
-        let u = im.flow.velocity(r, time).to_array();
         let mut f = [0.0; Q];
         for i in 0..Q {
             f[i] = row[i * nx + x];
         }
-        if count == 1 {
-            let axis = normals.iter().position(|&s| s != 0).unwrap_or(0);
-            zou_he(&mut f, axis, normals[axis], u);
-        } else {
-            // density of the inward neighbour
-            let nb = [0, 1, 2].map(|a| (([x, y, z][a] as i64) + normals[a] as i64) as usize);
-            let mut rho = 0.0;
-            for i in 0..Q {
-                rho += src[((nb[2] * Q + i) * ny + nb[1]) * nx + nb[0]].load(W[i]);
-            }
-            let grad = grad_rows(im.flow.gradient(r, time));
-            for i in 0..Q {
-                let e = E[i].map(|v| v as f64);
-                let mut qg = 0.0;
-                for a in 0..3 {
-                    for b in 0..3 {
-                        qg += (e[a] * e[b] - if a == b { CS2 } else { 0.0 }) * grad[a][b];
-                    }
-                }
-                f[i] = equilibrium(i, rho, u) - tau * W[i] * rho * qg / CS2;
-            }
-        }
+        face_site(&mut f, src, [nx, ny, nz], [x, y, z], normals, im, time, tau);
         for i in 0..Q {
             row[i * nx + x] = f[i];
+        }
+    }
+}
+
+/// The rule of [`velocity_faces`] for one site with face normals `normals` (nonzero on
+/// at least one axis), applied to its pulled populations `f`.
+#[allow(clippy::too_many_arguments)]
+fn face_site<S: Storage>(
+    f: &mut [f64; Q],
+    src: &[S],
+    [nx, ny, _]: [usize; 3],
+    [x, y, z]: [usize; 3],
+    normals: [i32; 3],
+    im: &Imposed,
+    time: f64,
+    tau: f64,
+) {
+    let count = normals.iter().filter(|&&s| s != 0).count();
+    let r = DVec3::new(
+        x as f64 - im.origin[0],
+        y as f64 - im.origin[1],
+        z as f64 - im.origin[2],
+    );
+    let u = im.flow.velocity(r, time).to_array();
+    if count == 1 {
+        let axis = normals.iter().position(|&s| s != 0).unwrap_or(0);
+        zou_he(f, axis, normals[axis], u);
+    } else {
+        // density of the inward neighbour
+        let nb = [0, 1, 2].map(|a| (([x, y, z][a] as i64) + normals[a] as i64) as usize);
+        let mut rho = 0.0;
+        for i in 0..Q {
+            rho += src[((nb[2] * Q + i) * ny + nb[1]) * nx + nb[0]].load(W[i]);
+        }
+        let grad = grad_rows(im.flow.gradient(r, time));
+        for i in 0..Q {
+            let e = E[i].map(|v| v as f64);
+            let mut qg = 0.0;
+            for a in 0..3 {
+                for b in 0..3 {
+                    qg += (e[a] * e[b] - if a == b { CS2 } else { 0.0 }) * grad[a][b];
+                }
+            }
+            f[i] = equilibrium(i, rho, u) - tau * W[i] * rho * qg / CS2;
+        }
+    }
+}
+
+/// What the step of one plane needs to update a site by the general rules.
+struct SiteCtx<'a, S: Storage> {
+    src: &'a [S],
+    bounds: [AxisBoundary; 3],
+    dims: [usize; 3],
+    imposed: Option<&'a Imposed>,
+    time: f64,
+    tau: f64,
+}
+
+/// The populations that site (x, y, z) pulls, by the rules of the row-wise pull: from
+/// beyond a y or z wall (checked first) or an x wall, the opposite population leaving
+/// the site itself plus the moving-wall term; otherwise from x - e_i with periodic wrap.
+fn pull_site<S: Storage>(c: &SiteCtx<'_, S>, [x, y, z]: [usize; 3]) -> [f64; Q] {
+    let [nx, ny, nz] = c.dims;
+    let at = |i: usize, x: usize, y: usize, z: usize| ((z * Q + i) * ny + y) * nx + x;
+    std::array::from_fn(|i| {
+        let [ex, ey, ez] = E[i];
+        let (xs, ys, zs) = (
+            x as isize - ex as isize,
+            y as isize - ey as isize,
+            z as isize - ez as isize,
+        );
+        let wall = outside(c.bounds[1], ys, ny)
+            .or(outside(c.bounds[2], zs, nz))
+            .or(outside(c.bounds[0], xs, nx));
+        if let Some(uw) = wall {
+            let m = 6.0 * W[i] * (ex as f64 * uw[0] + ey as f64 * uw[1] + ez as f64 * uw[2]);
+            return c.src[at(OPP[i], x, y, z)].load(W[i]) + m;
+        }
+        let xs = xs.rem_euclid(nx as isize) as usize;
+        let ys = ys.rem_euclid(ny as isize) as usize;
+        let zs = zs.rem_euclid(nz as isize) as usize;
+        c.src[at(i, xs, ys, zs)].load(W[i])
+    })
+}
+
+/// One row (y, z) whose pull crosses no y or z wall, whose sites lie on no y or z face
+/// and which carries no body force: its sites 1 .. nx - 1 by the register kernel, its
+/// two end sites by the same kernel with the periodic wrap, or by the general rules
+/// (x walls, Zou-He faces). `out` is the plane's output slice, `vel` the row's
+/// velocities.
+#[allow(clippy::too_many_arguments)]
+fn fast_row<S: Storage>(
+    c: &SiteCtx<'_, S>,
+    out: &mut [S],
+    vel: &mut [[f64; 3]],
+    [y, z]: [usize; 2],
+    [omega, omega_odd]: [f64; 2],
+    simd: bool,
+) {
+    let [nx, ny, nz] = c.dims;
+    let periodic_x = matches!(
+        c.bounds[0],
+        AxisBoundary::Periodic | AxisBoundary::Interface
+    );
+    // the start of each population's source row
+    let from: [usize; Q] = std::array::from_fn(|i| {
+        let ys = (y as isize - E[i][1] as isize).rem_euclid(ny as isize) as usize;
+        let zs = (z as isize - E[i][2] as isize).rem_euclid(nz as isize) as usize;
+        ((zs * Q + i) * ny + ys) * nx
+    });
+    let to: [usize; Q] = std::array::from_fn(|i| (i * ny + y) * nx);
+    let mut row = kernel::Row {
+        src: c.src,
+        from,
+        out: &mut *out,
+        to,
+        vel: &mut *vel,
+        nx,
+        wrap: periodic_x,
+    };
+    if !(simd && nx >= 4 && S::row_simd(&mut row, omega, omega_odd)) {
+        kernel::row_portable(&mut row, omega, omega_odd);
+    }
+    if !periodic_x {
+        // the end sites by the general rules (x walls, Zou-He faces)
+        for x in [0, nx - 1] {
+            let mut f = pull_site(c, [x, y, z]);
+            if let (AxisBoundary::Velocity, Some(im)) = (c.bounds[0], c.imposed) {
+                let normal = if x == 0 { 1 } else { -1 };
+                face_site(
+                    &mut f,
+                    c.src,
+                    c.dims,
+                    [x, y, z],
+                    [normal, 0, 0],
+                    im,
+                    c.time,
+                    c.tau,
+                );
+            }
+            let mut work = [0.0; 9];
+            collide_row::<S>(
+                &f,
+                &mut work,
+                None,
+                1,
+                omega,
+                omega_odd,
+                |i| {
+                    let o = (i * ny + y) * nx + x;
+                    o..o + 1
+                },
+                out,
+                &mut vel[x..x + 1],
+            );
         }
     }
 }
@@ -1350,6 +1560,117 @@ mod tests {
     }
 
     /// The update does not depend on the thread count.
+    /// The three kernels give the same populations and velocities, bit for bit, on
+    /// every kind of face and row: periodic, Zou-He faces, moving walls on x or on y
+    /// and z, body force on some rows, row lengths that are and are not multiples of
+    /// the vector width, f64 and f32 storage.
+    #[test]
+    fn kernels_agree_bit_for_bit() {
+        use capflow_core::{BuildContext, FlowSpec};
+        fn run<S: Storage>(
+            n: [usize; 3],
+            bounds: [AxisBoundary; 3],
+            collision: Collision,
+            forced: bool,
+            kernel: Kernel,
+        ) -> (Vec<S>, Vec<[f64; 3]>) {
+            let flow = capflow_flows::PlanarFlowSpec { xi: 2.0 }
+                .build(&BuildContext {
+                    strain_rate: 0.002,
+                    modulus: 1.0,
+                })
+                .unwrap();
+            let c = n.map(|k| (k - 1) as f64 / 2.0);
+            let mut lat = UniformBlock::<S>::new(n, 0.7, collision)
+                .with_boundaries(bounds)
+                .with_imposed_flow(flow, c)
+                .with_kernel(kernel);
+            // a state with structure at every site (not a smooth field)
+            lat.initialise(|[x, y, z]| {
+                let h = |k: usize| ((x * 7 + y * 13 + z * 29 + k * 3) % 17) as f64 / 17.0 - 0.5;
+                (
+                    1.0 + 0.01 * h(0),
+                    [0.02 * h(1), 0.02 * h(2), 0.02 * h(3)],
+                    [
+                        [0.001 * h(4), 0.0, 0.0],
+                        [0.0, -0.001 * h(5), 0.0],
+                        [0.0, 0.0, 0.0],
+                    ],
+                )
+            });
+            if forced {
+                let [nx, ny, _] = n;
+                let zr = 1..3;
+                let yr = 2..4;
+                let f = lat.force_field_in_rows_mut(zr.clone(), yr.clone());
+                for z in zr {
+                    for y in yr.clone() {
+                        for x in 0..nx {
+                            f[(z * ny + y) * nx + x] = [1e-4 * x as f64, -2e-4, 3e-5];
+                        }
+                    }
+                }
+            }
+            for _ in 0..3 {
+                lat.step();
+            }
+            (lat.f.clone(), lat.velocity.clone())
+        }
+        let walls = AxisBoundary::Walls {
+            lo: [0.0, 0.0, 0.01],
+            hi: [0.0, -0.02, 0.0],
+        };
+        let wall_y = AxisBoundary::Walls {
+            lo: [0.01, 0.0, 0.0],
+            hi: [0.0, 0.0, -0.01],
+        };
+        let wall_z = AxisBoundary::Walls {
+            lo: [0.01, 0.02, 0.0],
+            hi: [-0.01, 0.0, 0.0],
+        };
+        let p = AxisBoundary::Periodic;
+        let cases = [
+            ([8, 5, 4], [p; 3]),
+            ([13, 6, 5], [p; 3]),
+            ([4, 4, 4], [p; 3]),
+            ([3, 4, 5], [p; 3]),
+            ([11, 7, 6], [AxisBoundary::Velocity; 3]),
+            ([16, 5, 5], [walls, p, p]),
+            ([9, 6, 7], [p, wall_y, wall_z]),
+            (
+                [10, 6, 6],
+                [AxisBoundary::Interface, p, AxisBoundary::Interface],
+            ),
+        ];
+        for (n, bounds) in cases {
+            for collision in [Collision::Bgk, Collision::Trt { magic: 3.0 / 16.0 }] {
+                for forced in [false, true] {
+                    let reference = run::<f64>(n, bounds, collision, forced, Kernel::Passes);
+                    let reference32 = run::<f32>(n, bounds, collision, forced, Kernel::Passes);
+                    for kernel in [Kernel::Fused, Kernel::FusedSimd] {
+                        let what =
+                            format!("{n:?} {bounds:?} {collision:?} forced {forced} {kernel:?}");
+                        let got = run::<f64>(n, bounds, collision, forced, kernel);
+                        assert!(got.0 == reference.0, "f64 populations differ: {what}");
+                        let v = |v: &[[f64; 3]]| {
+                            v.iter().flatten().map(|c| c.to_bits()).collect::<Vec<_>>()
+                        };
+                        assert!(
+                            v(&got.1) == v(&reference.1),
+                            "f64 velocities differ: {what}"
+                        );
+                        let got = run::<f32>(n, bounds, collision, forced, kernel);
+                        assert!(got.0 == reference32.0, "f32 populations differ: {what}");
+                        assert!(
+                            v(&got.1) == v(&reference32.1),
+                            "f32 velocities differ: {what}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn thread_independent() {
         let run = |threads: usize| {

@@ -24,9 +24,11 @@
 
 pub mod block;
 pub mod d3q19;
+#[doc(hidden)]
+pub mod kernel;
 pub mod plugin;
 pub mod twolevel;
 
-pub use block::{AxisBoundary, Collision, Storage, UniformBlock};
+pub use block::{AxisBoundary, Collision, Kernel, Storage, UniformBlock};
 pub use plugin::{UniformLbmSpec, UniformSolver};
 pub use twolevel::{TwoLevelLbmSpec, TwoLevelSolver};

@@ -1,0 +1,469 @@
+//! The fused kernel of the uniform block: pull-stream and collide site by site, each
+//! site's 19 populations and moments held in registers, for the rows without body
+//! force whose pull crosses no y or z boundary (the bulk of a block).
+//!
+//! It computes exactly what the row-wise path of [`crate::block`] computes for such a
+//! site (the same operations in the same order, so the two are bit-identical, which
+//! the tests check): the moments as explicit sums in the order of Eq. (17), the
+//! velocity of Eq. (27) with zero force, and the BGK/TRT relaxation of each pair
+//! (i, opposite of i) from its even and odd parts. The difference is the shape of the
+//! work: the row-wise path makes one pass over a row per quantity (pull, moments,
+//! velocity, nine pairs), each intermediate stored in a row buffer; this kernel makes
+//! one pass, each site's sources loaded once and its results stored once.
+//!
+//! Two builds of it: [`sites`], portable (one site at a time), and [`avx2`], four sites
+//! per instruction with explicit AVX2 intrinsics, chosen at run time where the CPU has
+//! them. The vector build addresses the 19 source and destination rows by pointers
+//! checked once per row ([`Row::in_bounds`]), prefetches the source rows ahead, and
+//! writes each destination row in whole 64-byte lines (two groups of four sites).
+
+use crate::d3q19::{E, OPP, Q, W};
+use crate::Storage;
+
+/// The pairs (i, opposite of i) that the collision updates together.
+const PAIRS: [usize; 9] = [1, 3, 5, 7, 8, 11, 12, 15, 16];
+
+/// Pull and collide `L` sites.
+///
+/// `src[i]` is the source row of population `i` and `from[i]` the index in it of the
+/// first site's source (the `L` sources are adjacent); `out[i]` is the destination row of
+/// population `i`, written at `at .. at + L`, and `vel` (`L` entries) receives the
+/// sites' velocities.
+#[inline(always)]
+pub(crate) fn sites<S: Storage, const L: usize>(
+    src: &[&[S]; Q],
+    from: &[usize; Q],
+    out: &mut [&mut [S]; Q],
+    at: usize,
+    vel: &mut [[f64; 3]],
+    omega: f64,
+    omega_odd: f64,
+) {
+    let mut f = [[0.0f64; L]; Q];
+    for i in 0..Q {
+        let s = &src[i][from[i]..from[i] + L];
+        for l in 0..L {
+            f[i][l] = s[l].load(W[i]);
+        }
+    }
+    let mut rho = [0.0; L];
+    let mut ux = [0.0; L];
+    let mut uy = [0.0; L];
+    let mut uz = [0.0; L];
+    let mut uu = [0.0; L];
+    for l in 0..L {
+        let g = |i: usize| f[i][l];
+        let (f1, f2, f3, f4, f5, f6) = (g(1), g(2), g(3), g(4), g(5), g(6));
+        let (f7, f8, f9, f10) = (g(7), g(8), g(9), g(10));
+        let (f11, f12, f13, f14) = (g(11), g(12), g(13), g(14));
+        let (f15, f16, f17, f18) = (g(15), g(16), g(17), g(18));
+        rho[l] = g(0)
+            + f1
+            + f2
+            + f3
+            + f4
+            + f5
+            + f6
+            + f7
+            + f8
+            + f9
+            + f10
+            + f11
+            + f12
+            + f13
+            + f14
+            + f15
+            + f16
+            + f17
+            + f18;
+        let mx = (f1 - f2) + (f7 + f8 - f9 - f10) + (f11 - f12 + f13 - f14);
+        let my = (f3 - f4) + (f7 - f8 + f9 - f10) + (f15 + f16 - f17 - f18);
+        let mz = (f5 - f6) + (f11 + f12 - f13 - f14) + (f15 - f16 + f17 - f18);
+        // (m + F/2) / rho with F = 0: the `+ 0.0` keeps the row-wise path's bits
+        // (it turns a -0.0 into +0.0)
+        let inv = 1.0 / rho[l];
+        ux[l] = (mx + 0.0) * inv;
+        uy[l] = (my + 0.0) * inv;
+        uz[l] = (mz + 0.0) * inv;
+        uu[l] = ux[l] * ux[l] + uy[l] * uy[l] + uz[l] * uz[l];
+        vel[l] = [ux[l], uy[l], uz[l]];
+    }
+    {
+        let w = W[0];
+        let o = &mut out[0][at..at + L];
+        for l in 0..L {
+            let feq = w * rho[l] * (1.0 - 1.5 * uu[l]);
+            o[l] = S::store(f[0][l] - omega * (f[0][l] - feq), w);
+        }
+    }
+    for i in PAIRS {
+        let j = OPP[i];
+        let w = W[i];
+        let [ex, ey, ez] = E[i];
+        let mut oi = [0.0; L];
+        let mut oj = [0.0; L];
+        for l in 0..L {
+            // e_i . u from the nonzero components only (the row-wise path's products
+            // with zero components add signed zeros, which change no bit here)
+            let mut eu = 0.0;
+            let mut first = true;
+            for (e, u) in [(ex, ux[l]), (ey, uy[l]), (ez, uz[l])] {
+                if e != 0 {
+                    let t = if e > 0 { u } else { -u };
+                    eu = if first { t } else { eu + t };
+                    first = false;
+                }
+            }
+            let ep = w * rho[l] * (1.0 + 4.5 * eu * eu - 1.5 * uu[l]);
+            let em = w * rho[l] * 3.0 * eu;
+            let (fi, fj) = (f[i][l], f[j][l]);
+            let (fp, fm) = (0.5 * (fi + fj), 0.5 * (fi - fj));
+            let even = -omega * (fp - ep);
+            let odd = -omega_odd * (fm - em);
+            oi[l] = fi + even + odd;
+            oj[l] = fj + even - odd;
+        }
+        let o = &mut out[i][at..at + L];
+        for l in 0..L {
+            o[l] = S::store(oi[l], w);
+        }
+        let o = &mut out[j][at..at + L];
+        for l in 0..L {
+            o[l] = S::store(oj[l], w);
+        }
+    }
+}
+
+/// Pull and collide a whole row site by site (the portable build of the fused kernel),
+/// with the same contract as the vector build: `row.wrap` or not, the sources beyond the
+/// row's ends are taken with periodic wrap (without `wrap`, the caller overwrites the
+/// two end sites).
+pub(crate) fn row_portable<S: Storage>(row: &mut Row<'_, S>, omega: f64, omega_odd: f64) {
+    let nx = row.nx;
+    let src: [&[S]; Q] = std::array::from_fn(|i| &row.src[row.from[i]..row.from[i] + nx]);
+    let mut rest = &mut *row.out;
+    let mut taken = 0;
+    let mut dst: [&mut [S]; Q] = std::array::from_fn(|i| {
+        let (_, tail) = std::mem::take(&mut rest).split_at_mut(row.to[i] - taken);
+        let (r, tail) = tail.split_at_mut(nx);
+        rest = tail;
+        taken = row.to[i] + nx;
+        r
+    });
+    for x in 0..nx {
+        let from = std::array::from_fn(|i| {
+            (x as isize - E[i][0] as isize).rem_euclid(nx as isize) as usize
+        });
+        sites::<S, 1>(
+            &src,
+            &from,
+            &mut dst,
+            x,
+            &mut row.vel[x..x + 1],
+            omega,
+            omega_odd,
+        );
+    }
+}
+
+/// Where a row's populations come from and go to: site x pulls population i from
+/// `src[from[i] + x - e_ix]` and writes it to `out[to[i] + x]`, for x in 0 .. nx;
+/// with `wrap`, the sources beyond the row's ends wrap around (periodic x), without,
+/// the two end sites get values the caller overwrites.
+pub struct Row<'a, T> {
+    /// The whole source array.
+    pub src: &'a [T],
+    /// Index in `src` of each population's source row.
+    pub from: [usize; Q],
+    /// The destination (a plane).
+    pub out: &'a mut [T],
+    /// Index in `out` of each population's destination row.
+    pub to: [usize; Q],
+    /// The row's velocities (nx entries).
+    pub vel: &'a mut [[f64; 3]],
+    /// Sites in the row (at least 4).
+    pub nx: usize,
+    /// Periodic x.
+    pub wrap: bool,
+}
+
+impl<T> Row<'_, T> {
+    /// Every index the kernel touches is inside its slice, and the destination rows
+    /// are disjoint (in increasing order).
+    pub(crate) fn in_bounds(&self) -> bool {
+        let nx = self.nx;
+        nx >= 4
+            && self.vel.len() >= nx
+            && (0..Q).all(|i| {
+                let lo = self.from[i] as isize - E[i][0] as isize;
+                lo >= 0
+                    && lo as usize + nx <= self.src.len()
+                    && self.from[i] + nx <= self.src.len()
+                    && self.to[i] + nx <= self.out.len()
+            })
+            && (1..Q).all(|i| self.to[i] >= self.to[i - 1] + nx)
+    }
+}
+
+/// Explicitly vectorised kernels (AVX2, four f64 lanes): the same operations as
+/// [`sites`] in the same order, so bit-identical to it.
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+pub(crate) mod avx2 {
+    use super::{Row, OPP, PAIRS, Q, W};
+    use crate::d3q19::E;
+    use std::arch::x86_64::*;
+    /// How far ahead (in sites) the source rows are prefetched: 64 measured best of
+    /// 0, 32, 64, 128 (5-15 % faster than none at 128^3; the hardware prefetchers
+    /// lose track of 19 interleaved streams).
+    const PF: usize = 64;
+
+    /// Collide a whole row four sites at a time (the last group overlapping the one before
+    /// it when nx is not a multiple of 4; a site computed twice gets the same values),
+    /// with the storage given by the load (`$p`: pointer to four stored populations, `$w`:
+    /// their weight), scalar load (`$v`: one stored value) and store (`$o`: pointer,
+    /// `$x`: the four values) expressions. Every step is written out (no loops over the
+    /// velocity set) and the rows are addressed by pointers checked once per row, so
+    /// that the work per site is the arithmetic and one load and store per population.
+    macro_rules! row_kernel {
+        ($name:ident, $t:ty, |$p:ident, $w:ident| $load:expr, |$v:ident, $w1:ident| $scalar:expr, |$o:ident, $x:ident, $w2:ident| $store:expr) => {
+            /// # Safety
+            /// The CPU must support AVX2 and FMA ([`super::has_avx2`]).
+            #[target_feature(enable = "avx2,fma")]
+            #[allow(unused_assignments)]
+            pub(crate) unsafe fn $name(row: &mut Row<'_, $t>, omega: f64, omega_odd: f64) {
+                assert!(row.in_bounds(), "row outside its arrays");
+                let nx = row.nx;
+                let sp = row.src.as_ptr();
+                let op = row.out.as_mut_ptr();
+                let zero = _mm256_setzero_pd();
+                let one = _mm256_set1_pd(1.0);
+                let half = _mm256_set1_pd(0.5);
+                let c15 = _mm256_set1_pd(1.5);
+                let c3 = _mm256_set1_pd(3.0);
+                let c45 = _mm256_set1_pd(4.5);
+                let om = _mm256_set1_pd(omega);
+                let nom = _mm256_set1_pd(-omega);
+                let nomo = _mm256_set1_pd(-omega_odd);
+                let sign = _mm256_set1_pd(-0.0);
+                let (w1, w2) = (_mm256_set1_pd(W[1]), _mm256_set1_pd(W[7]));
+                // source pointers at x = 0 (in bounds: `in_bounds`), destination pointers
+                let s: [*const $t; Q] =
+                    std::array::from_fn(|i| sp.add(row.from[i]).offset(-E[i][0] as isize));
+                let d: [*mut $t; Q] = std::array::from_fn(|i| op.add(row.to[i]));
+                // the wrapped sources of the end sites: x = -1 (e_x = 1) and x = nx (e_x = -1)
+                let wrapped = |i: usize| -> f64 {
+                    let k = if E[i][0] > 0 { row.from[i] + nx - 1 } else { row.from[i] };
+                    let $v = row.src[k];
+                    let $w1 = W[i];
+                    $scalar
+                };
+                // (macros, not closures: the intrinsics must inline into this function)
+                macro_rules! a {
+                    ($l:expr, $r:expr) => {
+                        _mm256_add_pd($l, $r)
+                    };
+                }
+                macro_rules! sub {
+                    ($l:expr, $r:expr) => {
+                        _mm256_sub_pd($l, $r)
+                    };
+                }
+                macro_rules! m {
+                    ($l:expr, $r:expr) => {
+                        _mm256_mul_pd($l, $r)
+                    };
+                }
+                // collide the four sites at x; `$first`/`$last`: the group at a periodic
+                // row end, whose lane 0 / 3 takes the wrapped source
+                let mut stash = [zero; Q];
+                macro_rules! chunk {
+                    ($xx:expr, $first:expr, $last:expr) => {
+                        chunk!($xx, $first, $last, 0)
+                    };
+                    ($xx:expr, $first:expr, $last:expr, $mode:expr) => {{
+                        let x: usize = $xx;
+                        macro_rules! ld {
+                            ($i:expr) => {{
+                                let $p = s[$i].add(x);
+                                let $w = W[$i];
+                                let v = $load;
+                                if $first && E[$i][0] > 0 {
+                                    _mm256_blend_pd::<1>(v, _mm256_set1_pd(wrapped($i)))
+                                } else if $last && E[$i][0] < 0 {
+                                    _mm256_blend_pd::<8>(v, _mm256_set1_pd(wrapped($i)))
+                                } else {
+                                    v
+                                }
+                            }};
+                        }
+                        // mode 0: store; 1: keep for the next group; 2: store the kept
+                        // group's values and these together (whole cache lines)
+                        macro_rules! st {
+                            ($i:expr, $val:expr) => {{
+                                if $mode == 1 {
+                                    stash[$i] = $val;
+                                } else {
+                                    if $mode == 2 {
+                                        let $o = d[$i].add(x - 4);
+                                        let $x = stash[$i];
+                                        let $w2 = W[$i];
+                                        $store
+                                    }
+                                    let $o = d[$i].add(x);
+                                    let $x = $val;
+                                    let $w2 = W[$i];
+                                    $store
+                                }
+                            }};
+                        }
+                        if PF > 0 {
+                            for i in 0..Q {
+                                let p = s[i].wrapping_add(x + PF);
+                                _mm_prefetch::<_MM_HINT_T0>(p as *const i8);
+                            }
+                        }
+                        let f0 = ld!(0);
+                        let f1 = ld!(1);
+                        let f2 = ld!(2);
+                        let f3 = ld!(3);
+                        let f4 = ld!(4);
+                        let f5 = ld!(5);
+                        let f6 = ld!(6);
+                        let f7 = ld!(7);
+                        let f8 = ld!(8);
+                        let f9 = ld!(9);
+                        let f10 = ld!(10);
+                        let f11 = ld!(11);
+                        let f12 = ld!(12);
+                        let f13 = ld!(13);
+                        let f14 = ld!(14);
+                        let f15 = ld!(15);
+                        let f16 = ld!(16);
+                        let f17 = ld!(17);
+                        let f18 = ld!(18);
+                        // in the portable build's order, f0 + f1 + ... + f18
+                        let rho = a!(a!(a!(a!(a!(a!(a!(a!(a!(f0, f1), f2), f3), f4), f5), f6), f7), f8), f9);
+                        let rho = a!(a!(a!(a!(a!(a!(a!(a!(a!(rho, f10), f11), f12), f13), f14), f15), f16), f17), f18);
+                        let mx = a!(a!(sub!(f1, f2), sub!(sub!(a!(f7, f8), f9), f10)), sub!(a!(sub!(f11, f12), f13), f14));
+                        let my = a!(a!(sub!(f3, f4), sub!(a!(sub!(f7, f8), f9), f10)), sub!(sub!(a!(f15, f16), f17), f18));
+                        let mz = a!(a!(sub!(f5, f6), sub!(sub!(a!(f11, f12), f13), f14)), sub!(a!(sub!(f15, f16), f17), f18));
+                        let inv = _mm256_div_pd(one, rho);
+                        let ux = m!(a!(mx, zero), inv);
+                        let uy = m!(a!(my, zero), inv);
+                        let uz = m!(a!(mz, zero), inv);
+                        let uu = a!(a!(m!(ux, ux), m!(uy, uy)), m!(uz, uz));
+                        // the velocities, x y z per site: transpose the three vectors
+                        // (x0 x1 x2 x3), (y0 ..), (z0 ..) into (x0 y0 z0 x1), (y1 z1 x2 y2),
+                        // (z2 x3 y3 z3)
+                        {
+                            let xy_lo = _mm256_unpacklo_pd(ux, uy); // x0 y0 x2 y2
+                            let yz_hi = _mm256_unpackhi_pd(uy, uz); // y1 z1 y3 z3
+                            let zx = _mm256_blend_pd::<0b1010>(uz, ux); // z0 x1 z2 x3
+                            let v0 = _mm256_permute2f128_pd::<0x20>(xy_lo, zx); // x0 y0 z0 x1
+                            let v1 = _mm256_permute2f128_pd::<0x30>(yz_hi, xy_lo); // y1 z1 x2 y2
+                            let v2 = _mm256_permute2f128_pd::<0x31>(zx, yz_hi); // z2 x3 y3 z3
+                            let vp = row.vel[x..x + 4].as_mut_ptr() as *mut f64;
+                            _mm256_storeu_pd(vp, v0);
+                            _mm256_storeu_pd(vp.add(4), v1);
+                            _mm256_storeu_pd(vp.add(8), v2);
+                        }
+                        let uu15 = m!(c15, uu);
+                        let feq = m!(m!(_mm256_set1_pd(W[0]), rho), sub!(one, uu15));
+                        st!(0, sub!(f0, m!(om, sub!(f0, feq))));
+                        let (wr1, wr2) = (m!(w1, rho), m!(w2, rho));
+                        let (wr1_3, wr2_3) = (m!(wr1, c3), m!(wr2, c3));
+                        macro_rules! pair {
+                            ($i:expr, $j:expr, $fi:expr, $fj:expr, $eu:expr, $wr:expr, $wr3:expr) => {{
+                                let eu = $eu;
+                                let ep = m!($wr, sub!(a!(one, m!(m!(c45, eu), eu)), uu15));
+                                let em = m!($wr3, eu);
+                                let (fi, fj) = ($fi, $fj);
+                                let fp = m!(half, a!(fi, fj));
+                                let fm = m!(half, sub!(fi, fj));
+                                let even = m!(nom, sub!(fp, ep));
+                                let odd = m!(nomo, sub!(fm, em));
+                                st!($i, a!(a!(fi, even), odd));
+                                st!($j, sub!(a!(fj, even), odd));
+                            }};
+                        }
+                        // e_i . u of each pair's first velocity (Eq. 17's ordering)
+                        pair!(1, 2, f1, f2, ux, wr1, wr1_3);
+                        pair!(3, 4, f3, f4, uy, wr1, wr1_3);
+                        pair!(5, 6, f5, f6, uz, wr1, wr1_3);
+                        pair!(7, 10, f7, f10, a!(ux, uy), wr2, wr2_3);
+                        pair!(8, 9, f8, f9, a!(ux, _mm256_xor_pd(uy, sign)), wr2, wr2_3);
+                        pair!(11, 14, f11, f14, a!(ux, uz), wr2, wr2_3);
+                        pair!(12, 13, f12, f13, a!(_mm256_xor_pd(ux, sign), uz), wr2, wr2_3);
+                        pair!(15, 18, f15, f18, a!(uy, uz), wr2, wr2_3);
+                        pair!(16, 17, f16, f17, a!(uy, _mm256_xor_pd(uz, sign)), wr2, wr2_3);
+                    }};
+                }
+                debug_assert_eq!(PAIRS, [1, 3, 5, 7, 8, 11, 12, 15, 16]);
+                debug_assert_eq!([OPP[1], OPP[3], OPP[5], OPP[7], OPP[8]], [2, 4, 6, 10, 9]);
+                debug_assert_eq!([OPP[11], OPP[12], OPP[15], OPP[16]], [14, 13, 18, 17]);
+                let last = nx - 4;
+                if last == 0 {
+                    chunk!(0, row.wrap, row.wrap);
+                    return;
+                }
+                if row.wrap {
+                    chunk!(0, true, false);
+                } else {
+                    chunk!(0, false, false);
+                }
+                let mut x = 4;
+                while x + 4 < last {
+                    chunk!(x, false, false, 1);
+                    chunk!(x + 4, false, false, 2);
+                    x += 8;
+                }
+                while x < last {
+                    chunk!(x, false, false);
+                    x += 4;
+                }
+                if row.wrap {
+                    chunk!(last, false, true);
+                } else {
+                    chunk!(last, false, false);
+                }
+            }
+        };
+    }
+
+    row_kernel!(
+        row_f64,
+        f64,
+        |p, w| {
+            let _ = w;
+            _mm256_loadu_pd(p)
+        },
+        |v, w| {
+            let _ = w;
+            v
+        },
+        |o, v, w| {
+            let _ = w;
+            _mm256_storeu_pd(o, v)
+        }
+    );
+    row_kernel!(
+        row_f32,
+        f32,
+        |p, w| _mm256_add_pd(_mm256_cvtps_pd(_mm_loadu_ps(p)), _mm256_set1_pd(w)),
+        |v, w| v as f64 + w,
+        |o, v, w| _mm_storeu_ps(o, _mm256_cvtpd_ps(_mm256_sub_pd(v, _mm256_set1_pd(w))))
+    );
+}
+
+/// Whether the [`avx2`] kernels may run on this CPU.
+pub(crate) fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
