@@ -6,7 +6,7 @@ use crate::commands::CommandError;
 use capflow_core::glam::DVec3;
 use capflow_core::{BuildContext, LawSpec};
 use capflow_lbm::Storage;
-use capflow_lbm::{Collision, UniformBlock};
+use capflow_lbm::{AxisBoundary, Collision, Kernel, UniformBlock};
 use capflow_membrane::{Membrane, Mesh, Parallelism};
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -46,10 +46,15 @@ pub struct LbmBench {
     pub threads: Option<usize>,
     /// Repetitions; the median is reported.
     pub repeat: usize,
+    /// `simd`, `fused` or `passes` ([`capflow_lbm::Kernel`]).
+    pub kernel: String,
+    /// `periodic`, or `zou-he` (Zou-He faces driven by the planar flow, Xi = 1).
+    pub faces: String,
 }
 
-/// A periodic N^3 box at rest plus a small perturbation, whole steps timed. The
-/// report's last line is `MLUPS <median>` (million lattice-site updates per second).
+/// An N^3 box at rest plus a small perturbation (periodic), or at the imposed planar
+/// flow (Zou-He faces), whole steps timed. The report's last line is `MLUPS <median>`
+/// (million lattice-site updates per second).
 pub fn lbm(o: &LbmBench) -> Result<String, CommandError> {
     if o.n < 2 || o.steps == 0 || o.repeat == 0 {
         return Err(CommandError::Input(
@@ -65,10 +70,29 @@ pub fn lbm(o: &LbmBench) -> Result<String, CommandError> {
             )))
         }
     };
+    let kernel = match o.kernel.as_str() {
+        "simd" => Kernel::FusedSimd,
+        "fused" => Kernel::Fused,
+        "passes" => Kernel::Passes,
+        other => {
+            return Err(CommandError::Input(format!(
+                "--kernel {other}: expected simd, fused or passes"
+            )))
+        }
+    };
+    if !matches!(o.faces.as_str(), "periodic" | "zou-he") {
+        return Err(CommandError::Input(format!(
+            "--faces {}: expected periodic or zou-he",
+            o.faces
+        )));
+    }
+    if o.faces == "zou-he" && o.n < 3 {
+        return Err(CommandError::Input("--faces zou-he needs --n >= 3".into()));
+    }
     let pool = pool(o.threads)?;
     match o.precision.as_str() {
-        "f64" => Ok(run_lbm::<f64>(o, collision, &pool)),
-        "f32" => Ok(run_lbm::<f32>(o, collision, &pool)),
+        "f64" => Ok(run_lbm::<f64>(o, collision, kernel, &pool)),
+        "f32" => Ok(run_lbm::<f32>(o, collision, kernel, &pool)),
         other => Err(CommandError::Input(format!(
             "--precision {other}: expected f64 or f32"
         ))),
@@ -92,16 +116,46 @@ pub fn benchmark_block<S: Storage>(n: usize, collision: Collision) -> UniformBlo
     lat
 }
 
-fn run_lbm<S: Storage>(o: &LbmBench, collision: Collision, pool: &rayon::ThreadPool) -> String {
-    let mut lat = benchmark_block::<S>(o.n, collision);
+/// The seed's boundary: an N^3 block with Zou-He faces on all six sides driven by the
+/// planar flow of Eq. (3) (Xi = 1, peak speed 0.05 at the corners), started at it.
+pub fn zou_he_block<S: Storage>(n: usize, collision: Collision) -> UniformBlock<S> {
+    let c = (n - 1) as f64 / 2.0;
+    let s = 0.05 / (c * 2f64.sqrt());
+    let flow = capflow_flows::GeneralPlanarFlow::new(s, s);
+    let mut lat = UniformBlock::<S>::new([n; 3], 0.8, collision)
+        .with_boundaries([AxisBoundary::Velocity; 3])
+        .with_imposed_flow(Box::new(flow), [c; 3]);
+    lat.initialise_to_imposed_flow();
+    lat
+}
+
+fn run_lbm<S: Storage>(
+    o: &LbmBench,
+    collision: Collision,
+    kernel: Kernel,
+    pool: &rayon::ThreadPool,
+) -> String {
+    let lat = if o.faces == "zou-he" {
+        zou_he_block::<S>(o.n, collision)
+    } else {
+        benchmark_block::<S>(o.n, collision)
+    };
+    let mut lat = lat.with_kernel(kernel);
     let sites = (o.n * o.n * o.n) as f64;
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "lbm: periodic {}^3, D3Q19 {}, {}, two arrays, {} thread(s), {} steps x {} repetitions",
+        "lbm: {}^3, {} faces, D3Q19 {}, {}, two arrays, kernel {} ({}), {} thread(s), {} steps x {} repetitions",
         o.n,
+        o.faces,
         o.collision,
         S::NAME,
+        o.kernel,
+        if kernel == Kernel::FusedSimd && !capflow_lbm::kernel::has_avx2() {
+            "no AVX2 here: portable"
+        } else {
+            "as asked"
+        },
         pool.current_num_threads(),
         o.steps,
         o.repeat
@@ -117,6 +171,14 @@ fn run_lbm<S: Storage>(o: &LbmBench, collision: Collision, pool: &rayon::ThreadP
     }
     let m = median(rates);
     let _ = writeln!(out, "one step: {:.3} ms", sites / m / 1e3);
+    // two arrays: each update reads 19 populations, writes 19 (plus the read for
+    // ownership of the written line) and writes the site's velocity (3 f64, the same)
+    let bytes = (3 * 19 * std::mem::size_of::<S>() + 2 * 24) as f64;
+    let _ = writeln!(
+        out,
+        "memory traffic: {bytes:.0} B per update (two arrays with write-allocate, velocity field): {:.1} GB/s",
+        m * 1e6 * bytes / 1e9
+    );
     let _ = writeln!(out, "MLUPS {m:.2}");
     out
 }

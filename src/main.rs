@@ -78,7 +78,8 @@ enum Command {
 
 #[derive(Subcommand, Debug)]
 enum BenchTarget {
-    /// Whole fluid steps of a periodic N^3 box; the last line is `MLUPS <median>`.
+    /// Whole fluid steps of an N^3 box (periodic or Zou-He faces); the last line is
+    /// `MLUPS <median>`.
     Lbm {
         /// Box side (sites).
         #[arg(long, default_value_t = 64)]
@@ -98,6 +99,14 @@ enum BenchTarget {
         /// Repetitions (the median is reported).
         #[arg(long, default_value_t = 5)]
         repeat: usize,
+        /// Kernel: simd (fused, AVX2 where the CPU has it), fused (portable), or passes
+        /// (one pass over a row per quantity, the reference).
+        #[arg(long, default_value = "simd")]
+        kernel: String,
+        /// Faces: periodic, or zou-he (Zou-He faces on all six, driven by the planar
+        /// flow of Eq. 3 with Xi = 1, as in a capsule run).
+        #[arg(long, default_value = "periodic")]
+        faces: String,
     },
     /// The seed's two-level lattice against a uniform fine one on the same box: updates
     /// and wall time per fine step, and the error of the imposed flow in each; the last
@@ -239,6 +248,8 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                 collision,
                 threads,
                 repeat,
+                kernel,
+                faces,
             } => {
                 print!(
                     "{}",
@@ -248,7 +259,9 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                         precision,
                         collision,
                         threads,
-                        repeat
+                        repeat,
+                        kernel,
+                        faces,
                     })?
                 )
             }

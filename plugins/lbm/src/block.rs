@@ -644,8 +644,8 @@ impl<S: Storage> UniformBlock<S> {
                                 }
                                 continue;
                             }
-                            let ys = ys.rem_euclid(ny as isize) as usize;
-                            let zs = zs.rem_euclid(nz as isize) as usize;
+                            let ys = wrap(ys, ny);
+                            let zs = wrap(zs, nz);
                             let base = ((zs * Q + i) * ny + ys) * nx;
                             let srow = &src[base..base + nx];
                             let w = W[i];
@@ -917,9 +917,9 @@ fn pull_site<S: Storage>(c: &SiteCtx<'_, S>, [x, y, z]: [usize; 3]) -> [f64; Q] 
             let m = 6.0 * W[i] * (ex as f64 * uw[0] + ey as f64 * uw[1] + ez as f64 * uw[2]);
             return c.src[at(OPP[i], x, y, z)].load(W[i]) + m;
         }
-        let xs = xs.rem_euclid(nx as isize) as usize;
-        let ys = ys.rem_euclid(ny as isize) as usize;
-        let zs = zs.rem_euclid(nz as isize) as usize;
+        let xs = wrap(xs, nx);
+        let ys = wrap(ys, ny);
+        let zs = wrap(zs, nz);
         c.src[at(i, xs, ys, zs)].load(W[i])
     })
 }
@@ -945,8 +945,8 @@ fn fast_row<S: Storage>(
     );
     // the start of each population's source row
     let from: [usize; Q] = std::array::from_fn(|i| {
-        let ys = (y as isize - E[i][1] as isize).rem_euclid(ny as isize) as usize;
-        let zs = (z as isize - E[i][2] as isize).rem_euclid(nz as isize) as usize;
+        let ys = wrap(y as isize - E[i][1] as isize, ny);
+        let zs = wrap(z as isize - E[i][2] as isize, nz);
         ((zs * Q + i) * ny + ys) * nx
     });
     let to: [usize; Q] = std::array::from_fn(|i| (i * ny + y) * nx);
@@ -965,7 +965,15 @@ fn fast_row<S: Storage>(
     if !periodic_x {
         // the end sites by the general rules (x walls, Zou-He faces)
         for x in [0, nx - 1] {
-            let mut f = pull_site(c, [x, y, z]);
+            let mut f = if c.bounds[0] == AxisBoundary::Velocity {
+                // no wall anywhere: the pull of the interior, wrapped (the populations
+                // from beyond the face are unknowns, rebuilt by Zou-He)
+                std::array::from_fn(|i| {
+                    c.src[from[i] + wrap(x as isize - E[i][0] as isize, nx)].load(W[i])
+                })
+            } else {
+                pull_site(c, [x, y, z])
+            };
             if let (AxisBoundary::Velocity, Some(im)) = (c.bounds[0], c.imposed) {
                 let normal = if x == 0 { 1 } else { -1 };
                 face_site(
@@ -1001,6 +1009,21 @@ fn fast_row<S: Storage>(
 /// Zou-He reconstruction of the incoming populations at a face site with inward normal
 /// `sign` along `axis`, for the prescribed velocity `u`.
 fn zou_he(f: &mut [f64; Q], axis: usize, sign: i32, u: [f64; 3]) {
+    // one copy per face, so that the velocity set's tests fold away
+    match (axis, sign > 0) {
+        (0, true) => zou_he_on::<0, 1>(f, u),
+        (0, false) => zou_he_on::<0, -1>(f, u),
+        (1, true) => zou_he_on::<1, 1>(f, u),
+        (1, false) => zou_he_on::<1, -1>(f, u),
+        (2, true) => zou_he_on::<2, 1>(f, u),
+        _ => zou_he_on::<2, -1>(f, u),
+    }
+}
+
+/// [`zou_he`] on the face with inward normal `SIGN` along `AXIS`.
+#[inline(always)]
+fn zou_he_on<const AXIS: usize, const SIGN: i32>(f: &mut [f64; Q], u: [f64; 3]) {
+    let (axis, sign) = (AXIS, SIGN);
     let (mut s0, mut sout) = (0.0, 0.0);
     for i in 0..Q {
         match E[i][axis] * sign {
@@ -1031,6 +1054,20 @@ fn zou_he(f: &mut [f64; Q], axis: usize, sign: i32, u: [f64; 3]) {
                 }
             }
         }
+    }
+}
+
+/// Coordinate `c` of an axis of `n` sites wrapped around periodically, for `c` at most
+/// one site outside (-1 ..= n): the pull's neighbours (no division, unlike
+/// `rem_euclid`, which cost a fifth of a step when computed per row and population).
+#[inline(always)]
+pub(crate) fn wrap(c: isize, n: usize) -> usize {
+    if c < 0 {
+        (c + n as isize) as usize
+    } else if c as usize >= n {
+        c as usize - n
+    } else {
+        c as usize
     }
 }
 

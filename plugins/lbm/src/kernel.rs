@@ -151,9 +151,7 @@ pub(crate) fn row_portable<S: Storage>(row: &mut Row<'_, S>, omega: f64, omega_o
         r
     });
     for x in 0..nx {
-        let from = std::array::from_fn(|i| {
-            (x as isize - E[i][0] as isize).rem_euclid(nx as isize) as usize
-        });
+        let from = std::array::from_fn(|i| crate::block::wrap(x as isize - E[i][0] as isize, nx));
         sites::<S, 1>(
             &src,
             &from,
@@ -457,7 +455,7 @@ pub(crate) mod avx2 {
 }
 
 /// Whether the [`avx2`] kernels may run on this CPU.
-pub(crate) fn has_avx2() -> bool {
+pub fn has_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
