@@ -135,7 +135,13 @@ impl Storage for f64 {
         #[cfg(target_arch = "x86_64")]
         if kernel::has_avx2() {
             // SAFETY: the CPU has AVX2 and FMA
-            unsafe { kernel::avx2::row_f64(row, omega, omega_odd) };
+            unsafe {
+                if row.force.is_some() {
+                    kernel::avx2::row_f64::<true>(row, omega, omega_odd)
+                } else {
+                    kernel::avx2::row_f64::<false>(row, omega, omega_odd)
+                }
+            };
             return true;
         }
         let _ = (row, omega, omega_odd);
@@ -164,7 +170,13 @@ impl Storage for f32 {
         #[cfg(target_arch = "x86_64")]
         if kernel::has_avx2() {
             // SAFETY: the CPU has AVX2 and FMA
-            unsafe { kernel::avx2::row_f32(row, omega, omega_odd) };
+            unsafe {
+                if row.force.is_some() {
+                    kernel::avx2::row_f32::<true>(row, omega, omega_odd)
+                } else {
+                    kernel::avx2::row_f32::<false>(row, omega, omega_odd)
+                }
+            };
             return true;
         }
         let _ = (row, omega, omega_odd);
@@ -612,8 +624,8 @@ impl<S: Storage> UniformBlock<S> {
                         let forced = frow.is_some_and(|r| {
                             r.iter().any(|f| f[0] != 0.0 || f[1] != 0.0 || f[2] != 0.0)
                         });
-                        if fused && !forced && nx >= 3 && interior(1, y, ny) && interior(2, z, nz) {
-                            // the fast path: no force, no wall or face in y and z
+                        if fused && nx >= 3 && interior(1, y, ny) && interior(2, z, nz) {
+                            // the fused path: no wall or face in y and z
                             let ctx = SiteCtx {
                                 src,
                                 bounds,
@@ -623,7 +635,8 @@ impl<S: Storage> UniformBlock<S> {
                                 tau,
                             };
                             let vel = &mut vel[y * nx..(y + 1) * nx];
-                            fast_row(&ctx, out, vel, [y, z], [omega, omega_odd], simd);
+                            let frow = frow.filter(|_| forced);
+                            fast_row(&ctx, out, vel, frow, [y, z], [omega, omega_odd], simd);
                             continue;
                         }
                         // pull the 19 rows
@@ -924,16 +937,17 @@ fn pull_site<S: Storage>(c: &SiteCtx<'_, S>, [x, y, z]: [usize; 3]) -> [f64; Q] 
     })
 }
 
-/// One row (y, z) whose pull crosses no y or z wall, whose sites lie on no y or z face
-/// and which carries no body force: its sites 1 .. nx - 1 by the register kernel, its
-/// two end sites by the same kernel with the periodic wrap, or by the general rules
-/// (x walls, Zou-He faces). `out` is the plane's output slice, `vel` the row's
-/// velocities.
+/// One row (y, z) whose pull crosses no y or z wall and whose sites lie on no y or z
+/// face, by the fused kernel ([`kernel`]; the vector build where `simd`), its two end
+/// sites by the same kernel with the periodic wrap, or by the general rules (x walls,
+/// Zou-He faces). `out` is the plane's output slice, `vel` the row's velocities,
+/// `force` the row's body force where it carries one.
 #[allow(clippy::too_many_arguments)]
 fn fast_row<S: Storage>(
     c: &SiteCtx<'_, S>,
     out: &mut [S],
     vel: &mut [[f64; 3]],
+    force: Option<&[[f64; 3]]>,
     [y, z]: [usize; 2],
     [omega, omega_odd]: [f64; 2],
     simd: bool,
@@ -958,6 +972,7 @@ fn fast_row<S: Storage>(
         vel: &mut *vel,
         nx,
         wrap: periodic_x,
+        force,
     };
     if !(simd && nx >= 4 && S::row_simd(&mut row, omega, omega_odd)) {
         kernel::row_portable(&mut row, omega, omega_odd);
@@ -991,7 +1006,7 @@ fn fast_row<S: Storage>(
             collide_row::<S>(
                 &f,
                 &mut work,
-                None,
+                force.map(|g| &g[x..x + 1]),
                 1,
                 omega,
                 omega_odd,

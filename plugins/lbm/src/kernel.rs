@@ -23,114 +23,103 @@ use crate::Storage;
 /// The pairs (i, opposite of i) that the collision updates together.
 const PAIRS: [usize; 9] = [1, 3, 5, 7, 8, 11, 12, 15, 16];
 
-/// Pull and collide `L` sites.
+/// Pull and collide one site (the portable build of the fused kernel).
 ///
 /// `src[i]` is the source row of population `i` and `from[i]` the index in it of the
-/// first site's source (the `L` sources are adjacent); `out[i]` is the destination row of
-/// population `i`, written at `at .. at + L`, and `vel` (`L` entries) receives the
-/// sites' velocities.
+/// site's source; `out[i]` is the destination row of population `i`, written at `at`;
+/// `vel` receives the site's velocity. `force`: the site's body force, for a row that
+/// carries one (Guo's source terms as in the row passes, which take them on every site
+/// of such a row).
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(crate) fn sites<S: Storage, const L: usize>(
+pub(crate) fn site<S: Storage>(
     src: &[&[S]; Q],
     from: &[usize; Q],
     out: &mut [&mut [S]; Q],
     at: usize,
-    vel: &mut [[f64; 3]],
+    vel: &mut [f64; 3],
+    force: Option<[f64; 3]>,
     omega: f64,
     omega_odd: f64,
 ) {
-    let mut f = [[0.0f64; L]; Q];
-    for i in 0..Q {
-        let s = &src[i][from[i]..from[i] + L];
-        for l in 0..L {
-            f[i][l] = s[l].load(W[i]);
-        }
-    }
-    let mut rho = [0.0; L];
-    let mut ux = [0.0; L];
-    let mut uy = [0.0; L];
-    let mut uz = [0.0; L];
-    let mut uu = [0.0; L];
-    for l in 0..L {
-        let g = |i: usize| f[i][l];
-        let (f1, f2, f3, f4, f5, f6) = (g(1), g(2), g(3), g(4), g(5), g(6));
-        let (f7, f8, f9, f10) = (g(7), g(8), g(9), g(10));
-        let (f11, f12, f13, f14) = (g(11), g(12), g(13), g(14));
-        let (f15, f16, f17, f18) = (g(15), g(16), g(17), g(18));
-        rho[l] = g(0)
-            + f1
-            + f2
-            + f3
-            + f4
-            + f5
-            + f6
-            + f7
-            + f8
-            + f9
-            + f10
-            + f11
-            + f12
-            + f13
-            + f14
-            + f15
-            + f16
-            + f17
-            + f18;
-        let mx = (f1 - f2) + (f7 + f8 - f9 - f10) + (f11 - f12 + f13 - f14);
-        let my = (f3 - f4) + (f7 - f8 + f9 - f10) + (f15 + f16 - f17 - f18);
-        let mz = (f5 - f6) + (f11 + f12 - f13 - f14) + (f15 - f16 + f17 - f18);
-        // (m + F/2) / rho with F = 0: the `+ 0.0` keeps the row-wise path's bits
-        // (it turns a -0.0 into +0.0)
-        let inv = 1.0 / rho[l];
-        ux[l] = (mx + 0.0) * inv;
-        uy[l] = (my + 0.0) * inv;
-        uz[l] = (mz + 0.0) * inv;
-        uu[l] = ux[l] * ux[l] + uy[l] * uy[l] + uz[l] * uz[l];
-        vel[l] = [ux[l], uy[l], uz[l]];
-    }
+    let f: [f64; Q] = std::array::from_fn(|i| src[i][from[i]].load(W[i]));
+    let (f1, f2, f3, f4, f5, f6) = (f[1], f[2], f[3], f[4], f[5], f[6]);
+    let (f7, f8, f9, f10) = (f[7], f[8], f[9], f[10]);
+    let (f11, f12, f13, f14) = (f[11], f[12], f[13], f[14]);
+    let (f15, f16, f17, f18) = (f[15], f[16], f[17], f[18]);
+    let rho = f[0]
+        + f1
+        + f2
+        + f3
+        + f4
+        + f5
+        + f6
+        + f7
+        + f8
+        + f9
+        + f10
+        + f11
+        + f12
+        + f13
+        + f14
+        + f15
+        + f16
+        + f17
+        + f18;
+    let mx = (f1 - f2) + (f7 + f8 - f9 - f10) + (f11 - f12 + f13 - f14);
+    let my = (f3 - f4) + (f7 - f8 + f9 - f10) + (f15 + f16 - f17 - f18);
+    let mz = (f5 - f6) + (f11 + f12 - f13 - f14) + (f15 - f16 + f17 - f18);
+    // (m + F/2) / rho; without force the `+ 0.0` keeps the row passes' bits (it turns
+    // a -0.0 into +0.0)
+    let [gx, gy, gz] = force.unwrap_or([0.0; 3]);
+    let inv = 1.0 / rho;
+    let ux = (mx + 0.5 * gx) * inv;
+    let uy = (my + 0.5 * gy) * inv;
+    let uz = (mz + 0.5 * gz) * inv;
+    let uu = ux * ux + uy * uy + uz * uz;
+    let uf = ux * gx + uy * gy + uz * gz;
+    *vel = [ux, uy, uz];
+    let (ce, co) = (1.0 - 0.5 * omega, 1.0 - 0.5 * omega_odd);
     {
         let w = W[0];
-        let o = &mut out[0][at..at + L];
-        for l in 0..L {
-            let feq = w * rho[l] * (1.0 - 1.5 * uu[l]);
-            o[l] = S::store(f[0][l] - omega * (f[0][l] - feq), w);
+        let feq = w * rho * (1.0 - 1.5 * uu);
+        let mut o = f[0] - omega * (f[0] - feq);
+        if force.is_some() {
+            o -= ce * 3.0 * w * uf;
         }
+        out[0][at] = S::store(o, w);
     }
+    // e_i . v over the nonzero components only (the row passes' products with zero
+    // components add signed zeros, which change no bit here)
+    let dot = |e: [i32; 3], v: [f64; 3]| -> f64 {
+        let mut acc: Option<f64> = None;
+        for k in 0..3 {
+            if e[k] != 0 {
+                let t = if e[k] > 0 { v[k] } else { -v[k] };
+                acc = Some(acc.map_or(t, |a| a + t));
+            }
+        }
+        acc.unwrap_or(0.0)
+    };
     for i in PAIRS {
         let j = OPP[i];
         let w = W[i];
-        let [ex, ey, ez] = E[i];
-        let mut oi = [0.0; L];
-        let mut oj = [0.0; L];
-        for l in 0..L {
-            // e_i . u from the nonzero components only (the row-wise path's products
-            // with zero components add signed zeros, which change no bit here)
-            let mut eu = 0.0;
-            let mut first = true;
-            for (e, u) in [(ex, ux[l]), (ey, uy[l]), (ez, uz[l])] {
-                if e != 0 {
-                    let t = if e > 0 { u } else { -u };
-                    eu = if first { t } else { eu + t };
-                    first = false;
-                }
-            }
-            let ep = w * rho[l] * (1.0 + 4.5 * eu * eu - 1.5 * uu[l]);
-            let em = w * rho[l] * 3.0 * eu;
-            let (fi, fj) = (f[i][l], f[j][l]);
-            let (fp, fm) = (0.5 * (fi + fj), 0.5 * (fi - fj));
-            let even = -omega * (fp - ep);
-            let odd = -omega_odd * (fm - em);
-            oi[l] = fi + even + odd;
-            oj[l] = fj + even - odd;
+        let eu = dot(E[i], [ux, uy, uz]);
+        let ep = w * rho * (1.0 + 4.5 * eu * eu - 1.5 * uu);
+        let em = w * rho * 3.0 * eu;
+        let (fi, fj) = (f[i], f[j]);
+        let (fp, fm) = (0.5 * (fi + fj), 0.5 * (fi - fj));
+        let mut even = -omega * (fp - ep);
+        let mut odd = -omega_odd * (fm - em);
+        if force.is_some() {
+            let ef = dot(E[i], [gx, gy, gz]);
+            let sp = w * (9.0 * eu * ef - 3.0 * uf);
+            let sm = w * 3.0 * ef;
+            even += ce * sp;
+            odd += co * sm;
         }
-        let o = &mut out[i][at..at + L];
-        for l in 0..L {
-            o[l] = S::store(oi[l], w);
-        }
-        let o = &mut out[j][at..at + L];
-        for l in 0..L {
-            o[l] = S::store(oj[l], w);
-        }
+        out[i][at] = S::store(fi + even + odd, w);
+        out[j][at] = S::store(fj + even - odd, w);
     }
 }
 
@@ -152,12 +141,14 @@ pub(crate) fn row_portable<S: Storage>(row: &mut Row<'_, S>, omega: f64, omega_o
     });
     for x in 0..nx {
         let from = std::array::from_fn(|i| crate::block::wrap(x as isize - E[i][0] as isize, nx));
-        sites::<S, 1>(
+        let force = row.force.map(|f| f[x]);
+        site::<S>(
             &src,
             &from,
             &mut dst,
             x,
-            &mut row.vel[x..x + 1],
+            &mut row.vel[x],
+            force,
             omega,
             omega_odd,
         );
@@ -183,6 +174,8 @@ pub struct Row<'a, T> {
     pub nx: usize,
     /// Periodic x.
     pub wrap: bool,
+    /// The row's body force (nx entries), for a row that carries one.
+    pub force: Option<&'a [[f64; 3]]>,
 }
 
 impl<T> Row<'_, T> {
@@ -228,8 +221,12 @@ pub(crate) mod avx2 {
             /// # Safety
             /// The CPU must support AVX2 and FMA ([`super::has_avx2`]).
             #[target_feature(enable = "avx2,fma")]
-            #[allow(unused_assignments)]
-            pub(crate) unsafe fn $name(row: &mut Row<'_, $t>, omega: f64, omega_odd: f64) {
+            #[allow(unused_assignments, unused_mut)]
+            pub(crate) unsafe fn $name<const FORCED: bool>(
+                row: &mut Row<'_, $t>,
+                omega: f64,
+                omega_odd: f64,
+            ) {
                 assert!(row.in_bounds(), "row outside its arrays");
                 let nx = row.nx;
                 let sp = row.src.as_ptr();
@@ -240,6 +237,10 @@ pub(crate) mod avx2 {
                 let c15 = _mm256_set1_pd(1.5);
                 let c3 = _mm256_set1_pd(3.0);
                 let c45 = _mm256_set1_pd(4.5);
+                let c9 = _mm256_set1_pd(9.0);
+                let ce = _mm256_set1_pd(1.0 - 0.5 * omega);
+                let co = _mm256_set1_pd(1.0 - 0.5 * omega_odd);
+                let force = row.force;
                 let om = _mm256_set1_pd(omega);
                 let nom = _mm256_set1_pd(-omega);
                 let nomo = _mm256_set1_pd(-omega_odd);
@@ -346,11 +347,24 @@ pub(crate) mod avx2 {
                         let mx = a!(a!(sub!(f1, f2), sub!(sub!(a!(f7, f8), f9), f10)), sub!(a!(sub!(f11, f12), f13), f14));
                         let my = a!(a!(sub!(f3, f4), sub!(a!(sub!(f7, f8), f9), f10)), sub!(sub!(a!(f15, f16), f17), f18));
                         let mz = a!(a!(sub!(f5, f6), sub!(sub!(a!(f11, f12), f13), f14)), sub!(a!(sub!(f15, f16), f17), f18));
+                        // the body force of the four sites, by component (zero without)
+                        let (gx, gy, gz) = match force {
+                            Some(g) if FORCED => {
+                                let g = &g[x..x + 4];
+                                (
+                                    _mm256_setr_pd(g[0][0], g[1][0], g[2][0], g[3][0]),
+                                    _mm256_setr_pd(g[0][1], g[1][1], g[2][1], g[3][1]),
+                                    _mm256_setr_pd(g[0][2], g[1][2], g[2][2], g[3][2]),
+                                )
+                            }
+                            _ => (zero, zero, zero),
+                        };
                         let inv = _mm256_div_pd(one, rho);
-                        let ux = m!(a!(mx, zero), inv);
-                        let uy = m!(a!(my, zero), inv);
-                        let uz = m!(a!(mz, zero), inv);
+                        let ux = m!(a!(mx, m!(half, gx)), inv);
+                        let uy = m!(a!(my, m!(half, gy)), inv);
+                        let uz = m!(a!(mz, m!(half, gz)), inv);
                         let uu = a!(a!(m!(ux, ux), m!(uy, uy)), m!(uz, uz));
+                        let uf = a!(a!(m!(ux, gx), m!(uy, gy)), m!(uz, gz));
                         // the velocities, x y z per site: transpose the three vectors
                         // (x0 x1 x2 x3), (y0 ..), (z0 ..) into (x0 y0 z0 x1), (y1 z1 x2 y2),
                         // (z2 x3 y3 z3)
@@ -368,33 +382,46 @@ pub(crate) mod avx2 {
                         }
                         let uu15 = m!(c15, uu);
                         let feq = m!(m!(_mm256_set1_pd(W[0]), rho), sub!(one, uu15));
-                        st!(0, sub!(f0, m!(om, sub!(f0, feq))));
+                        if FORCED {
+                            let src0 = m!(m!(m!(ce, c3), _mm256_set1_pd(W[0])), uf);
+                            st!(0, sub!(sub!(f0, m!(om, sub!(f0, feq))), src0));
+                        } else {
+                            st!(0, sub!(f0, m!(om, sub!(f0, feq))));
+                        }
                         let (wr1, wr2) = (m!(w1, rho), m!(w2, rho));
                         let (wr1_3, wr2_3) = (m!(wr1, c3), m!(wr2, c3));
                         macro_rules! pair {
-                            ($i:expr, $j:expr, $fi:expr, $fj:expr, $eu:expr, $wr:expr, $wr3:expr) => {{
+                            ($i:expr, $j:expr, $fi:expr, $fj:expr, $eu:expr, $ef:expr, $wq:expr, $wr:expr, $wr3:expr) => {{
                                 let eu = $eu;
                                 let ep = m!($wr, sub!(a!(one, m!(m!(c45, eu), eu)), uu15));
                                 let em = m!($wr3, eu);
                                 let (fi, fj) = ($fi, $fj);
                                 let fp = m!(half, a!(fi, fj));
                                 let fm = m!(half, sub!(fi, fj));
-                                let even = m!(nom, sub!(fp, ep));
-                                let odd = m!(nomo, sub!(fm, em));
+                                let mut even = m!(nom, sub!(fp, ep));
+                                let mut odd = m!(nomo, sub!(fm, em));
+                                if FORCED {
+                                    // Guo's source, as the row passes write it
+                                    let ef = $ef;
+                                    let sp = m!($wq, sub!(m!(m!(c9, eu), ef), m!(c3, uf)));
+                                    let sm = m!(m!($wq, c3), ef);
+                                    even = a!(even, m!(ce, sp));
+                                    odd = a!(odd, m!(co, sm));
+                                }
                                 st!($i, a!(a!(fi, even), odd));
                                 st!($j, sub!(a!(fj, even), odd));
                             }};
                         }
                         // e_i . u of each pair's first velocity (Eq. 17's ordering)
-                        pair!(1, 2, f1, f2, ux, wr1, wr1_3);
-                        pair!(3, 4, f3, f4, uy, wr1, wr1_3);
-                        pair!(5, 6, f5, f6, uz, wr1, wr1_3);
-                        pair!(7, 10, f7, f10, a!(ux, uy), wr2, wr2_3);
-                        pair!(8, 9, f8, f9, a!(ux, _mm256_xor_pd(uy, sign)), wr2, wr2_3);
-                        pair!(11, 14, f11, f14, a!(ux, uz), wr2, wr2_3);
-                        pair!(12, 13, f12, f13, a!(_mm256_xor_pd(ux, sign), uz), wr2, wr2_3);
-                        pair!(15, 18, f15, f18, a!(uy, uz), wr2, wr2_3);
-                        pair!(16, 17, f16, f17, a!(uy, _mm256_xor_pd(uz, sign)), wr2, wr2_3);
+                        pair!(1, 2, f1, f2, ux, gx, w1, wr1, wr1_3);
+                        pair!(3, 4, f3, f4, uy, gy, w1, wr1, wr1_3);
+                        pair!(5, 6, f5, f6, uz, gz, w1, wr1, wr1_3);
+                        pair!(7, 10, f7, f10, a!(ux, uy), a!(gx, gy), w2, wr2, wr2_3);
+                        pair!(8, 9, f8, f9, a!(ux, _mm256_xor_pd(uy, sign)), a!(gx, _mm256_xor_pd(gy, sign)), w2, wr2, wr2_3);
+                        pair!(11, 14, f11, f14, a!(ux, uz), a!(gx, gz), w2, wr2, wr2_3);
+                        pair!(12, 13, f12, f13, a!(_mm256_xor_pd(ux, sign), uz), a!(_mm256_xor_pd(gx, sign), gz), w2, wr2, wr2_3);
+                        pair!(15, 18, f15, f18, a!(uy, uz), a!(gy, gz), w2, wr2, wr2_3);
+                        pair!(16, 17, f16, f17, a!(uy, _mm256_xor_pd(uz, sign)), a!(gy, _mm256_xor_pd(gz, sign)), w2, wr2, wr2_3);
                     }};
                 }
                 debug_assert_eq!(PAIRS, [1, 3, 5, 7, 8, 11, 12, 15, 16]);
