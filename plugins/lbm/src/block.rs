@@ -115,6 +115,12 @@ pub trait Storage: Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static {
     fn row_simd(_row: &mut kernel::Row<'_, Self>, _omega: f64, _omega_odd: f64) -> bool {
         false
     }
+    /// As [`Storage::row_simd`], from a row of populations already pulled (f64, the
+    /// row passes' buffer). Internal.
+    #[doc(hidden)]
+    fn pulled_simd(_row: &mut kernel::Row<'_, Self, f64>, _omega: f64, _omega_odd: f64) -> bool {
+        false
+    }
 }
 
 impl Storage for f64 {
@@ -132,6 +138,23 @@ impl Storage for f64 {
     }
     #[allow(unsafe_code)]
     fn row_simd(row: &mut kernel::Row<'_, Self>, omega: f64, omega_odd: f64) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if kernel::has_avx2() {
+            // SAFETY: the CPU has AVX2 and FMA
+            unsafe {
+                if row.force.is_some() {
+                    kernel::avx2::row_f64::<true>(row, omega, omega_odd)
+                } else {
+                    kernel::avx2::row_f64::<false>(row, omega, omega_odd)
+                }
+            };
+            return true;
+        }
+        let _ = (row, omega, omega_odd);
+        false
+    }
+    #[allow(unsafe_code)]
+    fn pulled_simd(row: &mut kernel::Row<'_, Self, f64>, omega: f64, omega_odd: f64) -> bool {
         #[cfg(target_arch = "x86_64")]
         if kernel::has_avx2() {
             // SAFETY: the CPU has AVX2 and FMA
@@ -175,6 +198,23 @@ impl Storage for f32 {
                     kernel::avx2::row_f32::<true>(row, omega, omega_odd)
                 } else {
                     kernel::avx2::row_f32::<false>(row, omega, omega_odd)
+                }
+            };
+            return true;
+        }
+        let _ = (row, omega, omega_odd);
+        false
+    }
+    #[allow(unsafe_code)]
+    fn pulled_simd(row: &mut kernel::Row<'_, Self, f64>, omega: f64, omega_odd: f64) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if kernel::has_avx2() {
+            // SAFETY: the CPU has AVX2 and FMA
+            unsafe {
+                if row.force.is_some() {
+                    kernel::avx2::row_f32_pulled::<true>(row, omega, omega_odd)
+                } else {
+                    kernel::avx2::row_f32_pulled::<false>(row, omega, omega_odd)
                 }
             };
             return true;
@@ -701,6 +741,25 @@ impl<S: Storage> UniformBlock<S> {
                             );
                         }
                         let (pulled, work) = row.split_at_mut(Q * nx);
+                        if simd && nx >= 4 {
+                            // the vector kernel, from the pulled rows (the same arithmetic)
+                            let mut r = kernel::Row {
+                                src: &*pulled,
+                                // site x reads pulled[from[i] + x - e_ix] = pulled[i nx + x]
+                                from: std::array::from_fn(|i| {
+                                    ((i * nx) as isize + E[i][0] as isize) as usize
+                                }),
+                                out: &mut *out,
+                                to: std::array::from_fn(|i| (i * ny + y) * nx),
+                                vel: &mut vel[y * nx..(y + 1) * nx],
+                                nx,
+                                wrap: false,
+                                force: frow.filter(|_| forced),
+                            };
+                            if S::pulled_simd(&mut r, omega, omega_odd) {
+                                continue;
+                            }
+                        }
                         collide_row(
                             pulled,
                             work,

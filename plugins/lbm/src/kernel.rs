@@ -159,9 +159,9 @@ pub(crate) fn row_portable<S: Storage>(row: &mut Row<'_, S>, omega: f64, omega_o
 /// `src[from[i] + x - e_ix]` and writes it to `out[to[i] + x]`, for x in 0 .. nx;
 /// with `wrap`, the sources beyond the row's ends wrap around (periodic x), without,
 /// the two end sites get values the caller overwrites.
-pub struct Row<'a, T> {
+pub struct Row<'a, T, U = T> {
     /// The whole source array.
-    pub src: &'a [T],
+    pub src: &'a [U],
     /// Index in `src` of each population's source row.
     pub from: [usize; Q],
     /// The destination (a plane).
@@ -178,7 +178,7 @@ pub struct Row<'a, T> {
     pub force: Option<&'a [[f64; 3]]>,
 }
 
-impl<T> Row<'_, T> {
+impl<T, U> Row<'_, T, U> {
     /// Every index the kernel touches is inside its slice, and the destination rows
     /// are disjoint (in increasing order).
     pub(crate) fn in_bounds(&self) -> bool {
@@ -217,13 +217,13 @@ pub(crate) mod avx2 {
     /// velocity set) and the rows are addressed by pointers checked once per row, so
     /// that the work per site is the arithmetic and one load and store per population.
     macro_rules! row_kernel {
-        ($name:ident, $t:ty, |$p:ident, $w:ident| $load:expr, |$v:ident, $w1:ident| $scalar:expr, |$o:ident, $x:ident, $w2:ident| $store:expr) => {
+        ($name:ident, $t:ty, $u:ty, |$p:ident, $w:ident| $load:expr, |$v:ident, $w1:ident| $scalar:expr, |$o:ident, $x:ident, $w2:ident| $store:expr) => {
             /// # Safety
             /// The CPU must support AVX2 and FMA ([`super::has_avx2`]).
             #[target_feature(enable = "avx2,fma")]
             #[allow(unused_assignments, unused_mut)]
             pub(crate) unsafe fn $name<const FORCED: bool>(
-                row: &mut Row<'_, $t>,
+                row: &mut Row<'_, $t, $u>,
                 omega: f64,
                 omega_odd: f64,
             ) {
@@ -247,7 +247,7 @@ pub(crate) mod avx2 {
                 let sign = _mm256_set1_pd(-0.0);
                 let (w1, w2) = (_mm256_set1_pd(W[1]), _mm256_set1_pd(W[7]));
                 // source pointers at x = 0 (in bounds: `in_bounds`), destination pointers
-                let s: [*const $t; Q] =
+                let s: [*const $u; Q] =
                     std::array::from_fn(|i| sp.add(row.from[i]).offset(-E[i][0] as isize));
                 let d: [*mut $t; Q] = std::array::from_fn(|i| op.add(row.to[i]));
                 // the wrapped sources of the end sites: x = -1 (e_x = 1) and x = nx (e_x = -1)
@@ -459,6 +459,7 @@ pub(crate) mod avx2 {
     row_kernel!(
         row_f64,
         f64,
+        f64,
         |p, w| {
             let _ = w;
             _mm256_loadu_pd(p)
@@ -475,8 +476,24 @@ pub(crate) mod avx2 {
     row_kernel!(
         row_f32,
         f32,
+        f32,
         |p, w| _mm256_add_pd(_mm256_cvtps_pd(_mm_loadu_ps(p)), _mm256_set1_pd(w)),
         |v, w| v as f64 + w,
+        |o, v, w| _mm_storeu_ps(o, _mm256_cvtpd_ps(_mm256_sub_pd(v, _mm256_set1_pd(w))))
+    );
+    // f32 storage collided from a row of already pulled (f64) populations
+    row_kernel!(
+        row_f32_pulled,
+        f32,
+        f64,
+        |p, w| {
+            let _ = w;
+            _mm256_loadu_pd(p)
+        },
+        |v, w| {
+            let _ = w;
+            v
+        },
         |o, v, w| _mm_storeu_ps(o, _mm256_cvtpd_ps(_mm256_sub_pd(v, _mm256_set1_pd(w))))
     );
 }
