@@ -6,7 +6,7 @@ use crate::commands::CommandError;
 use capflow_core::glam::DVec3;
 use capflow_core::{BuildContext, LawSpec};
 use capflow_lbm::Storage;
-use capflow_lbm::{AxisBoundary, Collision, Kernel, UniformBlock};
+use capflow_lbm::{AxisBoundary, Collision, InPlaceBlock, Kernel, UniformBlock};
 use capflow_membrane::{Membrane, Mesh, Parallelism};
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -50,6 +50,9 @@ pub struct LbmBench {
     pub kernel: String,
     /// `periodic`, or `zou-he` (Zou-He faces driven by the planar flow, Xi = 1).
     pub faces: String,
+    /// `ab` (two arrays, [`UniformBlock`]) or `aa` (one array in place,
+    /// [`capflow_lbm::InPlaceBlock`]; periodic only).
+    pub pattern: String,
 }
 
 /// An N^3 box at rest plus a small perturbation (periodic), or at the imposed planar
@@ -86,6 +89,17 @@ pub fn lbm(o: &LbmBench) -> Result<String, CommandError> {
             o.faces
         )));
     }
+    if !matches!(o.pattern.as_str(), "ab" | "aa") {
+        return Err(CommandError::Input(format!(
+            "--pattern {}: expected ab or aa",
+            o.pattern
+        )));
+    }
+    if o.pattern == "aa" && o.faces != "periodic" {
+        return Err(CommandError::Input(
+            "--pattern aa: the in-place block is periodic only (--faces periodic)".into(),
+        ));
+    }
     if o.faces == "zou-he" && o.n < 3 {
         return Err(CommandError::Input("--faces zou-he needs --n >= 3".into()));
     }
@@ -104,16 +118,22 @@ pub fn lbm(o: &LbmBench) -> Result<String, CommandError> {
 /// benchmark (`benches/lbm.rs`) so both measure the same thing.
 pub fn benchmark_block<S: Storage>(n: usize, collision: Collision) -> UniformBlock<S> {
     let mut lat = UniformBlock::<S>::new([n; 3], 0.8, collision);
+    lat.initialise(benchmark_state(n));
+    lat
+}
+
+/// The benchmark's initial state (rho, u, grad u) of site x.
+#[allow(clippy::type_complexity)]
+pub fn benchmark_state(n: usize) -> impl Fn([usize; 3]) -> (f64, [f64; 3], [[f64; 3]; 3]) {
     let k = 2.0 * std::f64::consts::PI / n as f64;
-    lat.initialise(|[x, y, z]| {
+    move |[x, y, z]| {
         let u = [
             1e-3 * (k * y as f64).sin(),
             1e-3 * (k * z as f64).sin(),
             1e-3 * (k * x as f64).sin(),
         ];
         (1.0, u, [[0.0; 3]; 3])
-    });
-    lat
+    }
 }
 
 /// The seed's boundary: an N^3 block with Zou-He faces on all six sides driven by the
@@ -135,21 +155,27 @@ fn run_lbm<S: Storage>(
     kernel: Kernel,
     pool: &rayon::ThreadPool,
 ) -> String {
-    let lat = if o.faces == "zou-he" {
-        zou_he_block::<S>(o.n, collision)
+    let mut lat: Box<dyn FnMut() + Send> = if o.pattern == "aa" {
+        let mut b = InPlaceBlock::<S>::new([o.n; 3], 0.8, collision).with_kernel(kernel);
+        b.initialise(benchmark_state(o.n));
+        Box::new(move || b.step())
+    } else if o.faces == "zou-he" {
+        let mut b = zou_he_block::<S>(o.n, collision).with_kernel(kernel);
+        Box::new(move || b.step())
     } else {
-        benchmark_block::<S>(o.n, collision)
+        let mut b = benchmark_block::<S>(o.n, collision).with_kernel(kernel);
+        Box::new(move || b.step())
     };
-    let mut lat = lat.with_kernel(kernel);
     let sites = (o.n * o.n * o.n) as f64;
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "lbm: {}^3, {} faces, D3Q19 {}, {}, two arrays, kernel {} ({}), {} thread(s), {} steps x {} repetitions",
+        "lbm: {}^3, {} faces, D3Q19 {}, {}, {}, kernel {} ({}), {} thread(s), {} steps x {} repetitions",
         o.n,
         o.faces,
         o.collision,
         S::NAME,
+        if o.pattern == "aa" { "one array in place (AA)" } else { "two arrays" },
         o.kernel,
         if kernel == Kernel::FusedSimd && !capflow_lbm::kernel::has_avx2() {
             "no AVX2 here: portable"
@@ -161,10 +187,11 @@ fn run_lbm<S: Storage>(
         o.repeat
     );
     let mut rates = Vec::with_capacity(o.repeat);
-    pool.install(|| lat.step()); // warm-up: first touch, thread start
+    // warm-up: first touch, thread start (two steps: the in-place block alternates)
+    pool.install(|| (0..2).for_each(|_| lat()));
     for r in 0..o.repeat {
         let t = Instant::now();
-        pool.install(|| (0..o.steps).for_each(|_| lat.step()));
+        pool.install(|| (0..o.steps).for_each(|_| lat()));
         let mlups = sites * o.steps as f64 / t.elapsed().as_secs_f64() / 1e6;
         let _ = writeln!(out, "  repetition {}: {mlups:.2} MLUPS", r + 1);
         rates.push(mlups);
@@ -172,11 +199,18 @@ fn run_lbm<S: Storage>(
     let m = median(rates);
     let _ = writeln!(out, "one step: {:.3} ms", sites / m / 1e3);
     // two arrays: each update reads 19 populations, writes 19 (plus the read for
-    // ownership of the written line) and writes the site's velocity (3 f64, the same)
-    let bytes = (3 * 19 * std::mem::size_of::<S>() + 2 * 24) as f64;
+    // ownership of the written line); in place: reads and writes 19; both write the
+    // site's velocity (3 f64, with its read for ownership)
+    let per = if o.pattern == "aa" { 2 } else { 3 };
+    let bytes = (per * 19 * std::mem::size_of::<S>() + 2 * 24) as f64;
     let _ = writeln!(
         out,
-        "memory traffic: {bytes:.0} B per update (two arrays with write-allocate, velocity field): {:.1} GB/s",
+        "memory traffic: {bytes:.0} B per update ({}, velocity field): {:.1} GB/s",
+        if o.pattern == "aa" {
+            "in place"
+        } else {
+            "two arrays with write-allocate"
+        },
         m * 1e6 * bytes / 1e9
     );
     let _ = writeln!(out, "MLUPS {m:.2}");

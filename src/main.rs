@@ -107,6 +107,10 @@ enum BenchTarget {
         /// flow of Eq. 3 with Xi = 1, as in a capsule run).
         #[arg(long, default_value = "periodic")]
         faces: String,
+        /// Memory pattern: ab (two arrays, pull; every boundary) or aa (one array in
+        /// place, the AA pattern; periodic faces only).
+        #[arg(long, default_value = "ab")]
+        pattern: String,
     },
     /// The seed's two-level lattice against a uniform fine one on the same box: updates
     /// and wall time per fine step, and the error of the imposed flow in each; the last
@@ -250,6 +254,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                 repeat,
                 kernel,
                 faces,
+                pattern,
             } => {
                 print!(
                     "{}",
@@ -262,6 +267,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                         repeat,
                         kernel,
                         faces,
+                        pattern,
                     })?
                 )
             }

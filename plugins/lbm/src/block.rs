@@ -115,6 +115,27 @@ pub trait Storage: Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static {
     fn row_simd(_row: &mut kernel::Row<'_, Self>, _omega: f64, _omega_odd: f64) -> bool {
         false
     }
+    /// The in-place (AA) vector kernel on a row, pattern `P` (1: even step, 2: odd
+    /// step; see `kernel::avx2`): returns the first site it left, 0 where there is no
+    /// such kernel. Internal.
+    ///
+    /// # Safety
+    /// `a` and the rows as the kernel's contract requires (every index in bounds, each
+    /// site reading and writing only its own slots).
+    #[doc(hidden)]
+    #[allow(clippy::too_many_arguments, unsafe_code)]
+    unsafe fn inplace_simd<const P: u8>(
+        _a: *mut Self,
+        _from: &[usize; Q],
+        _to: &[usize; Q],
+        _vel: &mut [[f64; 3]],
+        _force: Option<&[[f64; 3]]>,
+        _nx: usize,
+        _omega: f64,
+        _omega_odd: f64,
+    ) -> usize {
+        0
+    }
     /// As [`Storage::row_simd`], from a row of populations already pulled (f64, the
     /// row passes' buffer). Internal.
     #[doc(hidden)]
@@ -152,6 +173,33 @@ impl Storage for f64 {
         }
         let _ = (row, omega, omega_odd);
         false
+    }
+    #[allow(unsafe_code)]
+    unsafe fn inplace_simd<const P: u8>(
+        a: *mut Self,
+        from: &[usize; Q],
+        to: &[usize; Q],
+        vel: &mut [[f64; 3]],
+        force: Option<&[[f64; 3]]>,
+        nx: usize,
+        omega: f64,
+        omega_odd: f64,
+    ) -> usize {
+        #[cfg(target_arch = "x86_64")]
+        if kernel::has_avx2() {
+            // SAFETY: the CPU has AVX2 and FMA; the rest is the caller's contract
+            return if force.is_some() {
+                kernel::avx2::core_f64::<true, P>(
+                    a, from, a, to, vel, force, nx, true, omega, omega_odd,
+                )
+            } else {
+                kernel::avx2::core_f64::<false, P>(
+                    a, from, a, to, vel, force, nx, true, omega, omega_odd,
+                )
+            };
+        }
+        let _ = (a, from, to, vel, force, nx, omega, omega_odd);
+        0
     }
     #[allow(unsafe_code)]
     fn pulled_simd(row: &mut kernel::Row<'_, Self, f64>, omega: f64, omega_odd: f64) -> bool {
@@ -204,6 +252,33 @@ impl Storage for f32 {
         }
         let _ = (row, omega, omega_odd);
         false
+    }
+    #[allow(unsafe_code)]
+    unsafe fn inplace_simd<const P: u8>(
+        a: *mut Self,
+        from: &[usize; Q],
+        to: &[usize; Q],
+        vel: &mut [[f64; 3]],
+        force: Option<&[[f64; 3]]>,
+        nx: usize,
+        omega: f64,
+        omega_odd: f64,
+    ) -> usize {
+        #[cfg(target_arch = "x86_64")]
+        if kernel::has_avx2() {
+            // SAFETY: the CPU has AVX2 and FMA; the rest is the caller's contract
+            return if force.is_some() {
+                kernel::avx2::core_f32::<true, P>(
+                    a, from, a, to, vel, force, nx, true, omega, omega_odd,
+                )
+            } else {
+                kernel::avx2::core_f32::<false, P>(
+                    a, from, a, to, vel, force, nx, true, omega, omega_odd,
+                )
+            };
+        }
+        let _ = (a, from, to, vel, force, nx, omega, omega_odd);
+        0
     }
     #[allow(unsafe_code)]
     fn pulled_simd(row: &mut kernel::Row<'_, Self, f64>, omega: f64, omega_odd: f64) -> bool {

@@ -43,6 +43,24 @@ pub(crate) fn site<S: Storage>(
     omega_odd: f64,
 ) {
     let f: [f64; Q] = std::array::from_fn(|i| src[i][from[i]].load(W[i]));
+    let (post, v) = collide(&f, force, omega, omega_odd);
+    *vel = v;
+    for i in 0..Q {
+        out[i][at] = S::store(post[i], W[i]);
+    }
+}
+
+/// The collision of one site's (pre-collision) populations `f`, with the body force
+/// `force` where its row carries one: the post-collision populations and the velocity
+/// of Eq. (27), in the order of operations of the row passes.
+#[inline(always)]
+pub(crate) fn collide(
+    f: &[f64; Q],
+    force: Option<[f64; 3]>,
+    omega: f64,
+    omega_odd: f64,
+) -> ([f64; Q], [f64; 3]) {
+    let mut post = [0.0; Q];
     let (f1, f2, f3, f4, f5, f6) = (f[1], f[2], f[3], f[4], f[5], f[6]);
     let (f7, f8, f9, f10) = (f[7], f[8], f[9], f[10]);
     let (f11, f12, f13, f14) = (f[11], f[12], f[13], f[14]);
@@ -78,7 +96,6 @@ pub(crate) fn site<S: Storage>(
     let uz = (mz + 0.5 * gz) * inv;
     let uu = ux * ux + uy * uy + uz * uz;
     let uf = ux * gx + uy * gy + uz * gz;
-    *vel = [ux, uy, uz];
     let (ce, co) = (1.0 - 0.5 * omega, 1.0 - 0.5 * omega_odd);
     {
         let w = W[0];
@@ -87,7 +104,7 @@ pub(crate) fn site<S: Storage>(
         if force.is_some() {
             o -= ce * 3.0 * w * uf;
         }
-        out[0][at] = S::store(o, w);
+        post[0] = o;
     }
     // e_i . v over the nonzero components only (the row passes' products with zero
     // components add signed zeros, which change no bit here)
@@ -118,9 +135,10 @@ pub(crate) fn site<S: Storage>(
             even += ce * sp;
             odd += co * sm;
         }
-        out[i][at] = S::store(fi + even + odd, w);
-        out[j][at] = S::store(fj + even - odd, w);
+        post[i] = fi + even + odd;
+        post[j] = fj + even - odd;
     }
+    (post, [ux, uy, uz])
 }
 
 /// Pull and collide a whole row site by site (the portable build of the fused kernel),
@@ -217,20 +235,47 @@ pub(crate) mod avx2 {
     /// velocity set) and the rows are addressed by pointers checked once per row, so
     /// that the work per site is the arithmetic and one load and store per population.
     macro_rules! row_kernel {
-        ($name:ident, $t:ty, $u:ty, |$p:ident, $w:ident| $load:expr, |$v:ident, $w1:ident| $scalar:expr, |$o:ident, $x:ident, $w2:ident| $store:expr) => {
+        ($name:ident, $core:ident, $t:ty, $u:ty, |$p:ident, $w:ident| $load:expr, |$v:ident, $w1:ident| $scalar:expr, |$o:ident, $x:ident, $w2:ident| $store:expr, |$sv:ident, $sw:ident| $sstore:expr) => {
             /// # Safety
             /// The CPU must support AVX2 and FMA ([`super::has_avx2`]).
             #[target_feature(enable = "avx2,fma")]
-            #[allow(unused_assignments, unused_mut)]
             pub(crate) unsafe fn $name<const FORCED: bool>(
                 row: &mut Row<'_, $t, $u>,
                 omega: f64,
                 omega_odd: f64,
             ) {
                 assert!(row.in_bounds(), "row outside its arrays");
-                let nx = row.nx;
-                let sp = row.src.as_ptr();
-                let op = row.out.as_mut_ptr();
+                let (sp, op) = (row.src.as_ptr(), row.out.as_mut_ptr());
+                let (from, to, nx, wrap, force) = (row.from, row.to, row.nx, row.wrap, row.force);
+                $core::<FORCED, 0>(sp, &from, op, &to, row.vel, force, nx, wrap, omega, omega_odd);
+            }
+
+            /// The kernel on raw rows: pattern `P` 0 (two arrays: site x pulls population
+            /// i from `sp[from[i] + x - e_ix]` and writes `op[to[i] + x]`, the last group
+            /// overlapping the one before it), 1 (in place, the AA pattern's even step:
+            /// reads `sp[from[i] + x]`, writes `op[to[i] + x]`) or 2 (the AA odd step:
+            /// reads `sp[from[i] + x - e_ix]`, writes `op[to[i] + x + e_ix]`, x periodic);
+            /// in place (1, 2) the groups do not overlap and the sites from the returned
+            /// one on are left to the caller. Every index in bounds, no two sites' writes
+            /// overlapping another site's reads (for 1 and 2: each site reads and writes
+            /// its own slots).
+            ///
+            /// # Safety
+            /// The CPU must support AVX2 and FMA; the pointers and indices as above.
+            #[target_feature(enable = "avx2,fma")]
+            #[allow(unused_assignments, unused_mut, clippy::too_many_arguments)]
+            pub(crate) unsafe fn $core<const FORCED: bool, const P: u8>(
+                sp: *const $u,
+                from: &[usize; Q],
+                op: *mut $t,
+                to: &[usize; Q],
+                vel: &mut [[f64; 3]],
+                force: Option<&[[f64; 3]]>,
+                nx: usize,
+                wrap: bool,
+                omega: f64,
+                omega_odd: f64,
+            ) -> usize {
                 let zero = _mm256_setzero_pd();
                 let one = _mm256_set1_pd(1.0);
                 let half = _mm256_set1_pd(0.5);
@@ -240,20 +285,20 @@ pub(crate) mod avx2 {
                 let c9 = _mm256_set1_pd(9.0);
                 let ce = _mm256_set1_pd(1.0 - 0.5 * omega);
                 let co = _mm256_set1_pd(1.0 - 0.5 * omega_odd);
-                let force = row.force;
                 let om = _mm256_set1_pd(omega);
                 let nom = _mm256_set1_pd(-omega);
                 let nomo = _mm256_set1_pd(-omega_odd);
                 let sign = _mm256_set1_pd(-0.0);
                 let (w1, w2) = (_mm256_set1_pd(W[1]), _mm256_set1_pd(W[7]));
-                // source pointers at x = 0 (in bounds: `in_bounds`), destination pointers
-                let s: [*const $u; Q] =
-                    std::array::from_fn(|i| sp.add(row.from[i]).offset(-E[i][0] as isize));
-                let d: [*mut $t; Q] = std::array::from_fn(|i| op.add(row.to[i]));
+                // source and destination pointers at x = 0, with the pattern's shifts
+                let rs = |i: usize| if P == 1 { 0 } else { -E[i][0] as isize };
+                let ws = |i: usize| if P == 2 { E[i][0] as isize } else { 0 };
+                let s: [*const $u; Q] = std::array::from_fn(|i| sp.add(from[i]).wrapping_offset(rs(i)));
+                let d: [*mut $t; Q] = std::array::from_fn(|i| op.add(to[i]).wrapping_offset(ws(i)));
                 // the wrapped sources of the end sites: x = -1 (e_x = 1) and x = nx (e_x = -1)
                 let wrapped = |i: usize| -> f64 {
-                    let k = if E[i][0] > 0 { row.from[i] + nx - 1 } else { row.from[i] };
-                    let $v = row.src[k];
+                    let k = if E[i][0] > 0 { from[i] + nx - 1 } else { from[i] };
+                    let $v = *sp.add(k);
                     let $w1 = W[i];
                     $scalar
                 };
@@ -287,9 +332,9 @@ pub(crate) mod avx2 {
                                 let $p = s[$i].add(x);
                                 let $w = W[$i];
                                 let v = $load;
-                                if $first && E[$i][0] > 0 {
+                                if P != 1 && $first && E[$i][0] > 0 {
                                     _mm256_blend_pd::<1>(v, _mm256_set1_pd(wrapped($i)))
-                                } else if $last && E[$i][0] < 0 {
+                                } else if P != 1 && $last && E[$i][0] < 0 {
                                     _mm256_blend_pd::<8>(v, _mm256_set1_pd(wrapped($i)))
                                 } else {
                                     v
@@ -309,10 +354,22 @@ pub(crate) mod avx2 {
                                         let $w2 = W[$i];
                                         $store
                                     }
-                                    let $o = d[$i].add(x);
-                                    let $x = $val;
-                                    let $w2 = W[$i];
-                                    $store
+                                    if P == 2 && (($first && E[$i][0] < 0) || ($last && E[$i][0] > 0)) {
+                                        // a lane written across the row's end: lane by lane
+                                        let mut lanes = [0.0; 4];
+                                        _mm256_storeu_pd(lanes.as_mut_ptr(), $val);
+                                        for (l, value) in lanes.iter().enumerate() {
+                                            let k = super::super::block::wrap((x + l) as isize + E[$i][0] as isize, nx);
+                                            let $sv = *value;
+                                            let $sw = W[$i];
+                                            *op.add(to[$i] + k) = $sstore;
+                                        }
+                                    } else {
+                                        let $o = d[$i].add(x);
+                                        let $x = $val;
+                                        let $w2 = W[$i];
+                                        $store
+                                    }
                                 }
                             }};
                         }
@@ -375,7 +432,7 @@ pub(crate) mod avx2 {
                             let v0 = _mm256_permute2f128_pd::<0x20>(xy_lo, zx); // x0 y0 z0 x1
                             let v1 = _mm256_permute2f128_pd::<0x30>(yz_hi, xy_lo); // y1 z1 x2 y2
                             let v2 = _mm256_permute2f128_pd::<0x31>(zx, yz_hi); // z2 x3 y3 z3
-                            let vp = row.vel[x..x + 4].as_mut_ptr() as *mut f64;
+                            let vp = vel[x..x + 4].as_mut_ptr() as *mut f64;
                             _mm256_storeu_pd(vp, v0);
                             _mm256_storeu_pd(vp.add(4), v1);
                             _mm256_storeu_pd(vp.add(8), v2);
@@ -427,37 +484,72 @@ pub(crate) mod avx2 {
                 debug_assert_eq!(PAIRS, [1, 3, 5, 7, 8, 11, 12, 15, 16]);
                 debug_assert_eq!([OPP[1], OPP[3], OPP[5], OPP[7], OPP[8]], [2, 4, 6, 10, 9]);
                 debug_assert_eq!([OPP[11], OPP[12], OPP[15], OPP[16]], [14, 13, 18, 17]);
-                let last = nx - 4;
-                if last == 0 {
-                    chunk!(0, row.wrap, row.wrap);
-                    return;
+                if P == 0 {
+                    let last = nx - 4;
+                    if last == 0 {
+                        chunk!(0, wrap, wrap);
+                        return nx;
+                    }
+                    if wrap {
+                        chunk!(0, true, false);
+                    } else {
+                        chunk!(0, false, false);
+                    }
+                    let mut x = 4;
+                    while x + 4 < last {
+                        chunk!(x, false, false, 1);
+                        chunk!(x + 4, false, false, 2);
+                        x += 8;
+                    }
+                    while x < last {
+                        chunk!(x, false, false);
+                        x += 4;
+                    }
+                    if wrap {
+                        chunk!(last, false, true);
+                    } else {
+                        chunk!(last, false, false);
+                    }
+                    return nx;
                 }
-                if row.wrap {
-                    chunk!(0, true, false);
-                } else {
-                    chunk!(0, false, false);
+                // in place: groups that do not overlap; the end fix-ups where a group
+                // touches the row's first or last site
+                let end = nx - nx % 4;
+                if end == 0 {
+                    return 0;
                 }
+                if end == 4 {
+                    if end == nx {
+                        chunk!(0, true, true);
+                    } else {
+                        chunk!(0, true, false);
+                    }
+                    return end;
+                }
+                chunk!(0, true, false);
                 let mut x = 4;
-                while x + 4 < last {
+                while x + 8 < end {
                     chunk!(x, false, false, 1);
                     chunk!(x + 4, false, false, 2);
                     x += 8;
                 }
-                while x < last {
+                while x + 4 < end {
                     chunk!(x, false, false);
                     x += 4;
                 }
-                if row.wrap {
-                    chunk!(last, false, true);
+                if end == nx {
+                    chunk!(x, false, true);
                 } else {
-                    chunk!(last, false, false);
+                    chunk!(x, false, false);
                 }
+                end
             }
         };
     }
 
     row_kernel!(
         row_f64,
+        core_f64,
         f64,
         f64,
         |p, w| {
@@ -471,19 +563,26 @@ pub(crate) mod avx2 {
         |o, v, w| {
             let _ = w;
             _mm256_storeu_pd(o, v)
+        },
+        |v, w| {
+            let _ = w;
+            v
         }
     );
     row_kernel!(
         row_f32,
+        core_f32,
         f32,
         f32,
         |p, w| _mm256_add_pd(_mm256_cvtps_pd(_mm_loadu_ps(p)), _mm256_set1_pd(w)),
         |v, w| v as f64 + w,
-        |o, v, w| _mm_storeu_ps(o, _mm256_cvtpd_ps(_mm256_sub_pd(v, _mm256_set1_pd(w))))
+        |o, v, w| _mm_storeu_ps(o, _mm256_cvtpd_ps(_mm256_sub_pd(v, _mm256_set1_pd(w)))),
+        |v, w| (v - w) as f32
     );
     // f32 storage collided from a row of already pulled (f64) populations
     row_kernel!(
         row_f32_pulled,
+        core_f32_pulled,
         f32,
         f64,
         |p, w| {
@@ -494,7 +593,8 @@ pub(crate) mod avx2 {
             let _ = w;
             v
         },
-        |o, v, w| _mm_storeu_ps(o, _mm256_cvtpd_ps(_mm256_sub_pd(v, _mm256_set1_pd(w))))
+        |o, v, w| _mm_storeu_ps(o, _mm256_cvtpd_ps(_mm256_sub_pd(v, _mm256_set1_pd(w)))),
+        |v, w| (v - w) as f32
     );
 }
 

@@ -24,11 +24,13 @@
 
 pub mod block;
 pub mod d3q19;
+pub mod inplace;
 #[doc(hidden)]
 pub mod kernel;
 pub mod plugin;
 pub mod twolevel;
 
 pub use block::{AxisBoundary, Collision, Kernel, Storage, UniformBlock};
+pub use inplace::InPlaceBlock;
 pub use plugin::{UniformLbmSpec, UniformSolver};
 pub use twolevel::{TwoLevelLbmSpec, TwoLevelSolver};
