@@ -398,17 +398,7 @@ impl<S: Storage> UniformBlock<S> {
     /// i.e. p = -x . (G^2 x) / 2 (for the planar flow of Eq. 3, G^2 = (s^2 - w^2) diag(1, 1, 0)).
     pub fn initialise_to_imposed_flow(&mut self) {
         let im = self.imposed.clone().expect("with_imposed_flow first");
-        self.initialise(|[x, y, z]| {
-            let r = DVec3::new(
-                x as f64 - im.origin[0],
-                y as f64 - im.origin[1],
-                z as f64 - im.origin[2],
-            );
-            let g = im.flow.gradient(r, 0.0);
-            let u = im.flow.velocity(r, 0.0);
-            let p = -0.5 * r.dot(g * (g * r));
-            (1.0 + p / CS2, u.to_array(), grad_rows(g))
-        });
+        self.initialise(imposed_state(&*im.flow, im.origin));
     }
 
     /// Sites along each axis.
@@ -855,6 +845,28 @@ impl<S: Storage> UniformBlock<S> {
             });
         std::mem::swap(&mut self.f, &mut self.g);
         self.steps += 1;
+    }
+}
+
+/// The state (rho, u, grad u) of site x in the imposed flow `flow` whose origin is at
+/// lattice position `origin`: its velocity and gradient, with the density that carries
+/// the flow's steady pressure, rho = 1 + p / c_s^2, where for a linear flow u = G x the
+/// steady Navier-Stokes equations need grad p = -rho G^2 x, i.e.
+/// p = -x . (G^2 x) / 2 (for the planar flow of Eq. 3, G^2 = (s^2 - w^2) diag(1, 1, 0)).
+pub fn imposed_state(
+    flow: &dyn FlowField,
+    origin: [f64; 3],
+) -> impl Fn([usize; 3]) -> (f64, [f64; 3], [[f64; 3]; 3]) + '_ {
+    move |[x, y, z]| {
+        let r = DVec3::new(
+            x as f64 - origin[0],
+            y as f64 - origin[1],
+            z as f64 - origin[2],
+        );
+        let g = flow.gradient(r, 0.0);
+        let u = flow.velocity(r, 0.0);
+        let p = -0.5 * r.dot(g * (g * r));
+        (1.0 + p / CS2, u.to_array(), grad_rows(g))
     }
 }
 

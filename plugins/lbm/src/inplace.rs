@@ -24,7 +24,7 @@
 //! pre-collision access that the two-level interface needs. It serves periodic scenes
 //! and the speed comparison (`capflow bench lbm --pattern aa`).
 
-use crate::block::{smooth_state, wrap, Collision, Kernel, Storage};
+use crate::block::{smooth_state, wrap, AxisBoundary, Collision, Kernel, Storage};
 use crate::d3q19::{E, OPP, Q, W};
 use crate::kernel;
 use rayon::prelude::*;
@@ -38,6 +38,8 @@ pub struct InPlaceBlock<S: Storage = f64> {
     collision: Collision,
     a: Vec<S>,
     force: Option<Vec<[f64; 3]>>,
+    /// Rows (z range, y range) outside which the force is known to be zero.
+    force_rows: Option<(std::ops::Range<usize>, std::ops::Range<usize>)>,
     velocity: Vec<[f64; 3]>,
     kernel: Kernel,
     steps: u64,
@@ -74,6 +76,7 @@ impl<S: Storage> InPlaceBlock<S> {
             collision,
             a: vec![S::store(0.0, 0.0); Q * sites],
             force: None,
+            force_rows: None,
             velocity: vec![[0.0; 3]; sites],
             kernel: Kernel::default(),
             steps: 0,
@@ -183,8 +186,99 @@ impl<S: Storage> InPlaceBlock<S> {
 
     /// The body-force field (x fastest), created at zero if there was none.
     pub fn force_field_mut(&mut self) -> &mut [[f64; 3]] {
+        self.force_rows = None;
         let sites = self.n[0] * self.n[1] * self.n[2];
         self.force.get_or_insert_with(|| vec![[0.0; 3]; sites])
+    }
+
+    /// The body-force field, with the caller's promise that it stays zero outside the
+    /// rows with z in `z` and y in `y` (as [`crate::UniformBlock::force_field_in_rows_mut`]).
+    pub fn force_field_in_rows_mut(
+        &mut self,
+        z: std::ops::Range<usize>,
+        y: std::ops::Range<usize>,
+    ) -> &mut [[f64; 3]] {
+        self.force_rows = Some((z, y));
+        let sites = self.n[0] * self.n[1] * self.n[2];
+        self.force.get_or_insert_with(|| vec![[0.0; 3]; sites])
+    }
+
+    /// The body-force field (x fastest), if one is set.
+    pub fn force_field(&self) -> Option<&[[f64; 3]]> {
+        self.force.as_deref()
+    }
+
+    /// The axis boundaries: periodic on all three.
+    pub fn boundaries(&self) -> [AxisBoundary; 3] {
+        [AxisBoundary::Periodic; 3]
+    }
+
+    /// Write the complete state (steps, the array, force and velocity fields) as
+    /// little-endian bytes; [`InPlaceBlock::restore`] reads it back bit for bit.
+    pub fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
+        out.write_all(b"CFA1")?;
+        out.write_all(S::NAME.as_bytes())?;
+        out.write_all(&self.steps.to_le_bytes())?;
+        out.write_all(&(self.a.len() as u64).to_le_bytes())?;
+        for v in &self.a {
+            out.write_all(&v.bits().to_le_bytes())?;
+        }
+        let force = self.force.as_deref().unwrap_or(&[]);
+        out.write_all(&(force.len() as u64).to_le_bytes())?;
+        for f in force.iter().chain(&self.velocity) {
+            for c in f {
+                out.write_all(&c.to_bits().to_le_bytes())?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Restore a state written by [`InPlaceBlock::checkpoint`] for a block of the same
+    /// size and storage; a failed restore leaves the block as it was.
+    pub fn restore(&mut self, input: &mut dyn std::io::Read) -> std::io::Result<()> {
+        let bad = |m: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, m.to_string());
+        let mut tag = [0u8; 7];
+        input.read_exact(&mut tag)?;
+        if &tag[..4] != b"CFA1" || &tag[4..] != S::NAME.as_bytes() {
+            return Err(bad(
+                "not a checkpoint of this in-place lattice block and storage",
+            ));
+        }
+        let mut b8 = [0u8; 8];
+        let mut u64_ = |r: &mut dyn std::io::Read| -> std::io::Result<u64> {
+            r.read_exact(&mut b8)?;
+            Ok(u64::from_le_bytes(b8))
+        };
+        let steps = u64_(input)?;
+        if u64_(input)? as usize != self.a.len() {
+            return Err(bad("the checkpoint is of a block of another size"));
+        }
+        let mut a = Vec::with_capacity(self.a.len());
+        for _ in 0..self.a.len() {
+            a.push(S::from_bits(u64_(input)?));
+        }
+        let sites = self.velocity.len();
+        let nf = u64_(input)? as usize;
+        if nf != 0 && nf != sites {
+            return Err(bad("the checkpoint's force field has the wrong size"));
+        }
+        let mut read3 = |k: usize| -> std::io::Result<Vec<[f64; 3]>> {
+            let mut v = vec![[0.0; 3]; k];
+            for e in &mut v {
+                for c in e.iter_mut() {
+                    *c = f64::from_bits(u64_(input)?);
+                }
+            }
+            Ok(v)
+        };
+        let force = if nf == 0 { None } else { Some(read3(nf)?) };
+        let velocity = read3(sites)?;
+        self.a = a;
+        self.force = force;
+        self.force_rows = None;
+        self.steps = steps;
+        self.velocity = velocity;
+        Ok(())
     }
 
     /// Total mass, summed in a fixed order.
@@ -207,6 +301,7 @@ impl<S: Storage> InPlaceBlock<S> {
         let simd = self.kernel == Kernel::FusedSimd && kernel::has_avx2() && nx >= 4;
         let odd = self.steps % 2 == 1;
         let force = self.force.as_deref();
+        let force_rows = self.force_rows.clone();
         let len = self.a.len();
         let base = Shared(self.a.as_mut_ptr());
         let row_index = |i: usize, y: usize, z: usize| ((z * Q + i) * ny + y) * nx;
@@ -215,7 +310,11 @@ impl<S: Storage> InPlaceBlock<S> {
             .enumerate()
             .for_each(|(z, vel)| {
                 for y in 0..ny {
+                    let in_rows = force_rows
+                        .as_ref()
+                        .map_or(true, |(zr, yr)| zr.contains(&z) && yr.contains(&y));
                     let frow = force
+                        .filter(|_| in_rows)
                         .map(|f| &f[(z * ny + y) * nx..(z * ny + y + 1) * nx])
                         .filter(|r| r.iter().any(|f| f[0] != 0.0 || f[1] != 0.0 || f[2] != 0.0));
                     // the row starts of each population's source and destination slots

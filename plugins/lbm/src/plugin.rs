@@ -10,8 +10,9 @@
 //! checks the fine block against the capsule and the kernel's support); on a periodic
 //! axis they wrap.
 
-use crate::block::{AxisBoundary, Collision, Storage, UniformBlock};
+use crate::block::{imposed_state, AxisBoundary, Collision, Storage, UniformBlock};
 use crate::d3q19::CS2;
+use crate::inplace::InPlaceBlock;
 use capflow_core::glam::DVec3;
 use capflow_core::{
     BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics, FluidLayout,
@@ -128,7 +129,13 @@ impl Choices {
 
     /// Bytes per site: two population arrays, the velocity and the force field.
     pub(crate) fn bytes_per_site(&self) -> usize {
-        2 * 19 * if self.single { 4 } else { 8 } + 48
+        // two arrays, or one in place on a periodic box; velocity and force fields
+        let arrays = if self.boundary == AxisBoundary::Periodic {
+            1
+        } else {
+            2
+        };
+        arrays * 19 * if self.single { 4 } else { 8 } + 48
     }
 }
 
@@ -141,7 +148,21 @@ impl FluidSpec for UniformLbmSpec {
         flow: Box<dyn FlowField>,
     ) -> Result<Box<dyn FluidSolver>, CoreError> {
         let c = self.choices(grid)?;
-        Ok(if c.single {
+        // a periodic box in place (the AA pattern: the same populations, faster)
+        let periodic = c.boundary == AxisBoundary::Periodic;
+        Ok(if periodic && c.single {
+            Box::new(UniformSolver::<f32, InPlaceBlock<f32>>::new_periodic(
+                grid,
+                c.collision,
+                flow,
+            ))
+        } else if periodic {
+            Box::new(UniformSolver::<f64, InPlaceBlock<f64>>::new_periodic(
+                grid,
+                c.collision,
+                flow,
+            ))
+        } else if c.single {
             Box::new(UniformSolver::<f32>::new(
                 grid,
                 c.collision,
@@ -193,10 +214,94 @@ capflow_core::inventory::submit! {
     }
 }
 
+/// What the solver needs of a block: the two-array [`UniformBlock`], or on a periodic
+/// box the in-place [`InPlaceBlock`] (the same populations bit for bit, in one array,
+/// faster: docs/lbm.md).
+pub trait Lattice: Send + Sync + std::fmt::Debug {
+    /// Sites along each axis.
+    fn dims(&self) -> [usize; 3];
+    /// The axis boundaries.
+    fn boundaries(&self) -> [AxisBoundary; 3];
+    /// Time steps taken.
+    fn steps(&self) -> u64;
+    /// One time step.
+    fn step(&mut self);
+    /// The velocity field (x fastest).
+    fn velocity_field(&self) -> &[[f64; 3]];
+    /// The body-force field, if set.
+    fn force_field(&self) -> Option<&[[f64; 3]]>;
+    /// The body-force field, read on every row.
+    fn force_field_mut(&mut self) -> &mut [[f64; 3]];
+    /// The body-force field, zero outside these rows.
+    fn force_field_in_rows_mut(
+        &mut self,
+        z: std::ops::Range<usize>,
+        y: std::ops::Range<usize>,
+    ) -> &mut [[f64; 3]];
+    /// Density and velocity of a site.
+    fn moments(&self, x: usize, y: usize, z: usize) -> (f64, [f64; 3]);
+    /// Total mass.
+    fn mass(&self) -> f64;
+    /// The complete state, bit for bit.
+    fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()>;
+    /// Restore [`Lattice::checkpoint`]'s state.
+    fn restore(&mut self, input: &mut dyn std::io::Read) -> std::io::Result<()>;
+}
+
+macro_rules! lattice {
+    ($t:ident) => {
+        impl<S: Storage> Lattice for $t<S> {
+            fn dims(&self) -> [usize; 3] {
+                $t::dims(self)
+            }
+            fn boundaries(&self) -> [AxisBoundary; 3] {
+                $t::boundaries(self)
+            }
+            fn steps(&self) -> u64 {
+                $t::steps(self)
+            }
+            fn step(&mut self) {
+                $t::step(self)
+            }
+            fn velocity_field(&self) -> &[[f64; 3]] {
+                $t::velocity_field(self)
+            }
+            fn force_field(&self) -> Option<&[[f64; 3]]> {
+                $t::force_field(self)
+            }
+            fn force_field_mut(&mut self) -> &mut [[f64; 3]] {
+                $t::force_field_mut(self)
+            }
+            fn force_field_in_rows_mut(
+                &mut self,
+                z: std::ops::Range<usize>,
+                y: std::ops::Range<usize>,
+            ) -> &mut [[f64; 3]] {
+                $t::force_field_in_rows_mut(self, z, y)
+            }
+            fn moments(&self, x: usize, y: usize, z: usize) -> (f64, [f64; 3]) {
+                $t::moments(self, x, y, z)
+            }
+            fn mass(&self) -> f64 {
+                $t::mass(self)
+            }
+            fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
+                $t::checkpoint(self, out)
+            }
+            fn restore(&mut self, input: &mut dyn std::io::Read) -> std::io::Result<()> {
+                $t::restore(self, input)
+            }
+        }
+    };
+}
+lattice!(UniformBlock);
+lattice!(InPlaceBlock);
+
 /// The compute object: a block and its coupling geometry.
 #[derive(Debug)]
-pub struct UniformSolver<S: Storage> {
-    block: UniformBlock<S>,
+pub struct UniformSolver<S: Storage, B: Lattice = UniformBlock<S>> {
+    block: B,
+    storage: std::marker::PhantomData<S>,
     origin: DVec3,
     /// Rows (z range, y range) that may hold a nonzero force since the last clear;
     /// `None`: possibly any row.
@@ -222,21 +327,39 @@ impl<S: Storage> UniformSolver<S> {
 
     /// A solver on a prepared block, its coupling grid centred on the block's centre.
     pub fn from_block(block: UniformBlock<S>) -> Self {
+        Self::on(block)
+    }
+}
+
+impl<S: Storage> UniformSolver<S, InPlaceBlock<S>> {
+    /// A periodic box on the in-place block, initialised as [`UniformSolver::new`] does.
+    pub fn new_periodic(grid: &GridSetup, collision: Collision, flow: Box<dyn FlowField>) -> Self {
+        let centre = grid.dims.map(|n| (n - 1) as f64 / 2.0);
+        let mut block = InPlaceBlock::<S>::new(grid.dims, grid.tau, collision);
+        block.initialise(imposed_state(&*flow, centre));
+        Self::on(block)
+    }
+}
+
+impl<S: Storage, B: Lattice> UniformSolver<S, B> {
+    /// A solver on a block, its coupling grid centred on the block's centre.
+    fn on(block: B) -> Self {
         let centre = block.dims().map(|n| (n - 1) as f64 / 2.0);
         Self {
             block,
+            storage: std::marker::PhantomData,
             origin: -DVec3::from_array(centre),
             touched: Some((0..0, 0..0)),
         }
     }
 
     /// The underlying block, mutable (for a multi-block solver's interface values).
-    pub fn block_mut(&mut self) -> &mut UniformBlock<S> {
+    pub fn block_mut(&mut self) -> &mut B {
         &mut self.block
     }
 
     /// The underlying block.
-    pub fn block(&self) -> &UniformBlock<S> {
+    pub fn block(&self) -> &B {
         &self.block
     }
 
@@ -292,7 +415,7 @@ impl<S: Storage> UniformSolver<S> {
     }
 }
 
-impl<S: Storage> FluidSolver for UniformSolver<S> {
+impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
     fn geometry(&self) -> GridGeometry {
         GridGeometry {
             origin: self.origin,
@@ -557,6 +680,95 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// On a periodic box the plugin runs the in-place block: the same velocities as the
+    /// two-array solver, bit for bit, through spreading, steps and a checkpoint taken
+    /// after an odd step; the layout counts one array.
+    #[test]
+    fn periodic_box_in_place_same_as_two_arrays() {
+        fn run<S: Storage>() {
+            let k = capflow_kernels::CosineSpec {}
+                .build(&BuildContext::default())
+                .unwrap();
+            let ctx = BuildContext {
+                strain_rate: RATE,
+                modulus: 1.0,
+            };
+            let flow = || {
+                capflow_flows::PlanarFlowSpec { xi: XI }
+                    .build(&ctx)
+                    .unwrap()
+            };
+            let grid = GridSetup {
+                dims: [14, 12, 10],
+                tau: 0.8,
+                r0_cells: 4.0,
+            };
+            let collision = Collision::Trt { magic: 0.1875 };
+            let mut ab = UniformSolver::<S>::new(&grid, collision, AxisBoundary::Periodic, flow());
+            let mut aa =
+                UniformSolver::<S, InPlaceBlock<S>>::new_periodic(&grid, collision, flow());
+            let forcing = |s: &mut dyn FluidSolver, step: usize| {
+                s.clear_forces();
+                let f = DVec3::new(1e-4, 0.0, -1e-4) * (1.0 + step as f64);
+                s.spread(&*k, &POINTS, &[f; 3]);
+                s.step().unwrap();
+            };
+            let bits = |s: &dyn FluidSolver| {
+                let mut out = [DVec3::ZERO; 3];
+                s.interpolate(&*k, &POINTS, &mut out);
+                out.map(|u| u.to_array().map(f64::to_bits))
+            };
+            let mut saved = Vec::new();
+            for step in 0..7 {
+                forcing(&mut ab, step);
+                forcing(&mut aa, step);
+                assert_eq!(bits(&ab), bits(&aa), "step {step}");
+                assert_eq!(
+                    ab.block().velocity_field().len(),
+                    aa.block().velocity_field().len()
+                );
+                if step == 2 {
+                    aa.checkpoint(&mut saved).unwrap();
+                }
+            }
+            let mut again =
+                UniformSolver::<S, InPlaceBlock<S>>::new_periodic(&grid, collision, flow());
+            again.restore(&mut saved.as_slice()).unwrap();
+            for step in 3..7 {
+                forcing(&mut again, step);
+            }
+            assert_eq!(bits(&again), bits(&aa), "after restore");
+            // another block's checkpoint is refused
+            let mut other = Vec::new();
+            ab.checkpoint(&mut other).unwrap();
+            assert!(again.restore(&mut other.as_slice()).is_err());
+        }
+        run::<f64>();
+        run::<f32>();
+        let spec = UniformLbmSpec {
+            collision: default_collision(),
+            magic: default_magic(),
+            precision: default_precision(),
+            boundary: "periodic".into(),
+        };
+        let grid = GridSetup {
+            dims: [10, 10, 10],
+            tau: 0.8,
+            r0_cells: 4.0,
+        };
+        let (one, two) = (
+            spec.layout(&grid).unwrap().bytes,
+            UniformLbmSpec {
+                boundary: "zou_he".into(),
+                ..spec.clone()
+            }
+            .layout(&grid)
+            .unwrap()
+            .bytes,
+        );
+        assert_eq!(two - one, 1000 * 19 * 8, "one array fewer: {one} vs {two}");
     }
 
     /// A checkpoint restores every bit: interrupted and uninterrupted runs agree, for
