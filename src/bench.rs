@@ -217,6 +217,69 @@ fn run_lbm<S: Storage>(
     out
 }
 
+/// `capflow bench memory`: the bandwidth of a copy (counted as real traffic: read,
+/// write and the read for ownership of the written line) and of an in-place update
+/// (read and write) over arrays of `mib` MiB, medians of `repeat`, and the D3Q19
+/// roofline they imply: two arrays move 3 x 19 populations per update, one array in
+/// place 2 x 19 (the velocity field not counted).
+pub fn memory(mib: usize, threads: Option<usize>, repeat: usize) -> Result<String, CommandError> {
+    use rayon::prelude::*;
+    if mib == 0 || repeat == 0 {
+        return Err(CommandError::Input(
+            "--mib and --repeat must be >= 1".into(),
+        ));
+    }
+    let pool = pool(threads)?;
+    let n = mib << 17; // f64 elements
+    const CHUNK: usize = 1 << 15;
+    let (copy, update) = pool.install(|| {
+        // first touch by the threads that use the pages
+        let mut a = vec![0.0f64; n];
+        let mut b = vec![0.0f64; n];
+        a.par_chunks_mut(CHUNK).for_each(|c| c.fill(1.0));
+        b.par_chunks_mut(CHUNK).for_each(|c| c.fill(2.0));
+        let (mut copy, mut update) = (Vec::new(), Vec::new());
+        for _ in 0..repeat {
+            let t = Instant::now();
+            // `+ 0.0` keeps it a loop of loads and stores (no library copy, which may
+            // bypass the cache)
+            b.par_chunks_mut(CHUNK)
+                .zip(a.par_chunks(CHUNK))
+                .for_each(|(d, s)| d.iter_mut().zip(s).for_each(|(d, s)| *d = *s + 0.0));
+            copy.push(3.0 * 8.0 * n as f64 / t.elapsed().as_secs_f64() / 1e9);
+            let t = Instant::now();
+            a.par_chunks_mut(CHUNK)
+                .for_each(|c| c.iter_mut().for_each(|v| *v = *v * 0.999_999 + 1e-9));
+            update.push(2.0 * 8.0 * n as f64 / t.elapsed().as_secs_f64() / 1e9);
+        }
+        std::hint::black_box((&a, &b));
+        (median(copy), median(update))
+    });
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "memory: {mib} MiB arrays, {} thread(s), medians of {repeat}",
+        pool.current_num_threads()
+    );
+    let _ = writeln!(
+        out,
+        "copy (read + write + read for ownership): {copy:.1} GB/s"
+    );
+    let _ = writeln!(out, "in-place update (read + write): {update:.1} GB/s");
+    let ab = |b: usize| copy * 1e3 / (3 * 19 * b) as f64;
+    let aa = |b: usize| update * 1e3 / (2 * 19 * b) as f64;
+    let _ = writeln!(
+        out,
+        "D3Q19 roofline: two arrays {:.0} MLUPS (f64, 456 B/update), {:.0} (f32); one array in place {:.0} (f64, 304 B), {:.0} (f32)",
+        ab(8),
+        ab(4),
+        aa(8),
+        aa(4)
+    );
+    let _ = writeln!(out, "ROOFLINE_MLUPS {:.1} {:.1}", ab(8), aa(8));
+    Ok(out)
+}
+
 /// Options of `capflow bench membrane`.
 #[derive(Clone, Debug)]
 pub struct MembraneBench {

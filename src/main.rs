@@ -112,6 +112,20 @@ enum BenchTarget {
         #[arg(long, default_value = "ab")]
         pattern: String,
     },
+    /// This machine's memory bandwidth (a STREAM-like probe: copy and in-place update of
+    /// large arrays) and the D3Q19 roofline it implies for two arrays and for one in
+    /// place; the last line is `ROOFLINE_MLUPS <two arrays, f64> <in place, f64>`.
+    Memory {
+        /// Size of each array (MiB); well beyond the last-level cache.
+        #[arg(long, default_value_t = 256)]
+        mib: usize,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Repetitions (the median is reported).
+        #[arg(long, default_value_t = 7)]
+        repeat: usize,
+    },
     /// The seed's two-level lattice against a uniform fine one on the same box: updates
     /// and wall time per fine step, and the error of the imposed flow in each; the last
     /// line is `SPEEDUP <wall-time ratio>`.
@@ -271,6 +285,11 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                     })?
                 )
             }
+            BenchTarget::Memory {
+                mib,
+                threads,
+                repeat,
+            } => print!("{}", bench::memory(mib, threads, repeat)?),
             BenchTarget::TwoLevel {
                 r0,
                 box_r0,
