@@ -1,6 +1,7 @@
 //! Lattice Boltzmann step of the uniform block: the matrix of `capflow bench lbm`
 //! (periodic N^3 box, f64 / f32 storage, BGK / TRT), one whole step per iteration,
-//! throughput in lattice-site updates; and the seed's two-level lattice against the
+//! throughput in lattice-site updates; the kernels and memory patterns against each
+//! other (group `lbm_kernels`: row passes, fused portable, fused AVX2, in place); and the seed's two-level lattice against the
 //! uniform fine block on the seed's box (10 R0, fine block 4 R0, R0 = 8; Zou-He faces,
 //! imposed shear), one fine step per iteration (`capflow bench two-level` adds the
 //! errors). `cargo bench --bench lbm`.
@@ -35,6 +36,38 @@ fn steps(c: &mut Criterion) {
         bench_one::<f32>(&mut g, n);
         g.finish();
     }
+}
+
+fn kernels(c: &mut Criterion) {
+    use capflow::bench::benchmark_state;
+    use capflow::lbm::{InPlaceBlock, Kernel};
+    let n = 64usize;
+    let mut g = c.benchmark_group("lbm_kernels");
+    g.throughput(Throughput::Elements((n * n * n) as u64));
+    g.sample_size(10);
+    for (name, k) in [
+        ("passes", Kernel::Passes),
+        ("fused", Kernel::Fused),
+        ("simd", Kernel::FusedSimd),
+    ] {
+        let mut b = benchmark_block::<f64>(n, Collision::Bgk).with_kernel(k);
+        b.step();
+        g.bench_function(format!("{n}^3_f64_two_arrays_{name}"), |bench| {
+            bench.iter(|| b.step())
+        });
+    }
+    let mut b = InPlaceBlock::<f64>::new([n; 3], 0.8, Collision::Bgk);
+    b.initialise(benchmark_state(n));
+    b.step();
+    g.throughput(Throughput::Elements(2 * (n * n * n) as u64));
+    g.bench_function(format!("{n}^3_f64_in_place_simd"), |bench| {
+        // two steps per iteration: the even and the odd kind
+        bench.iter(|| {
+            b.step();
+            b.step()
+        })
+    });
+    g.finish();
 }
 
 fn two_level(c: &mut Criterion) {
@@ -84,5 +117,5 @@ fn two_level(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, steps, two_level);
+criterion_group!(benches, steps, kernels, two_level);
 criterion_main!(benches);

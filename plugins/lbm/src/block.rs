@@ -15,8 +15,16 @@
 //! index ((z Q + i) ny + y) nx + x. Each z-plane of the destination is one contiguous
 //! slice, so planes are updated in parallel (rayon) without locks; every site's update
 //! depends only on the source array, so the result is independent of the thread count.
-//! A row of 19 populations is pulled at once (shifted copies of the source rows, with
-//! the periodic wrap at the two ends), then collided site by site.
+//!
+//! Two paths through a plane ([`Kernel`]): rows without a y or z boundary go through the
+//! fused kernel ([`crate::kernel`]: each site's 19 populations loaded once, collided in
+//! registers and stored once, four sites per instruction with AVX2 where the CPU has it;
+//! their end sites on x walls or faces then by the general rules); rows on y or z walls
+//! and faces are pulled into a row buffer by the general rules (shifted copies of the
+//! source rows, bounce-back, Zou-He) and collided from it by the same vector code. The
+//! reference `Kernel::Passes` collides every row in passes over the buffer; all paths
+//! give the same bits (tested). Measurements, and the one-array in-place scheme against
+//! these two arrays: docs/lbm.md and [`crate::inplace`].
 
 use crate::d3q19::{equilibrium, CS2, E, OPP, Q, W};
 use crate::kernel;

@@ -17,9 +17,10 @@
 //! around the capsule inside a coarse block of twice the spacing, as `lbm_two_level`
 //! ([`twolevel`]).
 //!
-//! Still to come (the uniform-block issue): the fast in-place kernel. Today's two-array
-//! pull kernel runs at 25-34 MLUPS on this machine's two cores, an order of magnitude
-//! below the bar in PERFORMANCE.md.
+//! Speed: the fused stream-collide kernel ([`kernel`], AVX2 where the CPU has it) on two
+//! arrays for every boundary, and the one-array in-place AA pattern ([`InPlaceBlock`])
+//! for periodic boxes, both bit-identical to the reference row passes; measured against
+//! this machine's memory roofline (`capflow bench memory`) in docs/lbm.md.
 #![warn(missing_docs)]
 
 pub mod block;

@@ -208,8 +208,10 @@ capflow_core::inventory::submit! {
                \x20 magic      TRT Lambda = (tau - 1/2)(tau_odd - 1/2), > 0, default 3/16\n\
                \x20 precision  \"f64\" (default) or \"f32\" (stores f_i - w_i)\n\
                \x20 boundary   \"zou_he\" (default: the imposed flow on all faces, edges and corners\n\
-               \x20            by the imposed state) or \"periodic\"\n\
-               The lattice size and tau come from the scenario's resolution and Reynolds number.",
+               \x20            by the imposed state) or \"periodic\" (one array updated in place,\n\
+               \x20            the AA pattern: the same results, faster)\n\
+               The lattice size and tau come from the scenario's resolution and Reynolds number.\n\
+               The step is a fused stream-collide kernel, vectorised with AVX2 where the CPU has it.",
         example: "{ type = \"lbm_uniform\", collision = \"trt\", magic = 0.1875, precision = \"f64\", boundary = \"zou_he\" }",
     }
 }
