@@ -57,7 +57,8 @@ pub enum Kernel {
     /// Rows without force whose pull crosses no y or z boundary by the fused kernel,
     /// one site at a time (portable).
     Fused,
-    /// As `Fused`, four sites per instruction with AVX2 where the CPU has it.
+    /// As `Fused`, four sites per instruction with AVX2 where the CPU has it; `Passes`
+    /// elsewhere (the portable fused kernel is slower than the row passes).
     #[default]
     FusedSimd,
 }
@@ -722,8 +723,10 @@ impl<S: Storage> UniformBlock<S> {
                     AxisBoundary::Periodic => true,
                     _ => c != 0 && c + 1 != n,
                 };
-                let fused = kernel_choice != Kernel::Passes;
+                // without AVX2 the default takes the row passes, which vectorise
+                // portably (the portable fused kernel is 3 x slower than they are)
                 let simd = kernel_choice == Kernel::FusedSimd && kernel::has_avx2();
+                let fused = kernel_choice == Kernel::Fused || simd;
                 ROW.with(|row| {
                     let mut row = row.borrow_mut();
                     row.resize((Q + 9) * nx, 0.0);

@@ -129,13 +129,18 @@ impl Choices {
 
     /// Bytes per site: two population arrays, the velocity and the force field.
     pub(crate) fn bytes_per_site(&self) -> usize {
-        // two arrays, or one in place on a periodic box; velocity and force fields
-        let arrays = if self.boundary == AxisBoundary::Periodic {
-            1
-        } else {
-            2
-        };
-        arrays * 19 * if self.single { 4 } else { 8 } + 48
+        2 * 19 * if self.single { 4 } else { 8 } + 48
+    }
+
+    /// A periodic box on the in-place block (where the CPU runs the vector kernel).
+    pub(crate) fn in_place(&self) -> bool {
+        self.boundary == AxisBoundary::Periodic && crate::kernel::has_avx2()
+    }
+
+    /// Bytes per site of `lbm_uniform`: one population array less in place.
+    pub(crate) fn uniform_bytes_per_site(&self) -> usize {
+        let one = 19 * if self.single { 4 } else { 8 };
+        self.bytes_per_site() - if self.in_place() { one } else { 0 }
     }
 }
 
@@ -181,7 +186,7 @@ impl FluidSpec for UniformLbmSpec {
 
     fn layout(&self, grid: &GridSetup) -> Result<FluidLayout, CoreError> {
         let c = self.choices(grid)?;
-        Ok(FluidLayout::uniform(grid.dims, c.bytes_per_site()))
+        Ok(FluidLayout::uniform(grid.dims, c.uniform_bytes_per_site()))
     }
 }
 
@@ -770,7 +775,9 @@ mod tests {
             .unwrap()
             .bytes,
         );
-        assert_eq!(two - one, 1000 * 19 * 8, "one array fewer: {one} vs {two}");
+        if crate::kernel::has_avx2() {
+            assert_eq!(two - one, 1000 * 19 * 8, "one array fewer: {one} vs {two}");
+        }
     }
 
     /// A checkpoint restores every bit: interrupted and uninterrupted runs agree, for
