@@ -153,8 +153,9 @@ impl FluidSpec for UniformLbmSpec {
         flow: Box<dyn FlowField>,
     ) -> Result<Box<dyn FluidSolver>, CoreError> {
         let c = self.choices(grid)?;
-        // a periodic box in place (the AA pattern: the same populations, faster)
-        let periodic = c.boundary == AxisBoundary::Periodic;
+        // a periodic box in place (the AA pattern: the same populations, faster; with
+        // the vector kernel only, the portable one being slower than the row passes)
+        let periodic = c.in_place();
         Ok(if periodic && c.single {
             Box::new(UniformSolver::<f32, InPlaceBlock<f32>>::new_periodic(
                 grid,
