@@ -153,6 +153,75 @@ pub trait Storage: Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static {
     }
 }
 
+/// The [`Storage`] methods that run the AVX2 kernels of `kernel::avx2` for one storage
+/// type: the two-array row (`$row`), the in-place rows (`$core`) and the row from pulled
+/// f64 populations (`$pulled`).
+macro_rules! vector_kernels {
+    ($row:ident, $core:ident, $pulled:ident) => {
+        #[allow(unsafe_code)]
+        fn row_simd(row: &mut kernel::Row<'_, Self>, omega: f64, omega_odd: f64) -> bool {
+            #[cfg(target_arch = "x86_64")]
+            if kernel::has_avx2() {
+                // SAFETY: the CPU has AVX2 and FMA
+                unsafe {
+                    if row.force.is_some() {
+                        kernel::avx2::$row::<true>(row, omega, omega_odd)
+                    } else {
+                        kernel::avx2::$row::<false>(row, omega, omega_odd)
+                    }
+                };
+                return true;
+            }
+            let _ = (row, omega, omega_odd);
+            false
+        }
+        #[allow(unsafe_code)]
+        unsafe fn inplace_simd<const P: u8>(
+            a: *mut Self,
+            from: &[usize; Q],
+            to: &[usize; Q],
+            vel: &mut [[f64; 3]],
+            force: Option<&[[f64; 3]]>,
+            nx: usize,
+            omega: f64,
+            omega_odd: f64,
+        ) -> usize {
+            #[cfg(target_arch = "x86_64")]
+            if kernel::has_avx2() {
+                // SAFETY: the CPU has AVX2 and FMA; the rest is the caller's contract
+                return if force.is_some() {
+                    kernel::avx2::$core::<true, P>(
+                        a, from, a, to, vel, force, nx, true, omega, omega_odd,
+                    )
+                } else {
+                    kernel::avx2::$core::<false, P>(
+                        a, from, a, to, vel, force, nx, true, omega, omega_odd,
+                    )
+                };
+            }
+            let _ = (a, from, to, vel, force, nx, omega, omega_odd);
+            0
+        }
+        #[allow(unsafe_code)]
+        fn pulled_simd(row: &mut kernel::Row<'_, Self, f64>, omega: f64, omega_odd: f64) -> bool {
+            #[cfg(target_arch = "x86_64")]
+            if kernel::has_avx2() {
+                // SAFETY: the CPU has AVX2 and FMA
+                unsafe {
+                    if row.force.is_some() {
+                        kernel::avx2::$pulled::<true>(row, omega, omega_odd)
+                    } else {
+                        kernel::avx2::$pulled::<false>(row, omega, omega_odd)
+                    }
+                };
+                return true;
+            }
+            let _ = (row, omega, omega_odd);
+            false
+        }
+    };
+}
+
 impl Storage for f64 {
     const NAME: &'static str = "f64";
     #[inline(always)]
@@ -166,67 +235,7 @@ impl Storage for f64 {
     fn bits(self) -> u64 {
         self.to_bits()
     }
-    #[allow(unsafe_code)]
-    fn row_simd(row: &mut kernel::Row<'_, Self>, omega: f64, omega_odd: f64) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        if kernel::has_avx2() {
-            // SAFETY: the CPU has AVX2 and FMA
-            unsafe {
-                if row.force.is_some() {
-                    kernel::avx2::row_f64::<true>(row, omega, omega_odd)
-                } else {
-                    kernel::avx2::row_f64::<false>(row, omega, omega_odd)
-                }
-            };
-            return true;
-        }
-        let _ = (row, omega, omega_odd);
-        false
-    }
-    #[allow(unsafe_code)]
-    unsafe fn inplace_simd<const P: u8>(
-        a: *mut Self,
-        from: &[usize; Q],
-        to: &[usize; Q],
-        vel: &mut [[f64; 3]],
-        force: Option<&[[f64; 3]]>,
-        nx: usize,
-        omega: f64,
-        omega_odd: f64,
-    ) -> usize {
-        #[cfg(target_arch = "x86_64")]
-        if kernel::has_avx2() {
-            // SAFETY: the CPU has AVX2 and FMA; the rest is the caller's contract
-            return if force.is_some() {
-                kernel::avx2::core_f64::<true, P>(
-                    a, from, a, to, vel, force, nx, true, omega, omega_odd,
-                )
-            } else {
-                kernel::avx2::core_f64::<false, P>(
-                    a, from, a, to, vel, force, nx, true, omega, omega_odd,
-                )
-            };
-        }
-        let _ = (a, from, to, vel, force, nx, omega, omega_odd);
-        0
-    }
-    #[allow(unsafe_code)]
-    fn pulled_simd(row: &mut kernel::Row<'_, Self, f64>, omega: f64, omega_odd: f64) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        if kernel::has_avx2() {
-            // SAFETY: the CPU has AVX2 and FMA
-            unsafe {
-                if row.force.is_some() {
-                    kernel::avx2::row_f64::<true>(row, omega, omega_odd)
-                } else {
-                    kernel::avx2::row_f64::<false>(row, omega, omega_odd)
-                }
-            };
-            return true;
-        }
-        let _ = (row, omega, omega_odd);
-        false
-    }
+    vector_kernels!(row_f64, core_f64, row_f64);
     fn from_bits(b: u64) -> Self {
         f64::from_bits(b)
     }
@@ -245,67 +254,7 @@ impl Storage for f32 {
     fn bits(self) -> u64 {
         self.to_bits() as u64
     }
-    #[allow(unsafe_code)]
-    fn row_simd(row: &mut kernel::Row<'_, Self>, omega: f64, omega_odd: f64) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        if kernel::has_avx2() {
-            // SAFETY: the CPU has AVX2 and FMA
-            unsafe {
-                if row.force.is_some() {
-                    kernel::avx2::row_f32::<true>(row, omega, omega_odd)
-                } else {
-                    kernel::avx2::row_f32::<false>(row, omega, omega_odd)
-                }
-            };
-            return true;
-        }
-        let _ = (row, omega, omega_odd);
-        false
-    }
-    #[allow(unsafe_code)]
-    unsafe fn inplace_simd<const P: u8>(
-        a: *mut Self,
-        from: &[usize; Q],
-        to: &[usize; Q],
-        vel: &mut [[f64; 3]],
-        force: Option<&[[f64; 3]]>,
-        nx: usize,
-        omega: f64,
-        omega_odd: f64,
-    ) -> usize {
-        #[cfg(target_arch = "x86_64")]
-        if kernel::has_avx2() {
-            // SAFETY: the CPU has AVX2 and FMA; the rest is the caller's contract
-            return if force.is_some() {
-                kernel::avx2::core_f32::<true, P>(
-                    a, from, a, to, vel, force, nx, true, omega, omega_odd,
-                )
-            } else {
-                kernel::avx2::core_f32::<false, P>(
-                    a, from, a, to, vel, force, nx, true, omega, omega_odd,
-                )
-            };
-        }
-        let _ = (a, from, to, vel, force, nx, omega, omega_odd);
-        0
-    }
-    #[allow(unsafe_code)]
-    fn pulled_simd(row: &mut kernel::Row<'_, Self, f64>, omega: f64, omega_odd: f64) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        if kernel::has_avx2() {
-            // SAFETY: the CPU has AVX2 and FMA
-            unsafe {
-                if row.force.is_some() {
-                    kernel::avx2::row_f32_pulled::<true>(row, omega, omega_odd)
-                } else {
-                    kernel::avx2::row_f32_pulled::<false>(row, omega, omega_odd)
-                }
-            };
-            return true;
-        }
-        let _ = (row, omega, omega_odd);
-        false
-    }
+    vector_kernels!(row_f32, core_f32, row_f32_pulled);
     fn from_bits(b: u64) -> Self {
         f32::from_bits(b as u32)
     }
@@ -582,74 +531,19 @@ impl<S: Storage> UniformBlock<S> {
     /// Write the complete state (steps, populations, force and velocity fields) as
     /// little-endian bytes; [`UniformBlock::restore`] reads it back bit for bit.
     pub fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
-        out.write_all(b"CFL2")?;
-        out.write_all(S::NAME.as_bytes())?;
-        out.write_all(&self.steps.to_le_bytes())?;
-        out.write_all(&(self.f.len() as u64).to_le_bytes())?;
-        for v in &self.f {
-            out.write_all(&v.bits().to_le_bytes())?;
-        }
-        let force = self.force.as_deref().unwrap_or(&[]);
-        out.write_all(&(force.len() as u64).to_le_bytes())?;
-        for f in force.iter().chain(&self.velocity) {
-            for c in f {
-                out.write_all(&c.to_bits().to_le_bytes())?;
-            }
-        }
-        Ok(())
+        let force = self.force.as_deref();
+        write_state(out, b"CFL2", self.steps, &self.f, force, &self.velocity)
     }
 
     /// Restore a state written by [`UniformBlock::checkpoint`] for a block of the same
-    /// size and storage.
+    /// size and storage; a failed restore leaves the block as it was.
     pub fn restore(&mut self, input: &mut dyn std::io::Read) -> std::io::Result<()> {
-        let bad = |m: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, m.to_string());
-        let mut tag = [0u8; 7];
-        input.read_exact(&mut tag)?;
-        if &tag[..4] != b"CFL2" || &tag[4..] != S::NAME.as_bytes() {
-            return Err(bad("not a checkpoint of this lattice block and storage"));
-        }
-        let mut b8 = [0u8; 8];
-        let mut u64_ = |r: &mut dyn std::io::Read| -> std::io::Result<u64> {
-            r.read_exact(&mut b8)?;
-            Ok(u64::from_le_bytes(b8))
-        };
-        let steps = u64_(input)?;
-        if u64_(input)? as usize != self.f.len() {
-            return Err(bad("the checkpoint is of a block of another size"));
-        }
-        // read everything before changing anything: a failed restore leaves the block as it was
-        let mut f = Vec::with_capacity(self.f.len());
-        for _ in 0..self.f.len() {
-            f.push(S::from_bits(u64_(input)?));
-        }
-        let nf = u64_(input)? as usize;
-        let force = if nf == 0 {
-            None
-        } else {
-            if nf != self.n[0] * self.n[1] * self.n[2] {
-                return Err(bad("the checkpoint's force field has the wrong size"));
-            }
-            let mut force = vec![[0.0; 3]; nf];
-            for v in &mut force {
-                for c in v.iter_mut() {
-                    *c = f64::from_bits(u64_(input)?);
-                }
-            }
-            Some(force)
-        };
+        let what = "not a checkpoint of this lattice block and storage";
+        let st = read_state::<S>(input, b"CFL2", what, self.f.len(), self.velocity.len())?;
         // the velocity field as the last collision computed it (with f32 storage it
         // differs in the last bits from the stored populations' moments)
-        let mut velocity = vec![[0.0; 3]; self.velocity.len()];
-        for v in &mut velocity {
-            for c in v.iter_mut() {
-                *c = f64::from_bits(u64_(input)?);
-            }
-        }
-        self.f = f;
-        self.force = force;
+        (self.steps, self.f, self.force, self.velocity) = st;
         self.force_rows = None;
-        self.steps = steps;
-        self.velocity = velocity;
         Ok(())
     }
 
@@ -857,6 +751,84 @@ impl<S: Storage> UniformBlock<S> {
         std::mem::swap(&mut self.f, &mut self.g);
         self.steps += 1;
     }
+}
+
+/// A block's complete state as little-endian bytes: `tag`, the storage's name, the step
+/// count, the populations, the force field (its length, 0 for none, then its values)
+/// and the velocity field.
+pub(crate) fn write_state<S: Storage>(
+    out: &mut dyn std::io::Write,
+    tag: &[u8; 4],
+    steps: u64,
+    pops: &[S],
+    force: Option<&[[f64; 3]]>,
+    velocity: &[[f64; 3]],
+) -> std::io::Result<()> {
+    out.write_all(tag)?;
+    out.write_all(S::NAME.as_bytes())?;
+    out.write_all(&steps.to_le_bytes())?;
+    out.write_all(&(pops.len() as u64).to_le_bytes())?;
+    for v in pops {
+        out.write_all(&v.bits().to_le_bytes())?;
+    }
+    let force = force.unwrap_or(&[]);
+    out.write_all(&(force.len() as u64).to_le_bytes())?;
+    for f in force.iter().chain(velocity) {
+        for c in f {
+            out.write_all(&c.to_bits().to_le_bytes())?;
+        }
+    }
+    Ok(())
+}
+
+/// The state [`write_state`] wrote: (steps, populations, force, velocity).
+pub(crate) type State<S> = (u64, Vec<S>, Option<Vec<[f64; 3]>>, Vec<[f64; 3]>);
+
+/// Read a state written by [`write_state`] with this `tag` for `pops` populations and
+/// `sites` sites, everything before returning (so that a failed read changes nothing);
+/// `what` is the error for another tag or storage.
+pub(crate) fn read_state<S: Storage>(
+    input: &mut dyn std::io::Read,
+    tag: &[u8; 4],
+    what: &str,
+    pops: usize,
+    sites: usize,
+) -> std::io::Result<State<S>> {
+    let bad = |m: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, m.to_string());
+    let mut head = [0u8; 7];
+    input.read_exact(&mut head)?;
+    if &head[..4] != tag || &head[4..] != S::NAME.as_bytes() {
+        return Err(bad(what));
+    }
+    let mut b8 = [0u8; 8];
+    let mut u64_ = |r: &mut dyn std::io::Read| -> std::io::Result<u64> {
+        r.read_exact(&mut b8)?;
+        Ok(u64::from_le_bytes(b8))
+    };
+    let steps = u64_(input)?;
+    if u64_(input)? as usize != pops {
+        return Err(bad("the checkpoint is of a block of another size"));
+    }
+    let mut f = Vec::with_capacity(pops);
+    for _ in 0..pops {
+        f.push(S::from_bits(u64_(input)?));
+    }
+    let nf = u64_(input)? as usize;
+    if nf != 0 && nf != sites {
+        return Err(bad("the checkpoint's force field has the wrong size"));
+    }
+    let mut read3 = |k: usize| -> std::io::Result<Vec<[f64; 3]>> {
+        let mut v = vec![[0.0; 3]; k];
+        for e in &mut v {
+            for c in e.iter_mut() {
+                *c = f64::from_bits(u64_(input)?);
+            }
+        }
+        Ok(v)
+    };
+    let force = if nf == 0 { None } else { Some(read3(nf)?) };
+    let velocity = read3(sites)?;
+    Ok((steps, f, force, velocity))
 }
 
 /// The state (rho, u, grad u) of site x in the imposed flow `flow` whose origin is at

@@ -24,7 +24,9 @@
 //! pre-collision access that the two-level interface needs. It serves periodic scenes
 //! and the speed comparison (`capflow bench lbm --pattern aa`).
 
-use crate::block::{smooth_state, wrap, AxisBoundary, Collision, Kernel, Storage};
+use crate::block::{
+    read_state, smooth_state, wrap, write_state, AxisBoundary, Collision, Kernel, Storage,
+};
 use crate::d3q19::{E, OPP, Q, W};
 use crate::kernel;
 use rayon::prelude::*;
@@ -216,68 +218,17 @@ impl<S: Storage> InPlaceBlock<S> {
     /// Write the complete state (steps, the array, force and velocity fields) as
     /// little-endian bytes; [`InPlaceBlock::restore`] reads it back bit for bit.
     pub fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
-        out.write_all(b"CFA1")?;
-        out.write_all(S::NAME.as_bytes())?;
-        out.write_all(&self.steps.to_le_bytes())?;
-        out.write_all(&(self.a.len() as u64).to_le_bytes())?;
-        for v in &self.a {
-            out.write_all(&v.bits().to_le_bytes())?;
-        }
-        let force = self.force.as_deref().unwrap_or(&[]);
-        out.write_all(&(force.len() as u64).to_le_bytes())?;
-        for f in force.iter().chain(&self.velocity) {
-            for c in f {
-                out.write_all(&c.to_bits().to_le_bytes())?;
-            }
-        }
-        Ok(())
+        let force = self.force.as_deref();
+        write_state(out, b"CFA1", self.steps, &self.a, force, &self.velocity)
     }
 
     /// Restore a state written by [`InPlaceBlock::checkpoint`] for a block of the same
     /// size and storage; a failed restore leaves the block as it was.
     pub fn restore(&mut self, input: &mut dyn std::io::Read) -> std::io::Result<()> {
-        let bad = |m: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, m.to_string());
-        let mut tag = [0u8; 7];
-        input.read_exact(&mut tag)?;
-        if &tag[..4] != b"CFA1" || &tag[4..] != S::NAME.as_bytes() {
-            return Err(bad(
-                "not a checkpoint of this in-place lattice block and storage",
-            ));
-        }
-        let mut b8 = [0u8; 8];
-        let mut u64_ = |r: &mut dyn std::io::Read| -> std::io::Result<u64> {
-            r.read_exact(&mut b8)?;
-            Ok(u64::from_le_bytes(b8))
-        };
-        let steps = u64_(input)?;
-        if u64_(input)? as usize != self.a.len() {
-            return Err(bad("the checkpoint is of a block of another size"));
-        }
-        let mut a = Vec::with_capacity(self.a.len());
-        for _ in 0..self.a.len() {
-            a.push(S::from_bits(u64_(input)?));
-        }
-        let sites = self.velocity.len();
-        let nf = u64_(input)? as usize;
-        if nf != 0 && nf != sites {
-            return Err(bad("the checkpoint's force field has the wrong size"));
-        }
-        let mut read3 = |k: usize| -> std::io::Result<Vec<[f64; 3]>> {
-            let mut v = vec![[0.0; 3]; k];
-            for e in &mut v {
-                for c in e.iter_mut() {
-                    *c = f64::from_bits(u64_(input)?);
-                }
-            }
-            Ok(v)
-        };
-        let force = if nf == 0 { None } else { Some(read3(nf)?) };
-        let velocity = read3(sites)?;
-        self.a = a;
-        self.force = force;
+        let what = "not a checkpoint of this in-place lattice block and storage";
+        let st = read_state::<S>(input, b"CFA1", what, self.a.len(), self.velocity.len())?;
+        (self.steps, self.a, self.force, self.velocity) = st;
         self.force_rows = None;
-        self.steps = steps;
-        self.velocity = velocity;
         Ok(())
     }
 
