@@ -288,7 +288,15 @@ impl<S: Storage> InPlaceBlock<S> {
                             std::array::from_fn(|i| row_index(OPP[i], y, z)),
                         )
                     };
-                    debug_assert!((0..Q).all(|i| from[i] + nx <= len && to[i] + nx <= len));
+                    // every row inside the array, and on the odd step the one site before
+                    // or after a row that a vector load takes (its value replaced by the
+                    // end fix-ups)
+                    assert!((0..Q).all(|i| {
+                        let ex = if odd { E[i][0] } else { 0 };
+                        (ex <= 0 || from[i] >= 1)
+                            && from[i] + nx + usize::from(ex < 0) <= len
+                            && to[i] + nx <= len
+                    }));
                     let vrow = &mut vel[y * nx..(y + 1) * nx];
                     let done = if simd {
                         // SAFETY: the rows are rows of the array (indices in bounds, the
