@@ -49,7 +49,7 @@ pub const W: [f64; Q] = [
     1.0 / 36.0,
 ];
 
-/// The opposite velocity: E[OPP[i]] = -E[i].
+/// The opposite velocity: `E[OPP[i]] = -E[i]`.
 pub const OPP: [usize; Q] = [
     0, 2, 1, 4, 3, 6, 5, 10, 9, 8, 7, 14, 13, 12, 11, 18, 17, 16, 15,
 ];

@@ -5,12 +5,12 @@
 //! Each population has one slot per site; the two kinds of step alternate:
 //!
 //! * even step: site x reads its pre-collision populations from its own slots,
-//!   f_i(x) = A[i][x], collides, and writes f*_i(x) to A[opp(i)][x] (no streaming);
-//! * odd step: site x reads f_i(x) = A[opp(i)][x - e_i] (what the neighbour's even
-//!   step left), collides, and writes f*_i(x) to A[i][x + e_i] (streamed on).
+//!   `f_i(x) = A[i][x]`, collides, and writes `f*_i(x)` to `A[opp(i)][x]` (no streaming);
+//! * odd step: site x reads `f_i(x) = A[opp(i)][x - e_i]` (what the neighbour's even
+//!   step left), collides, and writes `f*_i(x)` to `A[i][x + e_i]` (streamed on).
 //!
-//! Between steps the post-collision population i of site x is A[i][x + e_i] after an
-//! odd step (and initially) and A[opp(i)][x] after an even one. Each site reads and
+//! Between steps the post-collision population i of site x is `A[i][x + e_i]` after an
+//! odd step (and initially) and `A[opp(i)][x]` after an even one. Each site reads and
 //! writes the same 19 slots, different from every other site's, so the sites of a
 //! step may be updated in any order and in parallel; every update moves one read and
 //! one write per population, with no second array and no read for ownership of the

@@ -11,10 +11,10 @@
 //! velocity, nine pairs), each intermediate stored in a row buffer; this kernel makes
 //! one pass, each site's sources loaded once and its results stored once.
 //!
-//! Two builds of it: [`sites`], portable (one site at a time), and [`avx2`], four sites
+//! Two builds of it: `site`, portable (one site at a time), and `avx2`, four sites
 //! per instruction with explicit AVX2 intrinsics, chosen at run time where the CPU has
 //! them. The vector build addresses the 19 source and destination rows by pointers
-//! checked once per row ([`Row::in_bounds`]), prefetches the source rows ahead, and
+//! checked once per row (`Row::in_bounds`), prefetches the source rows ahead, and
 //! writes each destination row in whole 64-byte lines (two groups of four sites).
 
 use crate::d3q19::{E, OPP, Q, W};
@@ -598,7 +598,7 @@ pub(crate) mod avx2 {
     );
 }
 
-/// Whether the [`avx2`] kernels may run on this CPU.
+/// Whether the AVX2 kernels may run on this CPU (AVX2 and FMA detected at run time).
 pub fn has_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {

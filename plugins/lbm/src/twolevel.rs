@@ -658,7 +658,7 @@ impl<S: Storage> TwoLevelSolver<S> {
     }
 
     /// Total mass in fine-cell volumes: coarse nodes weighted by
-    /// [`TwoLevelSolver::coarse_weight`], plus the fine nodes strictly inside the block
+    /// `TwoLevelSolver::coarse_weight`, plus the fine nodes strictly inside the block
     /// (a partition of the box; summed in a fixed order).
     pub fn mass(&self) -> f64 {
         self.diagnostics().mass
