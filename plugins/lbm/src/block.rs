@@ -157,14 +157,29 @@ pub trait Storage: Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static {
 /// type: the two-array row (`$row`), the in-place rows (`$core`) and the row from pulled
 /// f64 populations (`$pulled`).
 macro_rules! vector_kernels {
-    ($row:ident, $core:ident, $pulled:ident) => {
+    ($row:ident, $pulled:ident, $wide:ident, $min:expr) => {
         #[allow(unsafe_code)]
         fn row_simd(row: &mut kernel::Row<'_, Self>, omega: f64, omega_odd: f64) -> bool {
             #[cfg(target_arch = "x86_64")]
             if kernel::has_avx2() {
-                // SAFETY: the CPU has AVX2 and FMA
+                // SAFETY: the CPU has AVX2 and FMA; the wide core's rows are checked
+                // as the narrow one checks them
                 unsafe {
-                    if row.force.is_some() {
+                    if row.nx >= $min {
+                        assert!(row.in_bounds(), "row outside its arrays");
+                        let (sp, op) = (row.src.as_ptr(), row.out.as_mut_ptr());
+                        let (from, to, nx, wrap, force) =
+                            (row.from, row.to, row.nx, row.wrap, row.force);
+                        if force.is_some() {
+                            kernel::avx2::$wide::<true, 0>(
+                                sp, &from, op, &to, row.vel, force, nx, wrap, omega, omega_odd,
+                            );
+                        } else {
+                            kernel::avx2::$wide::<false, 0>(
+                                sp, &from, op, &to, row.vel, force, nx, wrap, omega, omega_odd,
+                            );
+                        }
+                    } else if row.force.is_some() {
                         kernel::avx2::$row::<true>(row, omega, omega_odd)
                     } else {
                         kernel::avx2::$row::<false>(row, omega, omega_odd)
@@ -190,11 +205,11 @@ macro_rules! vector_kernels {
             if kernel::has_avx2() {
                 // SAFETY: the CPU has AVX2 and FMA; the rest is the caller's contract
                 return if force.is_some() {
-                    kernel::avx2::$core::<true, P>(
+                    kernel::avx2::$wide::<true, P>(
                         a, from, a, to, vel, force, nx, true, omega, omega_odd,
                     )
                 } else {
-                    kernel::avx2::$core::<false, P>(
+                    kernel::avx2::$wide::<false, P>(
                         a, from, a, to, vel, force, nx, true, omega, omega_odd,
                     )
                 };
@@ -235,7 +250,7 @@ impl Storage for f64 {
     fn bits(self) -> u64 {
         self.to_bits()
     }
-    vector_kernels!(row_f64, core_f64, row_f64);
+    vector_kernels!(row_f64, row_f64, core_f64, 4);
     fn from_bits(b: u64) -> Self {
         f64::from_bits(b)
     }
@@ -254,7 +269,7 @@ impl Storage for f32 {
     fn bits(self) -> u64 {
         self.to_bits() as u64
     }
-    vector_kernels!(row_f32, core_f32, row_f32_pulled);
+    vector_kernels!(row_f32, row_f32_pulled, core_f32x8, 8);
     fn from_bits(b: u64) -> Self {
         f32::from_bits(b as u32)
     }
@@ -1741,8 +1756,9 @@ mod tests {
     }
 
     /// The update does not depend on the thread count.
-    /// The three kernels give the same populations and velocities, bit for bit, on
-    /// every kind of face and row: periodic, Zou-He faces, moving walls on x or on y
+    /// The three kernels give the same populations and velocities, bit for bit (for f32
+    /// storage the vector kernel computes in f32: there within 1e-8), on every kind of
+    /// face and row: periodic, Zou-He faces, moving walls on x or on y
     /// and z, body force on some rows, row lengths that are and are not multiples of
     /// the vector width, f64 and f32 storage.
     #[test]
@@ -1810,6 +1826,7 @@ mod tests {
             hi: [-0.01, 0.0, 0.0],
         };
         let p = AxisBoundary::Periodic;
+        let mut worst = 0.0f64;
         let cases = [
             ([8, 5, 4], [p; 3]),
             ([13, 6, 5], [p; 3]),
@@ -1841,15 +1858,33 @@ mod tests {
                             "f64 velocities differ: {what}"
                         );
                         let got = run::<f32>(n, bounds, collision, forced, kernel);
-                        assert!(got.0 == reference32.0, "f32 populations differ: {what}");
-                        assert!(
-                            v(&got.1) == v(&reference32.1),
-                            "f32 velocities differ: {what}"
-                        );
+                        if kernel == Kernel::FusedSimd && kernel::has_avx2() {
+                            // f32 arithmetic on the deviations (eight lanes): not the
+                            // reference's bits, within a few f32 ulps of the largest
+                            // deviation (about 0.03 here: 2e-9 per ulp); measured 1.3e-9, bound 1e-8
+                            let dev = |a: &[f32], b: &[f32]| {
+                                a.iter()
+                                    .zip(b)
+                                    .map(|(x, y)| (x - y).abs())
+                                    .fold(0.0f32, f32::max)
+                            };
+                            let dv = got.1.iter().flatten().zip(reference32.1.iter().flatten());
+                            let dv = dv.map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+                            let dp = dev(&got.0, &reference32.0);
+                            worst = worst.max(dp as f64).max(dv);
+                            assert!(dp < 1e-8 && dv < 1e-8, "f32: {dp:e} {dv:e}: {what}");
+                        } else {
+                            assert!(got.0 == reference32.0, "f32 populations differ: {what}");
+                            assert!(
+                                v(&got.1) == v(&reference32.1),
+                                "f32 velocities differ: {what}"
+                            );
+                        }
                     }
                 }
             }
         }
+        println!("f32 arithmetic against the f64 reference: largest difference {worst:.2e}");
     }
 
     #[test]

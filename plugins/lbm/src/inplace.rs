@@ -369,7 +369,7 @@ mod tests {
     use crate::UniformBlock;
 
     /// The in-place block gives the two-array block's populations and velocities bit
-    /// for bit, after even and odd step counts, with and without force, for row
+    /// for bit (f32 storage with the vector kernel: to 1e-8), after even and odd step counts, with and without force, for row
     /// lengths that are and are not multiples of the vector width, f64 and f32, both
     /// kernels.
     #[test]
@@ -411,6 +411,18 @@ mod tests {
                 }
             }
             let [nx, ny, nz] = n;
+            // f32 storage with the vector kernel computes in f32 on eight-site groups,
+            // which the two blocks place differently at the row ends (two arrays: the
+            // last group overlaps; in place: the rest one by one in f64): there the two
+            // agree to f32 round-off, not bit for bit
+            let exact = !(S::NAME == "f32" && kernel == Kernel::FusedSimd && kernel::has_avx2());
+            let same = |a: f64, b: f64| {
+                if exact {
+                    a.to_bits() == b.to_bits()
+                } else {
+                    (a - b).abs() < 1e-8
+                }
+            };
             for step in 1..=5 {
                 ab.step();
                 aa.step();
@@ -420,22 +432,26 @@ mod tests {
                         for x in 0..nx {
                             let (p, q) = (ab.site(x, y, z), aa.site(x, y, z));
                             assert!(
-                                p.iter().zip(&q).all(|(a, b)| a.to_bits() == b.to_bits()),
+                                p.iter().zip(&q).all(|(a, b)| same(*a, *b)),
                                 "populations differ at {:?}: {what}",
                                 [x, y, z]
                             );
                         }
                     }
                 }
-                let bits =
-                    |v: &[[f64; 3]]| v.iter().flatten().map(|c| c.to_bits()).collect::<Vec<_>>();
+                let (u, v) = (ab.velocity_field(), aa.velocity_field());
                 assert!(
-                    bits(ab.velocity_field()) == bits(aa.velocity_field()),
+                    u.iter()
+                        .flatten()
+                        .zip(v.iter().flatten())
+                        .all(|(a, b)| same(*a, *b)),
                     "velocities differ: {what}"
                 );
-                // the same values summed in another order
+                // the same values summed in another order (f32 arithmetic: each
+                // stored deviation to its round-off, 1e-9 of a unit site mass)
+                let tol = if exact { 1e-12 } else { 1e-8 };
                 assert!(
-                    (ab.mass() - aa.mass()).abs() < 1e-12 * ab.mass(),
+                    (ab.mass() - aa.mass()).abs() < tol * ab.mass(),
                     "mass: {what}"
                 );
             }

@@ -547,6 +547,247 @@ pub(crate) mod avx2 {
         };
     }
 
+    /// The f32-storage kernel with f32 arithmetic, eight sites per instruction, in the
+    /// deviations d_i = f_i - w_i that the storage holds: rho = 1 + sum d_i, the first
+    /// moments from the d_i (the weights cancel), and the equilibrium's deviation
+    /// w_i (drho + rho (3 e.u + 4.5 (e.u)^2 - 1.5 u.u)), so that rounding acts on the
+    /// deviations (of the order of the Mach number), not on f_i ~ w_i. The same
+    /// contract and patterns as the f64 cores; without the f64 arithmetic it is not
+    /// bit-identical to them (the tests bound the difference).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA; the pointers and indices as for `core_f64`
+    /// (with eight-site groups: for `P` = 0, `nx` >= 8).
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) unsafe fn core_f32x8<const FORCED: bool, const P: u8>(
+        sp: *const f32,
+        from: &[usize; Q],
+        op: *mut f32,
+        to: &[usize; Q],
+        vel: &mut [[f64; 3]],
+        force: Option<&[[f64; 3]]>,
+        nx: usize,
+        wrap: bool,
+        omega: f64,
+        omega_odd: f64,
+    ) -> usize {
+        let c = |v: f64| _mm256_set1_ps(v as f32);
+        let (zero, one, half, c15, c3, c45, c9) =
+            (c(0.0), c(1.0), c(0.5), c(1.5), c(3.0), c(4.5), c(9.0));
+        let (ce, co) = (c(1.0 - 0.5 * omega), c(1.0 - 0.5 * omega_odd));
+        let (om, nom, nomo) = (c(omega), c(-omega), c(-omega_odd));
+        let sign = c(-0.0);
+        let (w0, w1, w2) = (c(W[0]), c(W[1]), c(W[7]));
+        let rs = |i: usize| if P == 1 { 0 } else { -E[i][0] as isize };
+        let ws = |i: usize| if P == 2 { E[i][0] as isize } else { 0 };
+        let s: [*const f32; Q] = std::array::from_fn(|i| sp.add(from[i]).wrapping_offset(rs(i)));
+        let d: [*mut f32; Q] = std::array::from_fn(|i| op.add(to[i]).wrapping_offset(ws(i)));
+        let wrapped = |i: usize| -> f32 {
+            let k = if E[i][0] > 0 {
+                from[i] + nx - 1
+            } else {
+                from[i]
+            };
+            *sp.add(k)
+        };
+        macro_rules! a {
+            ($l:expr, $r:expr) => {
+                _mm256_add_ps($l, $r)
+            };
+        }
+        macro_rules! sub {
+            ($l:expr, $r:expr) => {
+                _mm256_sub_ps($l, $r)
+            };
+        }
+        macro_rules! m {
+            ($l:expr, $r:expr) => {
+                _mm256_mul_ps($l, $r)
+            };
+        }
+        macro_rules! chunk {
+            ($xx:expr, $first:expr, $last:expr) => {{
+                let x: usize = $xx;
+                macro_rules! ld {
+                    ($i:expr) => {{
+                        let v = _mm256_loadu_ps(s[$i].add(x));
+                        if P != 1 && $first && E[$i][0] > 0 {
+                            _mm256_blend_ps::<1>(v, _mm256_set1_ps(wrapped($i)))
+                        } else if P != 1 && $last && E[$i][0] < 0 {
+                            _mm256_blend_ps::<128>(v, _mm256_set1_ps(wrapped($i)))
+                        } else {
+                            v
+                        }
+                    }};
+                }
+                macro_rules! st {
+                    ($i:expr, $val:expr) => {{
+                        let v = $val;
+                        if P == 2 && (($first && E[$i][0] < 0) || ($last && E[$i][0] > 0)) {
+                            // a lane written across the row's end: lane by lane
+                            let mut lanes = [0.0f32; 8];
+                            _mm256_storeu_ps(lanes.as_mut_ptr(), v);
+                            for (l, value) in lanes.iter().enumerate() {
+                                let k = super::super::block::wrap((x + l) as isize + E[$i][0] as isize, nx);
+                                *op.add(to[$i] + k) = *value;
+                            }
+                        } else {
+                            _mm256_storeu_ps(d[$i].add(x), v);
+                        }
+                    }};
+                }
+                for i in 0..Q {
+                    _mm_prefetch::<_MM_HINT_T0>(s[i].wrapping_add(x + 2 * PF) as *const i8);
+                }
+                let (f0, f1, f2, f3, f4, f5, f6) = (ld!(0), ld!(1), ld!(2), ld!(3), ld!(4), ld!(5), ld!(6));
+                let (f7, f8, f9, f10, f11, f12) = (ld!(7), ld!(8), ld!(9), ld!(10), ld!(11), ld!(12));
+                let (f13, f14, f15, f16, f17, f18) = (ld!(13), ld!(14), ld!(15), ld!(16), ld!(17), ld!(18));
+                // deviations of the density: pairwise, as there is no reference order to keep
+                let drho = a!(
+                    a!(a!(a!(f0, f1), a!(f2, f3)), a!(a!(f4, f5), a!(f6, f7))),
+                    a!(a!(a!(f8, f9), a!(f10, f11)), a!(a!(a!(f12, f13), a!(f14, f15)), a!(f16, a!(f17, f18))))
+                );
+                let rho = a!(one, drho);
+                let mx = a!(a!(sub!(f1, f2), sub!(sub!(a!(f7, f8), f9), f10)), sub!(a!(sub!(f11, f12), f13), f14));
+                let my = a!(a!(sub!(f3, f4), sub!(a!(sub!(f7, f8), f9), f10)), sub!(sub!(a!(f15, f16), f17), f18));
+                let mz = a!(a!(sub!(f5, f6), sub!(sub!(a!(f11, f12), f13), f14)), sub!(a!(sub!(f15, f16), f17), f18));
+                let (gx, gy, gz) = match force {
+                    Some(g) if FORCED => {
+                        let g = &g[x..x + 8];
+                        macro_rules! comp {
+                            ($k:expr) => {
+                                _mm256_setr_ps(
+                                    g[0][$k] as f32, g[1][$k] as f32, g[2][$k] as f32, g[3][$k] as f32,
+                                    g[4][$k] as f32, g[5][$k] as f32, g[6][$k] as f32, g[7][$k] as f32,
+                                )
+                            };
+                        }
+                        (comp!(0), comp!(1), comp!(2))
+                    }
+                    _ => (zero, zero, zero),
+                };
+                let inv = _mm256_div_ps(one, rho);
+                let ux = m!(a!(mx, m!(half, gx)), inv);
+                let uy = m!(a!(my, m!(half, gy)), inv);
+                let uz = m!(a!(mz, m!(half, gz)), inv);
+                let uu = a!(a!(m!(ux, ux), m!(uy, uy)), m!(uz, uz));
+                let uf = a!(a!(m!(ux, gx), m!(uy, gy)), m!(uz, gz));
+                // the velocities in f64, x y z per site (two groups of four)
+                for (h, (vx, vy, vz)) in [
+                    (_mm256_castps256_ps128(ux), _mm256_castps256_ps128(uy), _mm256_castps256_ps128(uz)),
+                    (
+                        _mm256_extractf128_ps::<1>(ux),
+                        _mm256_extractf128_ps::<1>(uy),
+                        _mm256_extractf128_ps::<1>(uz),
+                    ),
+                ]
+                .into_iter()
+                .enumerate()
+                {
+                    let (ux, uy, uz) = (_mm256_cvtps_pd(vx), _mm256_cvtps_pd(vy), _mm256_cvtps_pd(vz));
+                    let xy_lo = _mm256_unpacklo_pd(ux, uy);
+                    let yz_hi = _mm256_unpackhi_pd(uy, uz);
+                    let zx = _mm256_blend_pd::<0b1010>(uz, ux);
+                    let vp = vel[x + 4 * h..x + 4 * h + 4].as_mut_ptr() as *mut f64;
+                    _mm256_storeu_pd(vp, _mm256_permute2f128_pd::<0x20>(xy_lo, zx));
+                    _mm256_storeu_pd(vp.add(4), _mm256_permute2f128_pd::<0x30>(yz_hi, xy_lo));
+                    _mm256_storeu_pd(vp.add(8), _mm256_permute2f128_pd::<0x31>(zx, yz_hi));
+                }
+                let uu15 = m!(c15, uu);
+                // rest: d0 - omega (d0 - w0 (drho - 1.5 rho u.u)) [- (1 - omega/2) 3 w0 u.F]
+                let deq0 = m!(w0, sub!(drho, m!(rho, uu15)));
+                let mut o0 = sub!(f0, m!(om, sub!(f0, deq0)));
+                if FORCED {
+                    o0 = sub!(o0, m!(m!(m!(ce, c3), w0), uf));
+                }
+                st!(0, o0);
+                let (wr1, wr2) = (m!(w1, rho), m!(w2, rho));
+                let (wd1, wd2) = (m!(w1, drho), m!(w2, drho));
+                macro_rules! pair {
+                    ($i:expr, $j:expr, $fi:expr, $fj:expr, $eu:expr, $ef:expr, $wq:expr, $wr:expr, $wd:expr) => {{
+                        let eu = $eu;
+                        // the even equilibrium's deviation and the odd equilibrium
+                        let epd = a!($wd, m!($wr, sub!(m!(m!(c45, eu), eu), uu15)));
+                        let em = m!(m!($wr, c3), eu);
+                        let (fi, fj) = ($fi, $fj);
+                        let mut even = m!(nom, sub!(m!(half, a!(fi, fj)), epd));
+                        let mut odd = m!(nomo, sub!(m!(half, sub!(fi, fj)), em));
+                        if FORCED {
+                            let ef = $ef;
+                            let sp = m!($wq, sub!(m!(m!(c9, eu), ef), m!(c3, uf)));
+                            even = a!(even, m!(ce, sp));
+                            odd = a!(odd, m!(co, m!(m!($wq, c3), ef)));
+                        }
+                        st!($i, a!(a!(fi, even), odd));
+                        st!($j, sub!(a!(fj, even), odd));
+                    }};
+                }
+                macro_rules! n {
+                    ($v:expr) => {
+                        _mm256_xor_ps($v, sign)
+                    };
+                }
+                pair!(1, 2, f1, f2, ux, gx, w1, wr1, wd1);
+                pair!(3, 4, f3, f4, uy, gy, w1, wr1, wd1);
+                pair!(5, 6, f5, f6, uz, gz, w1, wr1, wd1);
+                pair!(7, 10, f7, f10, a!(ux, uy), a!(gx, gy), w2, wr2, wd2);
+                pair!(8, 9, f8, f9, a!(ux, n!(uy)), a!(gx, n!(gy)), w2, wr2, wd2);
+                pair!(11, 14, f11, f14, a!(ux, uz), a!(gx, gz), w2, wr2, wd2);
+                pair!(12, 13, f12, f13, a!(n!(ux), uz), a!(n!(gx), gz), w2, wr2, wd2);
+                pair!(15, 18, f15, f18, a!(uy, uz), a!(gy, gz), w2, wr2, wd2);
+                pair!(16, 17, f16, f17, a!(uy, n!(uz)), a!(gy, n!(gz)), w2, wr2, wd2);
+            }};
+        }
+        if P == 0 {
+            let last = nx - 8;
+            if last == 0 {
+                chunk!(0, wrap, wrap);
+                return nx;
+            }
+            if wrap {
+                chunk!(0, true, false);
+            } else {
+                chunk!(0, false, false);
+            }
+            let mut x = 8;
+            while x < last {
+                chunk!(x, false, false);
+                x += 8;
+            }
+            if wrap {
+                chunk!(last, false, true);
+            } else {
+                chunk!(last, false, false);
+            }
+            return nx;
+        }
+        let end = nx - nx % 8;
+        if end == 0 {
+            return 0;
+        }
+        if end == 8 {
+            if end == nx {
+                chunk!(0, true, true);
+            } else {
+                chunk!(0, true, false);
+            }
+            return end;
+        }
+        chunk!(0, true, false);
+        let mut x = 8;
+        while x + 8 < end {
+            chunk!(x, false, false);
+            x += 8;
+        }
+        if end == nx {
+            chunk!(x, false, true);
+        } else {
+            chunk!(x, false, false);
+        }
+        end
+    }
+
     row_kernel!(
         row_f64,
         core_f64,

@@ -691,7 +691,8 @@ mod tests {
     }
 
     /// On a periodic box the plugin runs the in-place block: the same velocities as the
-    /// two-array solver, bit for bit, through spreading, steps and a checkpoint taken
+    /// two-array solver, bit for bit (f32 storage: to f32 round-off, 1e-6 of the largest
+    /// velocity: 16 f32 ulps), through spreading, steps and a checkpoint taken
     /// after an odd step; the layout counts one array.
     #[test]
     fn periodic_box_in_place_same_as_two_arrays() {
@@ -732,7 +733,26 @@ mod tests {
             for step in 0..7 {
                 forcing(&mut ab, step);
                 forcing(&mut aa, step);
-                assert_eq!(bits(&ab), bits(&aa), "step {step}");
+                if S::NAME == "f32" && crate::kernel::has_avx2() {
+                    // f32 arithmetic in eight-site groups, placed differently at the
+                    // row ends by the two blocks: the same to f32 round-off
+                    let (p, q) = (bits(&ab), bits(&aa));
+                    let vals = |b: &[[u64; 3]; 3]| {
+                        b.iter()
+                            .flatten()
+                            .map(|v| f64::from_bits(*v))
+                            .collect::<Vec<_>>()
+                    };
+                    let (p, q) = (vals(&p), vals(&q));
+                    // relative to the largest velocity component (f32 round-off is
+                    // relative to the flow's scale, not to each small component)
+                    let scale = p.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                    for (a, b) in p.iter().zip(&q) {
+                        assert!((a - b).abs() <= 1e-6 * scale, "step {step}: {a} vs {b}");
+                    }
+                } else {
+                    assert_eq!(bits(&ab), bits(&aa), "step {step}");
+                }
                 assert_eq!(
                     ab.block().velocity_field().len(),
                     aa.block().velocity_field().len()
