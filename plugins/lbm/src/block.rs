@@ -105,7 +105,9 @@ impl std::fmt::Debug for Imposed {
 
 /// How populations are stored: f64, or f32 holding f_i - w_i (the deviation from the
 /// rest state), so that round-off acts on the small deviations of a low-Mach flow
-/// rather than on f_i ~ w_i. Arithmetic is f64 in both.
+/// rather than on f_i ~ w_i. Arithmetic is f64, except in the vector kernel for f32
+/// storage, which computes in f32 on the deviations themselves (eight sites per
+/// instruction; within 1.3e-9 of the f64 arithmetic in the tests).
 pub trait Storage: Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static {
     /// The name used by the CLI and in reports.
     const NAME: &'static str;

@@ -4,7 +4,7 @@
 //!
 //! It computes exactly what the row-wise path of [`crate::block`] computes for such a
 //! site (the same operations in the same order, so the two are bit-identical, which
-//! the tests check): the moments as explicit sums in the order of Eq. (17), the
+//! the tests check; f32 storage's vector build excepted, see below): the moments as explicit sums in the order of Eq. (17), the
 //! velocity of Eq. (27) with zero force, and the BGK/TRT relaxation of each pair
 //! (i, opposite of i) from its even and odd parts. The difference is the shape of the
 //! work: the row-wise path makes one pass over a row per quantity (pull, moments,
@@ -12,8 +12,8 @@
 //! one pass, each site's sources loaded once and its results stored once.
 //!
 //! Two builds of it: `site`, portable (one site at a time), and `avx2`, four sites
-//! per instruction with explicit AVX2 intrinsics, chosen at run time where the CPU has
-//! them. The vector build addresses the 19 source and destination rows by pointers
+//! per instruction with explicit AVX2 intrinsics (eight for f32 storage, computed in
+//! f32 on the stored deviations f_i - w_i), chosen at run time where the CPU has them. The vector build addresses the 19 source and destination rows by pointers
 //! checked once per row (`Row::in_bounds`), prefetches the source rows ahead, and
 //! writes each destination row in whole 64-byte lines (two groups of four sites).
 
