@@ -642,15 +642,7 @@ impl<S: Storage> UniformBlock<S> {
                     let mut row = row.borrow_mut();
                     row.resize((Q + 9) * nx, 0.0);
                     for y in (0..ny).filter(|&y| !skip(1, y, ny)) {
-                        let in_rows = force_rows
-                            .as_ref()
-                            .map_or(true, |(zr, yr)| zr.contains(&z) && yr.contains(&y));
-                        let frow = force
-                            .filter(|_| in_rows)
-                            .map(|f| &f[(z * ny + y) * nx..(z * ny + y + 1) * nx]);
-                        let forced = frow.is_some_and(|r| {
-                            r.iter().any(|f| f[0] != 0.0 || f[1] != 0.0 || f[2] != 0.0)
-                        });
+                        let frow = row_force(force, force_rows.as_ref(), [nx, ny], y, z);
                         if fused && nx >= 3 && interior(1, y, ny) && interior(2, z, nz) {
                             // the fused path: no wall or face in y and z
                             let ctx = SiteCtx {
@@ -662,7 +654,6 @@ impl<S: Storage> UniformBlock<S> {
                                 tau,
                             };
                             let vel = &mut vel[y * nx..(y + 1) * nx];
-                            let frow = frow.filter(|_| forced);
                             fast_row(&ctx, out, vel, frow, [y, z], [omega, omega_odd], simd);
                             continue;
                         }
@@ -741,7 +732,7 @@ impl<S: Storage> UniformBlock<S> {
                                 vel: &mut vel[y * nx..(y + 1) * nx],
                                 nx,
                                 wrap: false,
-                                force: frow.filter(|_| forced),
+                                force: frow,
                             };
                             if S::pulled_simd(&mut r, omega, omega_odd) {
                                 continue;
@@ -1216,6 +1207,23 @@ fn zou_he_on<const AXIS: usize, const SIGN: i32>(f: &mut [f64; Q], u: [f64; 3]) 
             }
         }
     }
+}
+
+/// The body force of row (y, z) of a block of `nx` x `ny` rows per plane, where the row
+/// carries one: inside the rows the force may touch (`rows`; `None`: anywhere) and not
+/// zero on every site (such rows take the collision without source terms).
+pub(crate) fn row_force<'a>(
+    force: Option<&'a [[f64; 3]]>,
+    rows: Option<&(std::ops::Range<usize>, std::ops::Range<usize>)>,
+    [nx, ny]: [usize; 2],
+    y: usize,
+    z: usize,
+) -> Option<&'a [[f64; 3]]> {
+    let in_rows = rows.map_or(true, |(zr, yr)| zr.contains(&z) && yr.contains(&y));
+    force
+        .filter(|_| in_rows)
+        .map(|f| &f[(z * ny + y) * nx..(z * ny + y + 1) * nx])
+        .filter(|r| r.iter().any(|f| f[0] != 0.0 || f[1] != 0.0 || f[2] != 0.0))
 }
 
 /// Coordinate `c` of an axis of `n` sites wrapped around periodically, for `c` at most

@@ -25,7 +25,8 @@
 //! and the speed comparison (`capflow bench lbm --pattern aa`).
 
 use crate::block::{
-    read_state, smooth_state, wrap, write_state, AxisBoundary, Collision, Kernel, Storage,
+    read_state, row_force, smooth_state, wrap, write_state, AxisBoundary, Collision, Kernel,
+    Storage,
 };
 use crate::d3q19::{E, OPP, Q, W};
 use crate::kernel;
@@ -261,13 +262,7 @@ impl<S: Storage> InPlaceBlock<S> {
             .enumerate()
             .for_each(|(z, vel)| {
                 for y in 0..ny {
-                    let in_rows = force_rows
-                        .as_ref()
-                        .map_or(true, |(zr, yr)| zr.contains(&z) && yr.contains(&y));
-                    let frow = force
-                        .filter(|_| in_rows)
-                        .map(|f| &f[(z * ny + y) * nx..(z * ny + y + 1) * nx])
-                        .filter(|r| r.iter().any(|f| f[0] != 0.0 || f[1] != 0.0 || f[2] != 0.0));
+                    let frow = row_force(force, force_rows.as_ref(), [nx, ny], y, z);
                     // the row starts of each population's source and destination slots
                     let (from, to): ([usize; Q], [usize; Q]) = if odd {
                         (
@@ -303,29 +298,12 @@ impl<S: Storage> InPlaceBlock<S> {
                         // shifted lanes at the row ends fixed up by the kernel), and each
                         // site reads and writes only its own slots
                         unsafe {
-                            if odd {
-                                S::inplace_simd::<2>(
-                                    base.ptr(),
-                                    &from,
-                                    &to,
-                                    vrow,
-                                    frow,
-                                    nx,
-                                    omega,
-                                    omega_odd,
-                                )
+                            let pattern = if odd {
+                                S::inplace_simd::<2>
                             } else {
-                                S::inplace_simd::<1>(
-                                    base.ptr(),
-                                    &from,
-                                    &to,
-                                    vrow,
-                                    frow,
-                                    nx,
-                                    omega,
-                                    omega_odd,
-                                )
-                            }
+                                S::inplace_simd::<1>
+                            };
+                            pattern(base.ptr(), &from, &to, vrow, frow, nx, omega, omega_odd)
                         }
                     } else {
                         0
