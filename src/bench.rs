@@ -51,7 +51,7 @@ pub struct LbmBench {
     /// `periodic`, or `zou-he` (Zou-He faces driven by the planar flow, Xi = 1).
     pub faces: String,
     /// `ab` (two arrays, [`UniformBlock`]) or `aa` (one array in place,
-    /// [`capflow_lbm::InPlaceBlock`]; periodic only).
+    /// [`capflow_lbm::InPlaceBlock`]).
     pub pattern: String,
 }
 
@@ -95,11 +95,6 @@ pub fn lbm(o: &LbmBench) -> Result<String, CommandError> {
             o.pattern
         )));
     }
-    if o.pattern == "aa" && o.faces != "periodic" {
-        return Err(CommandError::Input(
-            "--pattern aa: the in-place block is periodic only (--faces periodic)".into(),
-        ));
-    }
     if o.faces == "zou-he" && o.n < 3 {
         return Err(CommandError::Input("--faces zou-he needs --n >= 3".into()));
     }
@@ -139,14 +134,29 @@ pub fn benchmark_state(n: usize) -> impl Fn([usize; 3]) -> (f64, [f64; 3], [[f64
 /// The seed's boundary: an N^3 block with Zou-He faces on all six sides driven by the
 /// planar flow of Eq. (3) (Xi = 1, peak speed 0.05 at the corners), started at it.
 pub fn zou_he_block<S: Storage>(n: usize, collision: Collision) -> UniformBlock<S> {
-    let c = (n - 1) as f64 / 2.0;
-    let s = 0.05 / (c * 2f64.sqrt());
-    let flow = capflow_flows::GeneralPlanarFlow::new(s, s);
+    let (c, flow) = zou_he_flow(n);
     let mut lat = UniformBlock::<S>::new([n; 3], 0.8, collision)
         .with_boundaries([AxisBoundary::Velocity; 3])
-        .with_imposed_flow(Box::new(flow), [c; 3]);
+        .with_imposed_flow(flow, [c; 3]);
     lat.initialise_to_imposed_flow();
     lat
+}
+
+/// [`zou_he_block`] on the in-place block.
+pub fn zou_he_in_place<S: Storage>(n: usize, collision: Collision) -> InPlaceBlock<S> {
+    let (c, flow) = zou_he_flow(n);
+    let mut lat = InPlaceBlock::<S>::new([n; 3], 0.8, collision)
+        .with_boundaries([AxisBoundary::Velocity; 3])
+        .with_imposed_flow(flow, [c; 3]);
+    lat.initialise_to_imposed_flow();
+    lat
+}
+
+/// The centre of an N^3 block and the planar flow of [`zou_he_block`].
+fn zou_he_flow(n: usize) -> (f64, Box<dyn capflow_core::FlowField>) {
+    let c = (n - 1) as f64 / 2.0;
+    let s = 0.05 / (c * 2f64.sqrt());
+    (c, Box::new(capflow_flows::GeneralPlanarFlow::new(s, s)))
 }
 
 fn run_lbm<S: Storage>(
@@ -155,7 +165,10 @@ fn run_lbm<S: Storage>(
     kernel: Kernel,
     pool: &rayon::ThreadPool,
 ) -> String {
-    let mut lat: Box<dyn FnMut() + Send> = if o.pattern == "aa" {
+    let mut lat: Box<dyn FnMut() + Send> = if o.pattern == "aa" && o.faces == "zou-he" {
+        let mut b = zou_he_in_place::<S>(o.n, collision).with_kernel(kernel);
+        Box::new(move || b.step())
+    } else if o.pattern == "aa" {
         let mut b = InPlaceBlock::<S>::new([o.n; 3], 0.8, collision).with_kernel(kernel);
         b.initialise(benchmark_state(o.n));
         Box::new(move || b.step())

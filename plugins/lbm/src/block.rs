@@ -89,9 +89,9 @@ pub enum AxisBoundary {
 
 /// The imposed flow that drives the `Velocity` faces, with the lattice position of the
 /// flow's origin.
-struct Imposed {
-    flow: Box<dyn FlowField>,
-    origin: [f64; 3],
+pub(crate) struct Imposed {
+    pub(crate) flow: Box<dyn FlowField>,
+    pub(crate) origin: [f64; 3],
 }
 
 impl std::fmt::Debug for Imposed {
@@ -986,7 +986,9 @@ fn velocity_faces<S: Storage>(
         for i in 0..Q {
             f[i] = row[i * nx + x];
         }
-        face_site(&mut f, src, [nx, ny, nz], [x, y, z], normals, im, time, tau);
+        face_site(&mut f, [x, y, z], normals, im, time, tau, |nb| {
+            site_density(src, [nx, ny], nb)
+        });
         for i in 0..Q {
             row[i * nx + x] = f[i];
         }
@@ -994,17 +996,16 @@ fn velocity_faces<S: Storage>(
 }
 
 /// The rule of [`velocity_faces`] for one site with face normals `normals` (nonzero on
-/// at least one axis), applied to its pulled populations `f`.
-#[allow(clippy::too_many_arguments)]
-fn face_site<S: Storage>(
+/// at least one axis), applied to its pulled populations `f`; `inward_rho(nb)` is the
+/// density of site `nb` before the step (asked for on edges and corners only).
+pub(crate) fn face_site(
     f: &mut [f64; Q],
-    src: &[S],
-    [nx, ny, _]: [usize; 3],
     [x, y, z]: [usize; 3],
     normals: [i32; 3],
     im: &Imposed,
     time: f64,
     tau: f64,
+    inward_rho: impl FnOnce([usize; 3]) -> f64,
 ) {
     let count = normals.iter().filter(|&&s| s != 0).count();
     let r = DVec3::new(
@@ -1019,10 +1020,7 @@ fn face_site<S: Storage>(
     } else {
         // density of the inward neighbour
         let nb = [0, 1, 2].map(|a| (([x, y, z][a] as i64) + normals[a] as i64) as usize);
-        let mut rho = 0.0;
-        for i in 0..Q {
-            rho += src[((nb[2] * Q + i) * ny + nb[1]) * nx + nb[0]].load(W[i]);
-        }
+        let rho = inward_rho(nb);
         let grad = grad_rows(im.flow.gradient(r, time));
         for i in 0..Q {
             let e = E[i].map(|v| v as f64);
@@ -1035,6 +1033,16 @@ fn face_site<S: Storage>(
             f[i] = equilibrium(i, rho, u) - tau * W[i] * rho * qg / CS2;
         }
     }
+}
+
+/// The density of site `nb` of a two-array block's populations `src` (rows of `nx`,
+/// planes of `ny` rows), summed in the order of the populations.
+fn site_density<S: Storage>(src: &[S], [nx, ny]: [usize; 2], nb: [usize; 3]) -> f64 {
+    let mut rho = 0.0;
+    for i in 0..Q {
+        rho += src[((nb[2] * Q + i) * ny + nb[1]) * nx + nb[0]].load(W[i]);
+    }
+    rho
 }
 
 /// What the step of one plane needs to update a site by the general rules.
@@ -1128,16 +1136,9 @@ fn fast_row<S: Storage>(
             };
             if let (AxisBoundary::Velocity, Some(im)) = (c.bounds[0], c.imposed) {
                 let normal = if x == 0 { 1 } else { -1 };
-                face_site(
-                    &mut f,
-                    c.src,
-                    c.dims,
-                    [x, y, z],
-                    [normal, 0, 0],
-                    im,
-                    c.time,
-                    c.tau,
-                );
+                face_site(&mut f, [x, y, z], [normal, 0, 0], im, c.time, c.tau, |nb| {
+                    site_density(c.src, [nx, ny], nb)
+                });
             }
             let mut work = [0.0; 9];
             collide_row::<S>(
@@ -1172,38 +1173,57 @@ fn zou_he(f: &mut [f64; Q], axis: usize, sign: i32, u: [f64; 3]) {
     }
 }
 
-/// [`zou_he`] on the face with inward normal `SIGN` along `AXIS`.
+/// The populations of a face with inward normal `sign` along `axis`, each set in
+/// ascending order: those parallel to the face (e.n = 0, the rest population first),
+/// the outgoing ones (e.n < 0) and the incoming ones (e.n > 0, the unknowns).
+const fn face_sets(axis: usize, sign: i32) -> ([usize; 9], [usize; 5], [usize; 5]) {
+    let (mut zero, mut out, mut inc) = ([0; 9], [0; 5], [0; 5]);
+    let (mut a, mut b, mut c) = (0, 0, 0);
+    let mut i = 0;
+    while i < Q {
+        let d = E[i][axis] * sign;
+        if d == 0 {
+            zero[a] = i;
+            a += 1;
+        } else if d < 0 {
+            out[b] = i;
+            b += 1;
+        } else {
+            inc[c] = i;
+            c += 1;
+        }
+        i += 1;
+    }
+    (zero, out, inc)
+}
+
+/// [`zou_he`] on the face with inward normal `SIGN` along `AXIS`, its sums over the
+/// face's population sets (compile-time lists, each in ascending order).
 #[inline(always)]
 fn zou_he_on<const AXIS: usize, const SIGN: i32>(f: &mut [f64; Q], u: [f64; 3]) {
-    let (axis, sign) = (AXIS, SIGN);
+    let (zero, out, inc) = const { face_sets(AXIS, SIGN) };
     let (mut s0, mut sout) = (0.0, 0.0);
-    for i in 0..Q {
-        match E[i][axis] * sign {
-            0 => s0 += f[i],
-            n if n < 0 => sout += f[i],
-            _ => {}
-        }
+    for i in zero {
+        s0 += f[i];
     }
-    let rho = (s0 + 2.0 * sout) / (1.0 - u[axis] * sign as f64);
+    for i in out {
+        sout += f[i];
+    }
+    let rho = (s0 + 2.0 * sout) / (1.0 - u[AXIS] * SIGN as f64);
     let mut nt = [0.0; 3];
     for t in 0..3 {
-        if t != axis {
-            let m: f64 = (0..Q)
-                .filter(|&i| E[i][axis] == 0)
-                .map(|i| f[i] * E[i][t] as f64)
-                .sum();
+        if t != AXIS {
+            let m: f64 = zero.iter().map(|&i| f[i] * E[i][t] as f64).sum();
             nt[t] = 0.5 * m - rho * u[t] / 3.0;
         }
     }
-    for i in 0..Q {
-        if E[i][axis] * sign == 1 {
-            let e = E[i].map(|v| v as f64);
-            let eu = e[0] * u[0] + e[1] * u[1] + e[2] * u[2];
-            f[i] = f[OPP[i]] + 6.0 * W[i] * rho * eu;
-            for t in 0..3 {
-                if t != axis {
-                    f[i] -= e[t] * nt[t];
-                }
+    for i in inc {
+        let e = E[i].map(|v| v as f64);
+        let eu = e[0] * u[0] + e[1] * u[1] + e[2] * u[2];
+        f[i] = f[OPP[i]] + 6.0 * W[i] * rho * eu;
+        for t in 0..3 {
+            if t != AXIS {
+                f[i] -= e[t] * nt[t];
             }
         }
     }

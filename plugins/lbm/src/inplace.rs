@@ -25,12 +25,14 @@
 //! and the speed comparison (`capflow bench lbm --pattern aa`).
 
 use crate::block::{
-    read_state, row_force, smooth_state, wrap, write_state, AxisBoundary, Collision, Kernel,
-    Storage,
+    face_site, imposed_state, read_state, row_force, smooth_state, wrap, write_state, AxisBoundary,
+    Collision, Imposed, Kernel, Storage,
 };
 use crate::d3q19::{E, OPP, Q, W};
 use crate::kernel;
+use capflow_core::FlowField;
 use rayon::prelude::*;
+use std::sync::Arc;
 
 /// A periodic N_x x N_y x N_z block of D3Q19 populations in one array, updated in place
 /// (the AA pattern), stored as `S`.
@@ -46,6 +48,12 @@ pub struct InPlaceBlock<S: Storage = f64> {
     velocity: Vec<[f64; 3]>,
     kernel: Kernel,
     steps: u64,
+    bounds: [AxisBoundary; 3],
+    imposed: Option<Arc<Imposed>>,
+    /// Per plane, `plane_work()` f64 values: the pulled rows of a face row, then the
+    /// densities the plane's edge and corner sites take (filled before each step);
+    /// scratch, not state.
+    work: Vec<f64>,
 }
 
 /// The array shared by the odd step's plane tasks: every site reads and writes only its
@@ -83,9 +91,65 @@ impl<S: Storage> InPlaceBlock<S> {
             velocity: vec![[0.0; 3]; sites],
             kernel: Kernel::default(),
             steps: 0,
+            bounds: [AxisBoundary::Periodic; 3],
+            imposed: None,
+            work: Vec::new(),
         };
         s.initialise(|_| (1.0, [0.0; 3], [[0.0; 3]; 3]));
+        s.allocate_scratch();
         s
+    }
+
+    /// Size the per-plane scratch for the boundaries.
+    fn allocate_scratch(&mut self) {
+        self.work = vec![0.0; self.plane_work() * self.n[2]];
+    }
+
+    /// The same block with these boundaries (x, y, z): periodic axes and Zou-He
+    /// velocity faces (`AxisBoundary::Velocity`, at least 3 sites), driven by the
+    /// imposed flow ([`InPlaceBlock::with_imposed_flow`]) by the same rules as the
+    /// two-array block's. Walls and interface faces are the two-array block's only:
+    /// asking for them here panics.
+    pub fn with_boundaries(mut self, bounds: [AxisBoundary; 3]) -> Self {
+        for (axis, b) in bounds.iter().enumerate() {
+            match b {
+                AxisBoundary::Periodic => {}
+                AxisBoundary::Velocity => {
+                    assert!(self.n[axis] >= 3, "velocity faces need at least 3 sites")
+                }
+                other => panic!(
+                    "the in-place block takes periodic axes and velocity faces, not {other:?}"
+                ),
+            }
+        }
+        self.bounds = bounds;
+        self.allocate_scratch();
+        self
+    }
+
+    /// The imposed flow, in lattice units, that drives the velocity faces; `origin` is
+    /// the lattice position of the flow's origin (as [`crate::UniformBlock::with_imposed_flow`]).
+    pub fn with_imposed_flow(mut self, flow: Box<dyn FlowField>, origin: [f64; 3]) -> Self {
+        self.imposed = Some(Arc::new(Imposed { flow, origin }));
+        self
+    }
+
+    /// Initialise every site to the imposed flow, as
+    /// [`crate::UniformBlock::initialise_to_imposed_flow`] does.
+    pub fn initialise_to_imposed_flow(&mut self) {
+        let im = self.imposed.clone().expect("with_imposed_flow first");
+        self.initialise(imposed_state(&*im.flow, im.origin));
+    }
+
+    /// Length per plane of the scratch (a face row's pulled rows, the edge densities);
+    /// at least 1, so that it splits into planes.
+    fn plane_work(&self) -> usize {
+        let [nx, ny, _] = self.n;
+        if self.bounds.contains(&AxisBoundary::Velocity) {
+            Q * nx + 2 * (nx + ny)
+        } else {
+            1
+        }
     }
 
     /// The same block with this collision kernel: `Fused` (portable) or `FusedSimd`
@@ -113,20 +177,10 @@ impl<S: Storage> InPlaceBlock<S> {
         }
     }
 
-    #[inline]
-    fn index(&self, i: usize, x: usize, y: usize, z: usize) -> usize {
-        ((z * Q + i) * self.n[1] + y) * self.n[0] + x
-    }
-
     /// Where the post-collision population `i` of site `p` is held now.
     #[inline]
     fn slot(&self, i: usize, p: [usize; 3]) -> usize {
-        if self.steps % 2 == 0 {
-            let q = [0, 1, 2].map(|a| wrap(p[a] as isize + E[i][a] as isize, self.n[a]));
-            self.index(i, q[0], q[1], q[2])
-        } else {
-            self.index(OPP[i], p[0], p[1], p[2])
-        }
+        post_slot(self.n, self.steps, i, p)
     }
 
     /// Set every site from `state(x) = (rho, u, grad u)`, as
@@ -211,9 +265,9 @@ impl<S: Storage> InPlaceBlock<S> {
         self.force.as_deref()
     }
 
-    /// The axis boundaries: periodic on all three.
+    /// The axis boundaries (x, y, z).
     pub fn boundaries(&self) -> [AxisBoundary; 3] {
-        [AxisBoundary::Periodic; 3]
+        self.bounds
     }
 
     /// Write the complete state (steps, the array, force and velocity fields) as
@@ -243,15 +297,99 @@ impl<S: Storage> InPlaceBlock<S> {
             .sum()
     }
 
+    /// The inward normal (+1, -1) of the velocity face that coordinate `c` of `axis`
+    /// lies on, 0 for none.
+    #[inline]
+    fn normal(bounds: [AxisBoundary; 3], n: [usize; 3], axis: usize, c: usize) -> i32 {
+        if bounds[axis] != AxisBoundary::Velocity {
+            0
+        } else if c == 0 {
+            1
+        } else if c + 1 == n[axis] {
+            -1
+        } else {
+            0
+        }
+    }
+
+    /// Where the density for the edge or corner site (x, y) is kept in the edge part of
+    /// its plane's scratch (after the `Q nx` of a face row's pulled rows): the sites of
+    /// the rows on the y faces, then those of the x faces' columns (every edge or corner
+    /// site lies on a y face or on an x face with a z face).
+    #[inline]
+    fn edge_slot(bounds: [AxisBoundary; 3], n: [usize; 3], x: usize, y: usize) -> usize {
+        let [nx, ny, _] = n;
+        match Self::normal(bounds, n, 1, y) {
+            1 => x,
+            -1 => nx + x,
+            _ if x == 0 => 2 * nx + y,
+            _ => 2 * nx + ny + y,
+        }
+    }
+
+    /// Before a step with velocity faces: for every edge and corner site, the density of
+    /// its neighbour one site inward along every face normal, from the current state (the
+    /// two-array block reads it from its source array during the step; here the step
+    /// overwrites it), summed in the order of the populations.
+    fn edge_densities(&mut self) {
+        let (n, bounds, steps) = (self.n, self.bounds, self.steps);
+        let [nx, ny, _] = n;
+        let (a, work) = (&self.a, &mut self.work);
+        let per = work.len() / n[2];
+        work.par_chunks_mut(per).enumerate().for_each(|(z, w)| {
+            let fz = Self::normal(bounds, n, 2, z);
+            for y in 0..ny {
+                let fy = Self::normal(bounds, n, 1, y);
+                // off the y and z faces only the x faces' sites can be edges
+                let step = if fy != 0 || fz != 0 { 1 } else { nx - 1 };
+                if step == 0 || (fy == 0 && fz == 0 && bounds[0] != AxisBoundary::Velocity) {
+                    continue;
+                }
+                for x in (0..nx).step_by(step) {
+                    let normals = [Self::normal(bounds, n, 0, x), fy, fz];
+                    if normals.iter().filter(|&&s| s != 0).count() < 2 {
+                        continue;
+                    }
+                    let nb = [0, 1, 2].map(|k| ([x, y, z][k] as i64 + normals[k] as i64) as usize);
+                    let mut rho = 0.0;
+                    for i in 0..Q {
+                        rho += a[post_slot(n, steps, i, nb)].load(W[i]);
+                    }
+                    w[Q * nx + Self::edge_slot(bounds, n, x, y)] = rho;
+                }
+            }
+        });
+    }
+
     /// One time step in place: the even or the odd kind (see the module docs), all
-    /// planes in parallel.
+    /// planes in parallel. Rows on a y or z velocity face are gathered into a buffer,
+    /// rebuilt by the two-array block's face rules, collided by the same vector kernel
+    /// and scattered back; on the other rows the sites on x faces are gathered before
+    /// the in-place kernel sweeps the row and redone from those values after it (each
+    /// site touching only its own slots, the redone sites overwrite just their own).
+    /// The populations from beyond a face are read and written with periodic wrap: the
+    /// unknowns of the opposite face's sites, which the face rules replace.
     #[allow(unsafe_code)]
     pub fn step(&mut self) {
-        let [nx, ny, nz] = self.n;
+        let n = self.n;
+        let [nx, ny, nz] = n;
         let omega = 1.0 / self.tau;
         let omega_odd = 1.0 / self.tau_odd();
         let simd = self.kernel == Kernel::FusedSimd && kernel::has_avx2() && nx >= 4;
         let odd = self.steps % 2 == 1;
+        let bounds = self.bounds;
+        let imposed = self.imposed.clone();
+        let imposed = imposed.as_deref();
+        assert!(
+            imposed.is_some() || !bounds.contains(&AxisBoundary::Velocity),
+            "velocity faces need an imposed flow (with_imposed_flow)"
+        );
+        if bounds.contains(&AxisBoundary::Velocity) {
+            self.edge_densities();
+        }
+        let (time, tau) = ((self.steps + 1) as f64, self.tau);
+        let x_faces = bounds[0] == AxisBoundary::Velocity;
+        let per_work = self.plane_work();
         let force = self.force.as_deref();
         let force_rows = self.force_rows.clone();
         let len = self.a.len();
@@ -259,8 +397,10 @@ impl<S: Storage> InPlaceBlock<S> {
         let row_index = |i: usize, y: usize, z: usize| ((z * Q + i) * ny + y) * nx;
         self.velocity
             .par_chunks_mut(nx * ny)
+            .zip(self.work.par_chunks_mut(per_work))
             .enumerate()
-            .for_each(|(z, vel)| {
+            .for_each(|(z, (vel, work))| {
+                let fz = Self::normal(bounds, n, 2, z);
                 for y in 0..ny {
                     let frow = row_force(force, force_rows.as_ref(), [nx, ny], y, z);
                     // the row starts of each population's source and destination slots
@@ -292,7 +432,72 @@ impl<S: Storage> InPlaceBlock<S> {
                             && from[i] + nx + usize::from(ex < 0) <= len
                             && to[i] + nx <= len
                     }));
+                    // site x's source and destination slot of population i (in bounds
+                    // by the assertion above: x and its wrapped neighbours lie in the row)
+                    let src = |i: usize, x: usize| {
+                        from[i]
+                            + if odd {
+                                wrap(x as isize - E[i][0] as isize, nx)
+                            } else {
+                                x
+                            }
+                    };
+                    let dst = |i: usize, x: usize| {
+                        to[i]
+                            + if odd {
+                                wrap(x as isize + E[i][0] as isize, nx)
+                            } else {
+                                x
+                            }
+                    };
+                    // SAFETY (all three): in bounds (above); each site's own slots only
+                    let gather = |x: usize| -> [f64; Q] {
+                        std::array::from_fn(|i| unsafe { *base.ptr().add(src(i, x)) }.load(W[i]))
+                    };
+                    let scatter = |x: usize, post: &[f64; Q]| {
+                        for i in 0..Q {
+                            unsafe { *base.ptr().add(dst(i, x)) = S::store(post[i], W[i]) };
+                        }
+                    };
+                    // the face rules' populations put back where the collision reads them:
+                    // the unknowns of a face site, all of an edge or corner site
+                    let rebuilt = |x: usize, normals: [i32; 3], f: &[f64; Q]| {
+                        let edge = normals.iter().filter(|&&s| s != 0).count() > 1;
+                        for i in 0..Q {
+                            if edge || (0..3).any(|a| E[i][a] * normals[a] == 1) {
+                                unsafe { *base.ptr().add(src(i, x)) = S::store(f[i], W[i]) };
+                            }
+                        }
+                    };
                     let vrow = &mut vel[y * nx..(y + 1) * nx];
+                    let fy = Self::normal(bounds, n, 1, y);
+                    if let (true, Some(im)) = (fy != 0 || fz != 0, imposed) {
+                        // a row on a y or z face: every site by the face rules
+                        let (pulled, edges) = work.split_at_mut(Q * nx);
+                        let edges = &*edges;
+                        for i in 0..Q {
+                            let shift = if odd { -E[i][0] as isize } else { 0 };
+                            let row = &mut pulled[i * nx..(i + 1) * nx];
+                            // SAFETY: the row's slots, as for `gather`
+                            unsafe { load_shifted(base.ptr().add(from[i]), shift, row, W[i]) };
+                        }
+                        for x in 0..nx {
+                            let mut f: [f64; Q] = std::array::from_fn(|i| pulled[i * nx + x]);
+                            let normals = [Self::normal(bounds, n, 0, x), fy, fz];
+                            let rho = |_| edges[Self::edge_slot(bounds, n, x, y)];
+                            face_site(&mut f, [x, y, z], normals, im, time, tau, rho);
+                            rebuilt(x, normals, &f);
+                        }
+                    } else if let (true, Some(im)) = (x_faces, imposed) {
+                        // the sites on the x faces
+                        for (x, normal) in [(0, 1), (nx - 1, -1)] {
+                            let mut f = gather(x);
+                            face_site(&mut f, [x, y, z], [normal, 0, 0], im, time, tau, |_| {
+                                unreachable!("a site on one face")
+                            });
+                            rebuilt(x, [normal, 0, 0], &f);
+                        }
+                    }
                     let done = if simd {
                         // SAFETY: the rows are rows of the array (indices in bounds, the
                         // shifted lanes at the row ends fixed up by the kernel), and each
@@ -308,36 +513,62 @@ impl<S: Storage> InPlaceBlock<S> {
                     } else {
                         0
                     };
-                    for x in done..nx {
-                        let (src, dst): ([usize; Q], [usize; Q]) = if odd {
-                            (
-                                std::array::from_fn(|i| {
-                                    from[i] + wrap(x as isize - E[i][0] as isize, nx)
-                                }),
-                                std::array::from_fn(|i| {
-                                    to[i] + wrap(x as isize + E[i][0] as isize, nx)
-                                }),
-                            )
-                        } else {
-                            (
-                                std::array::from_fn(|i| from[i] + x),
-                                std::array::from_fn(|i| to[i] + x),
-                            )
-                        };
-                        assert!((0..Q).all(|i| src[i] < len && dst[i] < len));
-                        // SAFETY: in bounds (asserted); the site's own slots only
-                        let f: [f64; Q] =
-                            std::array::from_fn(|i| unsafe { *base.ptr().add(src[i]) }.load(W[i]));
-                        let (post, v) = kernel::collide(&f, frow.map(|r| r[x]), omega, omega_odd);
+                    let mut site = |x: usize, f: &[f64; Q]| {
+                        let (post, v) = kernel::collide(f, frow.map(|r| r[x]), omega, omega_odd);
                         vrow[x] = v;
-                        for i in 0..Q {
-                            // SAFETY: as above
-                            unsafe { *base.ptr().add(dst[i]) = S::store(post[i], W[i]) };
-                        }
+                        scatter(x, &post);
+                    };
+                    for x in done..nx {
+                        site(x, &gather(x));
                     }
                 }
             });
         self.steps += 1;
+    }
+}
+
+/// `out[x] = p[wrap(x + shift)]` loaded with weight `w`, for a row of `out.len()`
+/// slots from `p` and `shift` in -1..=1.
+///
+/// # Safety
+/// `p` points to `out.len()` readable slots that no other thread writes meanwhile.
+#[allow(unsafe_code)]
+#[inline]
+unsafe fn load_shifted<S: Storage>(p: *const S, shift: isize, out: &mut [f64], w: f64) {
+    let nx = out.len();
+    // SAFETY: the caller's
+    let row = unsafe { std::slice::from_raw_parts(p, nx) };
+    match shift {
+        0 => out.iter_mut().zip(row).for_each(|(o, v)| *o = v.load(w)),
+        -1 => {
+            out[0] = row[nx - 1].load(w);
+            out[1..]
+                .iter_mut()
+                .zip(row)
+                .for_each(|(o, v)| *o = v.load(w));
+        }
+        _ => {
+            out[nx - 1] = row[0].load(w);
+            out[..nx - 1]
+                .iter_mut()
+                .zip(&row[1..])
+                .for_each(|(o, v)| *o = v.load(w));
+        }
+    }
+}
+
+/// Where the post-collision population `i` of site `p` of a block of `n` sites is held
+/// after `steps` steps (see the module docs).
+#[inline]
+fn post_slot(n: [usize; 3], steps: u64, i: usize, p: [usize; 3]) -> usize {
+    let index = |i: usize, q: [usize; 3]| ((q[2] * Q + i) * n[1] + q[1]) * n[0] + q[0];
+    if steps % 2 == 0 {
+        index(
+            i,
+            [0, 1, 2].map(|a| wrap(p[a] as isize + E[i][a] as isize, n[a])),
+        )
+    } else {
+        index(OPP[i], p)
     }
 }
 
@@ -347,12 +578,20 @@ mod tests {
     use crate::UniformBlock;
 
     /// The in-place block gives the two-array block's populations and velocities bit
-    /// for bit (f32 storage with the vector kernel: to 1e-8), after even and odd step counts, with and without force, for row
-    /// lengths that are and are not multiples of the vector width, f64 and f32, both
-    /// kernels.
+    /// for bit (f32 storage with the vector kernel: to 1e-8), after even and odd step
+    /// counts, with and without force, for row lengths that are and are not multiples of
+    /// the vector width, periodic axes and Zou-He faces (faces, edges, corners) in every
+    /// combination, f64 and f32, both kernels.
     #[test]
     fn same_as_two_arrays() {
-        fn check<S: Storage>(n: [usize; 3], collision: Collision, forced: bool, kernel: Kernel) {
+        use capflow_core::{BuildContext, FlowSpec};
+        fn check<S: Storage>(
+            n: [usize; 3],
+            bounds: [AxisBoundary; 3],
+            collision: Collision,
+            forced: bool,
+            kernel: Kernel,
+        ) {
             let state = |[x, y, z]: [usize; 3]| {
                 let h = |k: usize| ((x * 7 + y * 13 + z * 29 + k * 3) % 17) as f64 / 17.0 - 0.5;
                 (
@@ -365,8 +604,23 @@ mod tests {
                     ],
                 )
             };
-            let mut ab = UniformBlock::<S>::new(n, 0.7, collision).with_kernel(kernel);
-            let mut aa = InPlaceBlock::<S>::new(n, 0.7, collision).with_kernel(kernel);
+            let flow = || {
+                capflow_flows::PlanarFlowSpec { xi: 2.0 }
+                    .build(&BuildContext {
+                        strain_rate: 0.002,
+                        modulus: 1.0,
+                    })
+                    .unwrap()
+            };
+            let c = n.map(|k| (k - 1) as f64 / 2.0);
+            let mut ab = UniformBlock::<S>::new(n, 0.7, collision)
+                .with_kernel(kernel)
+                .with_boundaries(bounds)
+                .with_imposed_flow(flow(), c);
+            let mut aa = InPlaceBlock::<S>::new(n, 0.7, collision)
+                .with_kernel(kernel)
+                .with_boundaries(bounds)
+                .with_imposed_flow(flow(), c);
             ab.initialise(state);
             aa.initialise(state);
             if forced {
@@ -392,8 +646,13 @@ mod tests {
             // f32 storage with the vector kernel computes in f32 on eight-site groups,
             // which the two blocks place differently at the row ends (two arrays: the
             // last group overlaps; in place: the rest one by one in f64): there the two
-            // agree to f32 round-off, not bit for bit
-            let exact = !(S::NAME == "f32" && kernel == Kernel::FusedSimd && kernel::has_avx2());
+            // agree to f32 round-off, not bit for bit; so they do with velocity faces,
+            // whose rebuilt populations the in-place block stores (rounded to f32)
+            // where the collision reads them, while the two-array block collides them
+            // in f64 as they are
+            let f32_simd = kernel == Kernel::FusedSimd && kernel::has_avx2();
+            let faces = bounds.contains(&AxisBoundary::Velocity);
+            let exact = !(S::NAME == "f32" && (f32_simd || faces));
             let same = |a: f64, b: f64| {
                 if exact {
                     a.to_bits() == b.to_bits()
@@ -404,7 +663,10 @@ mod tests {
             for step in 1..=5 {
                 ab.step();
                 aa.step();
-                let what = format!("{n:?} {collision:?} forced {forced} {kernel:?} step {step}");
+                let what = format!(
+                    "{} {n:?} {bounds:?} {collision:?} forced {forced} {kernel:?} step {step}",
+                    S::NAME
+                );
                 for z in 0..nz {
                     for y in 0..ny {
                         for x in 0..nx {
@@ -434,6 +696,7 @@ mod tests {
                 );
             }
         }
+        let (p, v) = (AxisBoundary::Periodic, AxisBoundary::Velocity);
         for n in [
             [8, 5, 4],
             [13, 6, 5],
@@ -442,11 +705,25 @@ mod tests {
             [16, 4, 4],
             [5, 1, 1],
         ] {
-            for collision in [Collision::Bgk, Collision::Trt { magic: 3.0 / 16.0 }] {
-                for forced in [false, true] {
-                    for kernel in [Kernel::Fused, Kernel::FusedSimd] {
-                        check::<f64>(n, collision, forced, kernel);
-                        check::<f32>(n, collision, forced, kernel);
+            for bounds in [
+                [p, p, p],
+                [v, v, v],
+                [v, p, p],
+                [p, v, p],
+                [p, p, v],
+                [v, v, p],
+                [p, v, v],
+                [v, p, v],
+            ] {
+                if (0..3).any(|a| bounds[a] == v && n[a] < 3) {
+                    continue;
+                }
+                for collision in [Collision::Bgk, Collision::Trt { magic: 3.0 / 16.0 }] {
+                    for forced in [false, true] {
+                        for kernel in [Kernel::Fused, Kernel::FusedSimd] {
+                            check::<f64>(n, bounds, collision, forced, kernel);
+                            check::<f32>(n, bounds, collision, forced, kernel);
+                        }
                     }
                 }
             }

@@ -10,7 +10,7 @@
 //! checks the fine block against the capsule and the kernel's support); on a periodic
 //! axis they wrap.
 
-use crate::block::{imposed_state, AxisBoundary, Collision, Storage, UniformBlock};
+use crate::block::{AxisBoundary, Collision, Storage, UniformBlock};
 use crate::d3q19::CS2;
 use crate::inplace::InPlaceBlock;
 use capflow_core::glam::DVec3;
@@ -132,9 +132,10 @@ impl Choices {
         2 * 19 * if self.single { 4 } else { 8 } + 48
     }
 
-    /// A periodic box on the in-place block (where the CPU runs the vector kernel).
+    /// The in-place block (where the CPU runs the vector kernel: the portable kernel
+    /// is slower than the two-array block's row passes).
     pub(crate) fn in_place(&self) -> bool {
-        self.boundary == AxisBoundary::Periodic && crate::kernel::has_avx2()
+        crate::kernel::has_avx2()
     }
 
     /// Bytes per site of `lbm_uniform`: one population array less in place.
@@ -153,20 +154,16 @@ impl FluidSpec for UniformLbmSpec {
         flow: Box<dyn FlowField>,
     ) -> Result<Box<dyn FluidSolver>, CoreError> {
         let c = self.choices(grid)?;
-        // a periodic box in place (the AA pattern: the same populations, faster; with
-        // the vector kernel only, the portable one being slower than the row passes)
-        let periodic = c.in_place();
-        Ok(if periodic && c.single {
-            Box::new(UniformSolver::<f32, InPlaceBlock<f32>>::new_periodic(
-                grid,
-                c.collision,
-                flow,
+        // in place (the AA pattern: the same populations, faster; with the vector
+        // kernel only, the portable one being slower than the row passes)
+        let (collision, boundary) = (c.collision, c.boundary);
+        Ok(if c.in_place() && c.single {
+            Box::new(UniformSolver::<f32, InPlaceBlock<f32>>::new_in_place(
+                grid, collision, boundary, flow,
             ))
-        } else if periodic {
-            Box::new(UniformSolver::<f64, InPlaceBlock<f64>>::new_periodic(
-                grid,
-                c.collision,
-                flow,
+        } else if c.in_place() {
+            Box::new(UniformSolver::<f64, InPlaceBlock<f64>>::new_in_place(
+                grid, collision, boundary, flow,
             ))
         } else if c.single {
             Box::new(UniformSolver::<f32>::new(
@@ -214,17 +211,17 @@ capflow_core::inventory::submit! {
                \x20 magic      TRT Lambda = (tau - 1/2)(tau_odd - 1/2), > 0, default 3/16\n\
                \x20 precision  \"f64\" (default) or \"f32\" (stores f_i - w_i)\n\
                \x20 boundary   \"zou_he\" (default: the imposed flow on all faces, edges and corners\n\
-               \x20            by the imposed state) or \"periodic\" (one array updated in place,\n\
-               \x20            the AA pattern: the same results, faster)\n\
+               \x20            by the imposed state) or \"periodic\"\n\
                The lattice size and tau come from the scenario's resolution and Reynolds number.\n\
-               The step is a fused stream-collide kernel, vectorised with AVX2 where the CPU has it.",
+               The step is a fused stream-collide kernel, vectorised with AVX2 where the CPU has it,\n\
+               on one array updated in place (the AA pattern; two arrays without AVX2).",
         example: "{ type = \"lbm_uniform\", collision = \"trt\", magic = 0.1875, precision = \"f64\", boundary = \"zou_he\" }",
     }
 }
 
-/// What the solver needs of a block: the two-array [`UniformBlock`], or on a periodic
-/// box the in-place [`InPlaceBlock`] (the same populations bit for bit, in one array,
-/// faster: docs/lbm.md).
+/// What the solver needs of a block: the two-array [`UniformBlock`], or the in-place
+/// [`InPlaceBlock`] for periodic boxes and Zou-He faces (the same populations bit for
+/// bit, in one array, faster: docs/lbm.md).
 pub trait Lattice: Send + Sync + std::fmt::Debug {
     /// Sites along each axis.
     fn dims(&self) -> [usize; 3];
@@ -340,11 +337,19 @@ impl<S: Storage> UniformSolver<S> {
 }
 
 impl<S: Storage> UniformSolver<S, InPlaceBlock<S>> {
-    /// A periodic box on the in-place block, initialised as [`UniformSolver::new`] does.
-    pub fn new_periodic(grid: &GridSetup, collision: Collision, flow: Box<dyn FlowField>) -> Self {
+    /// The in-place block with `boundary` on every axis (periodic or Zou-He velocity
+    /// faces), initialised as [`UniformSolver::new`] does.
+    pub fn new_in_place(
+        grid: &GridSetup,
+        collision: Collision,
+        boundary: AxisBoundary,
+        flow: Box<dyn FlowField>,
+    ) -> Self {
         let centre = grid.dims.map(|n| (n - 1) as f64 / 2.0);
-        let mut block = InPlaceBlock::<S>::new(grid.dims, grid.tau, collision);
-        block.initialise(imposed_state(&*flow, centre));
+        let mut block = InPlaceBlock::<S>::new(grid.dims, grid.tau, collision)
+            .with_boundaries([boundary; 3])
+            .with_imposed_flow(flow, centre);
+        block.initialise_to_imposed_flow();
         Self::on(block)
     }
 }
@@ -690,13 +695,13 @@ mod tests {
         }
     }
 
-    /// On a periodic box the plugin runs the in-place block: the same velocities as the
-    /// two-array solver, bit for bit (f32 storage: to f32 round-off, 1e-6 of the largest
-    /// velocity: 16 f32 ulps), through spreading, steps and a checkpoint taken
-    /// after an odd step; the layout counts one array.
+    /// The plugin runs the in-place block, periodic or with Zou-He faces: the same
+    /// velocities as the two-array solver, bit for bit (f32 storage: to f32 round-off,
+    /// 1e-6 of the largest velocity: 16 f32 ulps), through spreading, steps and a
+    /// checkpoint taken after an odd step; the layout counts one array.
     #[test]
-    fn periodic_box_in_place_same_as_two_arrays() {
-        fn run<S: Storage>() {
+    fn in_place_same_as_two_arrays() {
+        fn run<S: Storage>(boundary: AxisBoundary) {
             let k = capflow_kernels::CosineSpec {}
                 .build(&BuildContext::default())
                 .unwrap();
@@ -715,9 +720,9 @@ mod tests {
                 r0_cells: 4.0,
             };
             let collision = Collision::Trt { magic: 0.1875 };
-            let mut ab = UniformSolver::<S>::new(&grid, collision, AxisBoundary::Periodic, flow());
-            let mut aa =
-                UniformSolver::<S, InPlaceBlock<S>>::new_periodic(&grid, collision, flow());
+            let mut ab = UniformSolver::<S>::new(&grid, collision, boundary, flow());
+            type InPlace<S> = UniformSolver<S, InPlaceBlock<S>>;
+            let mut aa = InPlace::<S>::new_in_place(&grid, collision, boundary, flow());
             let forcing = |s: &mut dyn FluidSolver, step: usize| {
                 s.clear_forces();
                 let f = DVec3::new(1e-4, 0.0, -1e-4) * (1.0 + step as f64);
@@ -751,7 +756,7 @@ mod tests {
                         assert!((a - b).abs() <= 1e-6 * scale, "step {step}: {a} vs {b}");
                     }
                 } else {
-                    assert_eq!(bits(&ab), bits(&aa), "step {step}");
+                    assert_eq!(bits(&ab), bits(&aa), "step {step} {boundary:?}");
                 }
                 assert_eq!(
                     ab.block().velocity_field().len(),
@@ -761,8 +766,7 @@ mod tests {
                     aa.checkpoint(&mut saved).unwrap();
                 }
             }
-            let mut again =
-                UniformSolver::<S, InPlaceBlock<S>>::new_periodic(&grid, collision, flow());
+            let mut again = InPlace::<S>::new_in_place(&grid, collision, boundary, flow());
             again.restore(&mut saved.as_slice()).unwrap();
             for step in 3..7 {
                 forcing(&mut again, step);
@@ -773,8 +777,10 @@ mod tests {
             ab.checkpoint(&mut other).unwrap();
             assert!(again.restore(&mut other.as_slice()).is_err());
         }
-        run::<f64>();
-        run::<f32>();
+        for boundary in [AxisBoundary::Periodic, AxisBoundary::Velocity] {
+            run::<f64>(boundary);
+            run::<f32>(boundary);
+        }
         let spec = UniformLbmSpec {
             collision: default_collision(),
             magic: default_magic(),
@@ -786,18 +792,16 @@ mod tests {
             tau: 0.8,
             r0_cells: 4.0,
         };
-        let (one, two) = (
-            spec.layout(&grid).unwrap().bytes,
-            UniformLbmSpec {
-                boundary: "zou_he".into(),
+        for boundary in ["periodic", "zou_he"] {
+            let spec = UniformLbmSpec {
+                boundary: boundary.into(),
                 ..spec.clone()
+            };
+            let one = spec.layout(&grid).unwrap().bytes;
+            let two = 1000 * spec.choices(&grid).unwrap().bytes_per_site();
+            if crate::kernel::has_avx2() {
+                assert_eq!(two - one, 1000 * 19 * 8, "one array fewer: {one} vs {two}");
             }
-            .layout(&grid)
-            .unwrap()
-            .bytes,
-        );
-        if crate::kernel::has_avx2() {
-            assert_eq!(two - one, 1000 * 19 * 8, "one array fewer: {one} vs {two}");
         }
     }
 
