@@ -462,11 +462,9 @@ impl<S: Storage> InPlaceBlock<S> {
                     // the face rules' populations put back where the collision reads them:
                     // the unknowns of a face site, all of an edge or corner site
                     let rebuilt = |x: usize, normals: [i32; 3], f: &[f64; Q]| {
-                        let edge = normals.iter().filter(|&&s| s != 0).count() > 1;
-                        for i in 0..Q {
-                            if edge || (0..3).any(|a| E[i][a] * normals[a] == 1) {
-                                unsafe { *base.ptr().add(src(i, x)) = S::store(f[i], W[i]) };
-                            }
+                        let mask = rebuilt_mask(normals);
+                        for i in (0..Q).filter(|i| mask >> i & 1 == 1) {
+                            unsafe { *base.ptr().add(src(i, x)) = S::store(f[i], W[i]) };
                         }
                     };
                     let vrow = &mut vel[y * nx..(y + 1) * nx];
@@ -555,6 +553,42 @@ unsafe fn load_shifted<S: Storage>(p: *const S, shift: isize, out: &mut [f64], w
                 .for_each(|(o, v)| *o = v.load(w));
         }
     }
+}
+
+/// The populations (bit i for population i) that the face rules set at a site with
+/// inward face normals `normals` (at least one nonzero): the incoming ones of a face
+/// site, all of an edge or corner site.
+#[inline]
+fn rebuilt_mask(normals: [i32; 3]) -> u32 {
+    /// Bit i set where e_i points inward from the face with normal +1 (index 1) or
+    /// -1 (index 0) along each axis.
+    const INCOMING: [[u32; 2]; 3] = {
+        let mut m = [[0; 2]; 3];
+        let mut i = 0;
+        while i < Q {
+            let mut a = 0;
+            while a < 3 {
+                match E[i][a] {
+                    1 => m[a][1] |= 1 << i,
+                    -1 => m[a][0] |= 1 << i,
+                    _ => {}
+                }
+                a += 1;
+            }
+            i += 1;
+        }
+        m
+    };
+    if normals.iter().filter(|&&s| s != 0).count() > 1 {
+        return (1 << Q) - 1;
+    }
+    let mut mask = 0;
+    for a in 0..3 {
+        if normals[a] != 0 {
+            mask |= INCOMING[a][usize::from(normals[a] > 0)];
+        }
+    }
+    mask
 }
 
 /// Where the post-collision population `i` of site `p` of a block of `n` sites is held
