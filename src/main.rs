@@ -108,7 +108,7 @@ enum BenchTarget {
         #[arg(long, default_value = "periodic")]
         faces: String,
         /// Memory pattern: ab (two arrays, pull; every boundary) or aa (one array in
-        /// place, the AA pattern; periodic faces only).
+        /// place, the AA pattern).
         #[arg(long, default_value = "ab")]
         pattern: String,
     },

@@ -1,6 +1,7 @@
-//! A periodic D3Q19 block in one array, updated in place by the AA pattern (Bailey,
-//! Myre, Walsh, Lilja & Perrin 2009), the one-array scheme that issue #3 asked to be
-//! measured against the two arrays of [`UniformBlock`](crate::UniformBlock).
+//! A D3Q19 block in one array, updated in place by the AA pattern (Bailey, Myre, Walsh,
+//! Lilja & Perrin 2009), the one-array scheme that issue #3 asked to be measured against
+//! the two arrays of [`UniformBlock`](crate::UniformBlock); periodic axes and Zou-He
+//! velocity faces (the seed's boundary).
 //!
 //! Each population has one slot per site; the two kinds of step alternate:
 //!
@@ -16,13 +17,22 @@
 //! one write per population, with no second array and no read for ownership of the
 //! written lines (304 bytes per update in f64 against 456 with two arrays).
 //!
+//! Velocity faces: the populations from beyond a face are read and written with
+//! periodic wrap, so they land only on the unknowns of the opposite face's sites. As the
+//! slots a site reads in a step are the ones it writes, a face site's populations are
+//! gathered before the sweep, rebuilt by the two-array block's face rules (Zou-He on a
+//! face, the imposed state on edges and corners, seed Eq. 3 as the prescribed velocity)
+//! and the rebuilt ones written back where the collision reads them. The edge and
+//! corner rule needs the density of the inward neighbour before the step, which the
+//! step overwrites: a pass before the sweep keeps these densities per plane.
+//!
 //! The collision is the fused kernel's ([`crate::kernel`], the vector build where the
 //! CPU has AVX2), so a step gives the same populations, bit for bit, as the two-array
-//! block (tested). What it does not do: walls, Zou-He faces and the multi-block
-//! interface (all axes are periodic: the boundary rules of the two-array block act on
-//! pulled populations, which the odd step never holds in one place), and the
-//! pre-collision access that the two-level interface needs. It serves periodic scenes
-//! and the speed comparison (`capflow bench lbm --pattern aa`).
+//! block (tested; with f32 storage the rebuilt face populations are rounded to f32
+//! before the collision reads them, where the two-array block collides them in f64:
+//! within 1e-8). What it does not do: bounce-back walls and the multi-block interface,
+//! and the pre-collision access that the two-level interface needs. `lbm_uniform` runs
+//! on it where the CPU has AVX2; `capflow bench lbm --pattern aa` measures it.
 
 use crate::block::{
     face_site, imposed_state, read_state, row_force, smooth_state, wrap, write_state, AxisBoundary,

@@ -19,7 +19,8 @@
 //!
 //! Speed: the fused stream-collide kernel ([`kernel`], AVX2 where the CPU has it) on two
 //! arrays for every boundary, and the one-array in-place AA pattern ([`InPlaceBlock`])
-//! for periodic boxes, both bit-identical to the reference row passes; measured against
+//! for periodic boxes and Zou-He faces, both bit-identical to the reference row passes
+//! (f64; f32 storage to its round-off); measured against
 //! this machine's memory roofline (`capflow bench memory`) in docs/lbm.md.
 #![warn(missing_docs)]
 
