@@ -308,7 +308,7 @@ impl RunState {
     }
 
     fn sample(&mut self) -> Sample {
-        let mach = self.sim.fluid.diagnostics().max_mach;
+        let mach = self.sim.fluid.max_mach();
         let k = self.sim.steps;
         let t = k as f64 * self.case.dt_seed();
         self.observer.sample(&self.sim.capsule, k, t, mach)

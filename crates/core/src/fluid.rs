@@ -217,6 +217,12 @@ pub trait FluidSolver: Send {
     fn step(&mut self) -> Result<(), CoreError>;
     /// Mass, momentum and Mach number of the current state.
     fn diagnostics(&self) -> FluidDiagnostics;
+    /// The largest Mach number of the current state, as [`FluidSolver::diagnostics`]
+    /// gives it (a solver may find it without the sums over every site that the mass
+    /// and momentum take: a run samples it often).
+    fn max_mach(&self) -> f64 {
+        self.diagnostics().max_mach
+    }
     /// Write the complete state, bit for bit, for a later [`FluidSolver::restore`].
     fn checkpoint(&self, out: &mut dyn Write) -> std::io::Result<()>;
     /// Restore a state written by [`FluidSolver::checkpoint`].

@@ -563,7 +563,6 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
     fn diagnostics(&self) -> FluidDiagnostics {
         let n = self.block.dims();
         let mut momentum = [0.0; 3];
-        let mut max_u2: f64 = 0.0;
         for z in 0..n[2] {
             for y in 0..n[1] {
                 for x in 0..n[0] {
@@ -574,14 +573,22 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
                 }
             }
         }
-        for u in self.block.velocity_field() {
-            max_u2 = max_u2.max(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
-        }
         FluidDiagnostics {
             mass: self.block.mass(),
             momentum,
-            max_mach: (max_u2 / CS2).sqrt(),
+            max_mach: self.max_mach(),
         }
+    }
+
+    /// From the stored velocity field alone (the velocities of Eq. 27 that the last
+    /// collision computed): what the diagnostics give, without their sums over every
+    /// site's populations (one thread's pass over the lattice per sample: a fifth of
+    /// the demo run's wall time when the run sampled the whole diagnostics).
+    fn max_mach(&self) -> f64 {
+        let max_u2 = self.block.velocity_field().iter().fold(0.0f64, |m, u| {
+            m.max(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+        });
+        (max_u2 / CS2).sqrt()
     }
 
     fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
