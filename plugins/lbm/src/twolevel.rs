@@ -783,6 +783,43 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
         }
     }
 
+    /// The diagnostics' Mach number alone: the same velocities (coarse nodes outside
+    /// the fine block's inner region, the fine block's inner nodes), their planes in
+    /// parallel (a maximum is exact in any order).
+    fn max_mach(&self) -> f64 {
+        let u2 = |u: [f64; 3]| u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+        let nc = self.coarse.dims();
+        let coarse = (0..nc[2])
+            .into_par_iter()
+            .map(|z| {
+                let mut m: f64 = 0.0;
+                for y in 0..nc[1] {
+                    for x in 0..nc[0] {
+                        if self.coarse_weight([x, y, z]) != 0.0 {
+                            m = m.max(u2(self.coarse.moments(x, y, z).1));
+                        }
+                    }
+                }
+                m
+            })
+            .reduce(|| 0.0, f64::max);
+        let fine = self.fine.block();
+        let m = fine.dims();
+        let inner = (1..m[2] - 1)
+            .into_par_iter()
+            .map(|z| {
+                let mut v: f64 = 0.0;
+                for y in 1..m[1] - 1 {
+                    for x in 1..m[0] - 1 {
+                        v = v.max(u2(fine.moments(x, y, z).1));
+                    }
+                }
+                v
+            })
+            .reduce(|| 0.0, f64::max);
+        (coarse.max(inner) / CS2).sqrt()
+    }
+
     fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
         out.write_all(b"CF2L")?;
         out.write_all(S::NAME.as_bytes())?;
@@ -1404,6 +1441,10 @@ mod tests {
             out
         };
         assert!(run(1) == run(3), "thread count changes the result");
+        // the Mach number sampled alone (planes in parallel) is the diagnostics' own
+        // (a serial pass over the same sites), bit for bit, and not zero
+        let d = a.diagnostics().max_mach;
+        assert!(d > 0.0 && a.max_mach().to_bits() == d.to_bits(), "{d}");
     }
 
     /// A force spread onto the fine block's surface (a capsule grown out of the block)
