@@ -94,6 +94,18 @@ pub(crate) struct Imposed {
     pub(crate) origin: [f64; 3],
 }
 
+impl Imposed {
+    /// Site `p`'s position relative to the flow's origin.
+    #[inline]
+    pub(crate) fn position(&self, p: [usize; 3]) -> DVec3 {
+        DVec3::new(
+            p[0] as f64 - self.origin[0],
+            p[1] as f64 - self.origin[1],
+            p[2] as f64 - self.origin[2],
+        )
+    }
+}
+
 impl std::fmt::Debug for Imposed {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Imposed")
@@ -1008,11 +1020,7 @@ pub(crate) fn face_site(
     inward_rho: impl FnOnce([usize; 3]) -> f64,
 ) {
     let count = normals.iter().filter(|&&s| s != 0).count();
-    let r = DVec3::new(
-        x as f64 - im.origin[0],
-        y as f64 - im.origin[1],
-        z as f64 - im.origin[2],
-    );
+    let r = im.position([x, y, z]);
     let u = im.flow.velocity(r, time).to_array();
     if count == 1 {
         let axis = normals.iter().position(|&s| s != 0).unwrap_or(0);
@@ -1225,6 +1233,88 @@ fn zou_he_on<const AXIS: usize, const SIGN: i32>(f: &mut [f64; Q], u: [f64; 3]) 
             if t != AXIS {
                 f[i] -= e[t] * nt[t];
             }
+        }
+    }
+}
+
+/// [`zou_he`] on the sites `x0..x0 + u.len()` of a row of pulled populations
+/// (population `i` of site `x` at `f[i * nx + x]`), all on the face with inward normal
+/// `sign` along `axis` (a y or z face: an x face's sites are not in one row), with
+/// prescribed velocities `u`: the same operations per
+/// site as [`zou_he`] in the same order, done population row by population row so
+/// that they vectorise; `work` holds at least `5 u.len()` values.
+pub(crate) fn zou_he_row(
+    f: &mut [f64],
+    nx: usize,
+    x0: usize,
+    axis: usize,
+    sign: i32,
+    u: &[[f64; 3]],
+    work: &mut [f64],
+) {
+    match (axis, sign > 0) {
+        (0, true) => zou_he_row_on::<0, 1>(f, nx, x0, u, work),
+        (0, false) => zou_he_row_on::<0, -1>(f, nx, x0, u, work),
+        (1, true) => zou_he_row_on::<1, 1>(f, nx, x0, u, work),
+        (1, false) => zou_he_row_on::<1, -1>(f, nx, x0, u, work),
+        (2, true) => zou_he_row_on::<2, 1>(f, nx, x0, u, work),
+        _ => zou_he_row_on::<2, -1>(f, nx, x0, u, work),
+    }
+}
+
+/// [`zou_he_row`] on the face with inward normal `SIGN` along `AXIS`.
+fn zou_he_row_on<const AXIS: usize, const SIGN: i32>(
+    f: &mut [f64],
+    nx: usize,
+    x0: usize,
+    u: &[[f64; 3]],
+    work: &mut [f64],
+) {
+    let (zero, out, inc) = const { face_sets(AXIS, SIGN) };
+    let n = u.len();
+    let (s0, rest) = work.split_at_mut(n);
+    let (sout, rest) = rest.split_at_mut(n);
+    let (rho, rest) = rest.split_at_mut(n);
+    let (nt_a, rest) = rest.split_at_mut(n);
+    let nt_b = &mut rest[..n];
+    let row = |i: usize| i * nx + x0..i * nx + x0 + n;
+    s0.fill(0.0);
+    for i in zero {
+        s0.iter_mut().zip(&f[row(i)]).for_each(|(s, v)| *s += v);
+    }
+    sout.fill(0.0);
+    for i in out {
+        sout.iter_mut().zip(&f[row(i)]).for_each(|(s, v)| *s += v);
+    }
+    for k in 0..n {
+        rho[k] = (s0[k] + 2.0 * sout[k]) / (1.0 - u[k][AXIS] * SIGN as f64);
+    }
+    // the two transverse axes, in increasing order
+    let (ta, tb) = match AXIS {
+        0 => (1, 2),
+        1 => (0, 2),
+        _ => (0, 1),
+    };
+    for (t, nt) in [(ta, &mut *nt_a), (tb, &mut *nt_b)] {
+        // the sum of the per-site rule (its first term, the rest population's, is +0)
+        nt.fill(0.0);
+        for i in zero {
+            let e = E[i][t] as f64;
+            nt.iter_mut().zip(&f[row(i)]).for_each(|(m, v)| *m += v * e);
+        }
+        for k in 0..n {
+            nt[k] = 0.5 * nt[k] - rho[k] * u[k][t] / 3.0;
+        }
+    }
+    for i in inc {
+        let e = E[i].map(|v| v as f64);
+        let (ri, ro) = (row(i), row(OPP[i]));
+        for k in 0..n {
+            let eu = e[0] * u[k][0] + e[1] * u[k][1] + e[2] * u[k][2];
+            let mut v = f[ro.start + k] + 6.0 * W[i] * rho[k] * eu;
+            v -= e[ta] * nt_a[k];
+            v -= e[tb] * nt_b[k];
+            f[ri.start + k] = v;
         }
     }
 }

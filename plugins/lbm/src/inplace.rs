@@ -35,8 +35,8 @@
 //! on it where the CPU has AVX2; `capflow bench lbm --pattern aa` measures it.
 
 use crate::block::{
-    face_site, imposed_state, read_state, row_force, smooth_state, wrap, write_state, AxisBoundary,
-    Collision, Imposed, Kernel, Storage,
+    face_site, imposed_state, read_state, row_force, smooth_state, wrap, write_state, zou_he_row,
+    AxisBoundary, Collision, Imposed, Kernel, Storage,
 };
 use crate::d3q19::{E, OPP, Q, W};
 use crate::kernel;
@@ -60,10 +60,12 @@ pub struct InPlaceBlock<S: Storage = f64> {
     steps: u64,
     bounds: [AxisBoundary; 3],
     imposed: Option<Arc<Imposed>>,
-    /// Per plane, `plane_work()` f64 values: the pulled rows of a face row, then the
-    /// densities the plane's edge and corner sites take (filled before each step);
-    /// scratch, not state.
+    /// Per plane, `plane_work()` f64 values: the pulled rows of a face row, the
+    /// densities the plane's edge and corner sites take (filled before each step), the
+    /// face rule's row sums; scratch, not state.
     work: Vec<f64>,
+    /// Per plane, the prescribed velocities of a face row's sites; scratch.
+    face_u: Vec<[f64; 3]>,
 }
 
 /// The array shared by the odd step's plane tasks: every site reads and writes only its
@@ -104,6 +106,7 @@ impl<S: Storage> InPlaceBlock<S> {
             bounds: [AxisBoundary::Periodic; 3],
             imposed: None,
             work: Vec::new(),
+            face_u: Vec::new(),
         };
         s.initialise(|_| (1.0, [0.0; 3], [[0.0; 3]; 3]));
         s.allocate_scratch();
@@ -113,6 +116,7 @@ impl<S: Storage> InPlaceBlock<S> {
     /// Size the per-plane scratch for the boundaries.
     fn allocate_scratch(&mut self) {
         self.work = vec![0.0; self.plane_work() * self.n[2]];
+        self.face_u = vec![[0.0; 3]; self.n[0].max(1) * self.n[2]];
     }
 
     /// The same block with these boundaries (x, y, z): periodic axes and Zou-He
@@ -151,12 +155,12 @@ impl<S: Storage> InPlaceBlock<S> {
         self.initialise(imposed_state(&*im.flow, im.origin));
     }
 
-    /// Length per plane of the scratch (a face row's pulled rows, the edge densities);
-    /// at least 1, so that it splits into planes.
+    /// Length per plane of the scratch (a face row's pulled rows, the edge densities,
+    /// the row sums); at least 1, so that it splits into planes.
     fn plane_work(&self) -> usize {
         let [nx, ny, _] = self.n;
         if self.bounds.contains(&AxisBoundary::Velocity) {
-            Q * nx + 2 * (nx + ny)
+            Q * nx + 2 * (nx + ny) + 5 * nx
         } else {
             1
         }
@@ -408,8 +412,9 @@ impl<S: Storage> InPlaceBlock<S> {
         self.velocity
             .par_chunks_mut(nx * ny)
             .zip(self.work.par_chunks_mut(per_work))
+            .zip(self.face_u.par_chunks_mut(nx.max(1)))
             .enumerate()
-            .for_each(|(z, (vel, work))| {
+            .for_each(|(z, ((vel, work), face_u))| {
                 let fz = Self::normal(bounds, n, 2, z);
                 for y in 0..ny {
                     let frow = row_force(force, force_rows.as_ref(), [nx, ny], y, z);
@@ -481,7 +486,8 @@ impl<S: Storage> InPlaceBlock<S> {
                     let fy = Self::normal(bounds, n, 1, y);
                     if let (true, Some(im)) = (fy != 0 || fz != 0, imposed) {
                         // a row on a y or z face: every site by the face rules
-                        let (pulled, edges) = work.split_at_mut(Q * nx);
+                        let (pulled, rest) = work.split_at_mut(Q * nx);
+                        let (edges, sums) = rest.split_at_mut(2 * (nx + ny));
                         let edges = &*edges;
                         for i in 0..Q {
                             let shift = if odd { -E[i][0] as isize } else { 0 };
@@ -489,7 +495,29 @@ impl<S: Storage> InPlaceBlock<S> {
                             // SAFETY: the row's slots, as for `gather`
                             unsafe { load_shifted(base.ptr().add(from[i]), shift, row, W[i]) };
                         }
-                        for x in 0..nx {
+                        // the sites on one face (y or z), Zou-He row by row; the edge
+                        // and corner sites (all of them on a y and a z face), one by one
+                        let (x0, x1) = if x_faces { (1, nx - 1) } else { (0, nx) };
+                        let single = fy == 0 || fz == 0;
+                        if single {
+                            let (axis, sign) = if fy != 0 { (1, fy) } else { (2, fz) };
+                            let u = &mut face_u[..x1 - x0];
+                            for (k, u) in u.iter_mut().enumerate() {
+                                let r = im.position([x0 + k, y, z]);
+                                *u = im.flow.velocity(r, time).to_array();
+                            }
+                            zou_he_row(pulled, nx, x0, axis, sign, u, sums);
+                            let mask = rebuilt_mask([0, fy, fz]);
+                            for i in (0..Q).filter(|i| mask >> i & 1 == 1) {
+                                for x in x0..x1 {
+                                    let v = S::store(pulled[i * nx + x], W[i]);
+                                    // SAFETY: as for `rebuilt`
+                                    unsafe { *base.ptr().add(src(i, x)) = v };
+                                }
+                            }
+                        }
+                        let one_by_one = (0..nx).filter(|&x| !single || x < x0 || x >= x1);
+                        for x in one_by_one {
                             let mut f: [f64; Q] = std::array::from_fn(|i| pulled[i * nx + x]);
                             let normals = [Self::normal(bounds, n, 0, x), fy, fz];
                             let rho = |_| edges[Self::edge_slot(bounds, n, x, y)];
