@@ -84,7 +84,7 @@ pub struct Trajectory {
     pub r: Vec<f64>,
     /// Taylor deformation D_xy from R (Eq. 35).
     pub d_xy: Vec<f64>,
-    /// Intrinsic viscosity [eta].
+    /// Intrinsic viscosity \[eta\].
     pub eta: Vec<f64>,
 }
 

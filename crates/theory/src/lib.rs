@@ -56,8 +56,8 @@
 //!   2 s cos 2theta, the body-frame strain rate, so it is singular at theta = pi/4 and
 //!   mixes frames. Re-derived: with the exterior traction of a uniform stress
 //!   -p + mu(A* + 2 e^m) on the surface (Jeffery), the particle stresslet is V mu A*_sym
-//!   and [eta] = sigma_12^particle / (2 mu s Omega) in the *lab* frame:
-//!   [eta] = (cos 2theta A12* + (1/2) sin 2theta (A11* - A22*)) / (2s). The torque balance
+//!   and \[eta\] = sigma_12^particle / (2 mu s Omega) in the *lab* frame:
+//!   \[eta\] = (cos 2theta A12* + (1/2) sin 2theta (A11* - A22*)) / (2s). The torque balance
 //!   A12* = A21* gives A12* = 4 e12*/z2 with e12* = s cos 2theta + z1 dphi/dt (this
 //!   reproduces KS's W_p of Eq. 6 exactly: a check of the reading), and the double-primed
 //!   A11* gives A11* - A22* = 4 s sin 2theta (g1'' + g2'')/D''. Hence, with dphi/dT from (11),

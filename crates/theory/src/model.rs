@@ -206,9 +206,9 @@ impl Model {
         (dphi, dtheta)
     }
 
-    /// The intrinsic viscosity [eta] at one instant (Eq. 39 with the stresslet projected
+    /// The intrinsic viscosity \[eta\] at one instant (Eq. 39 with the stresslet projected
     /// on the lab frame; see the crate docs for the derivation):
-    /// [eta] = (2/z2) cos 2theta (cos 2theta + 2 z1 dphi/dT) + N'' sin^2 2theta.
+    /// \[eta\] = (2/z2) cos 2theta (cos 2theta + 2 z1 dphi/dT) + N'' sin^2 2theta.
     #[inline]
     pub fn intrinsic_viscosity(&self, phi: f64, theta: f64) -> f64 {
         let (dphi, _) = self.angular_rates(phi, theta);
@@ -281,7 +281,7 @@ mod tests {
     }
 
     /// Einstein's 5/2: for a sphere, when the membrane does not move relative to the
-    /// body (dphi/dT = 0, as for a stiff membrane at its fixed point), [eta] = 5/2 at
+    /// body (dphi/dT = 0, as for a stiff membrane at its fixed point), \[eta\] = 5/2 at
     /// every orientation; with the sphere's integrals 2/z2 = N'' = 5/2.
     #[test]
     fn sphere_intrinsic_viscosity_is_einstein() {
