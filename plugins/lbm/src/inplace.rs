@@ -376,13 +376,14 @@ impl<S: Storage> InPlaceBlock<S> {
     }
 
     /// One time step in place: the even or the odd kind (see the module docs), all
-    /// planes in parallel. Rows on a y or z velocity face are gathered into a buffer,
-    /// rebuilt by the two-array block's face rules, collided by the same vector kernel
-    /// and scattered back; on the other rows the sites on x faces are gathered before
-    /// the in-place kernel sweeps the row and redone from those values after it (each
-    /// site touching only its own slots, the redone sites overwrite just their own).
-    /// The populations from beyond a face are read and written with periodic wrap: the
-    /// unknowns of the opposite face's sites, which the face rules replace.
+    /// planes in parallel, row by row. Before the in-place kernel sweeps a row, its
+    /// face sites are rebuilt where the sweep will read them: a row on a y or z
+    /// velocity face is gathered into a buffer, its single-face sites rebuilt by Zou-He
+    /// population row by population row (`zou_he_row`), its edge and corner sites and
+    /// the x faces' sites one by one (`face_site`), the rebuilt populations written
+    /// back into the sites' own slots. The populations from beyond a face are read and
+    /// written with periodic wrap: the unknowns of the opposite face's sites, which the
+    /// face rules replace.
     #[allow(unsafe_code)]
     pub fn step(&mut self) {
         let n = self.n;
