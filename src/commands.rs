@@ -301,6 +301,16 @@ fn simulation_report(
                 c.timeseries_every,
                 c.vtk_every
             );
+            let leak = c.euler_leak_per_t;
+            let _ = writeln!(
+                out,
+                "  advection {} (Euler's volume leak in this flow: {leak:+.2e} per unit T, {:+.2e} by T = {}); volume drift warns above {}, stops above {}",
+                c.advection.name(),
+                leak * sc.run.t_end,
+                sc.run.t_end,
+                c.guard.volume_warn,
+                c.guard.volume_stop
+            );
             Ok(())
         }
         Err(e) if sc.simulation.is_some() && file.sweep.is_none() => Err(e.into()),

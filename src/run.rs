@@ -7,8 +7,8 @@
 //! | file | content |
 //! |---|---|
 //! | `scenario.toml` | the scenario as run (a resume reads it back) |
-//! | `timeseries.csv` | `step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach,roughness` every `output.timeseries_dt` (lengths in R0, theta and phi unwrapped; roughness: a wrinkle indicator, capflow-engine's `Sample`) |
-//! | `summary.json` | regime, tumbling rate, steps, wall time, MLUPS, final and late-time shape, volume drift, the lattice numbers |
+//! | `timeseries.csv` | `step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach,roughness,volume_flux` every `output.timeseries_dt` (lengths in R0, theta and phi unwrapped; roughness: a wrinkle indicator; volume_flux: (dV/dT)/V0 of the interpolated velocity through the membrane; capflow-engine's `Sample`) |
+//! | `summary.json` | regime, tumbling rate, steps, wall time, MLUPS, final and late-time shape, volume drift (largest, rate per unit T, mean flux), the advection scheme, warnings, the lattice numbers |
 //! | `timeseries.png` | D_xy(T) and theta(T) |
 //! | `membrane_NNNNNN.vtp`, `membrane.pvd` | the membrane every `output.vtk_dt`: node force and velocity, element stretches and Cauchy tensions; open the `.pvd` in ParaView for the time series |
 //! | `fluid_NNNNNN.vti`, `fluid.pvd` | with `output.fluid_slices`: the velocity in the mid-plane x3 = 0 |
@@ -132,6 +132,18 @@ pub struct RunSummary {
     pub late_mean_theta: f64,
     /// Largest |volume / initial volume - 1| over the run.
     pub max_volume_drift: f64,
+    /// Least-squares slope of volume / initial volume against T over the run: the
+    /// drift per unit of the seed's time.
+    pub volume_drift_rate: f64,
+    /// Mean over the rows of the interpolated velocity's flux through the membrane,
+    /// (dV/dT)/V0 (the `volume_flux` column): the part of the drift that exact time
+    /// integration would keep.
+    pub mean_volume_flux: f64,
+    /// The node advection scheme (`heun` or `euler`).
+    pub advection: String,
+    /// What the run found suspect (volume drift past `simulation.guard.volume_warn`);
+    /// empty when nothing was.
+    pub warnings: Vec<String>,
     /// Largest Mach number seen in the fluid.
     pub max_mach: f64,
     /// The lattice numbers.
@@ -149,6 +161,25 @@ struct RunState {
     observer: Observer,
     wall_s: f64,
     resumed: u64,
+}
+
+/// Least-squares slope of y against x (0 for fewer than two distinct x).
+fn slope(points: impl Iterator<Item = (f64, f64)> + Clone) -> f64 {
+    let n = points.clone().count() as f64;
+    if n < 2.0 {
+        return 0.0;
+    }
+    let (mx, my) = points
+        .clone()
+        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / n, b + y / n));
+    let (sxy, sxx) = points.fold((0.0, 0.0), |(a, b), (x, y)| {
+        (a + (x - mx) * (y - my), b + (x - mx) * (x - mx))
+    });
+    if sxx > 0.0 {
+        sxy / sxx
+    } else {
+        0.0
+    }
 }
 
 fn input(e: capflow_scenario::ScenarioError) -> CommandError {
@@ -189,7 +220,8 @@ fn build(path: &Path, text: &str) -> Result<RunState, CommandError> {
     let mesh = sphere.shaped(case.r0, c.r2, c.r3, c.theta0);
     let capsule = Capsule::new(mesh, law);
     let observer = Observer::new(&capsule, case.r0, c.theta0);
-    let sim = Simulation::new(fluid, kernel, capsule);
+    let mut sim = Simulation::new(fluid, kernel, capsule);
+    sim.advection = case.advection;
     Ok(RunState {
         name: sc.name.clone(),
         text: text.to_string(),
@@ -202,7 +234,7 @@ fn build(path: &Path, text: &str) -> Result<RunState, CommandError> {
     })
 }
 
-const RUN_MAGIC: &[u8; 8] = b"CFRUN03\n";
+const RUN_MAGIC: &[u8; 8] = b"CFRUN04\n";
 
 fn put_u64(b: &mut Vec<u8>, v: u64) {
     b.extend_from_slice(&v.to_le_bytes());
@@ -267,11 +299,14 @@ impl RunState {
 
     fn restore(&mut self, path: &Path, bytes: &[u8]) -> Result<(), CommandError> {
         let mut r = Reader { bytes, at: 0, path };
-        if r.take(8)? != RUN_MAGIC {
-            return Err(CommandError::Failed(format!(
-                "{}: not a capflow run checkpoint",
-                path.display()
-            )));
+        let magic = r.take(8)?;
+        if magic != RUN_MAGIC {
+            let why = if magic.starts_with(b"CFRUN") {
+                "written by another version of capflow (its rows have other columns); start the run again"
+            } else {
+                "not a capflow run checkpoint"
+            };
+            return Err(CommandError::Failed(format!("{}: {why}", path.display())));
         }
         let n = r.u64()? as usize;
         let text = r.take(n)?;
@@ -311,7 +346,28 @@ impl RunState {
         let mach = self.sim.fluid.max_mach();
         let k = self.sim.steps;
         let t = k as f64 * self.case.dt_seed();
-        self.observer.sample(&self.sim.capsule, k, t, mach)
+        let t_per_time = self.case.dt_seed() / self.sim.fluid.dt();
+        self.observer
+            .sample(&self.sim.capsule, k, t, mach, t_per_time)
+    }
+
+    /// The warnings of the rows so far (from the rows alone, so a resumed run reports
+    /// the same).
+    fn warnings(&self) -> Vec<String> {
+        let warn = self.case.guard.volume_warn;
+        self.observer
+            .samples
+            .iter()
+            .find(|x| (x.volume_rel - 1.0).abs() > warn)
+            .map(|x| {
+                vec![format!(
+                    "volume drift {:.2e} passed simulation.guard.volume_warn = {warn} at T = {:.3} (step {}); see the volume_rel and volume_flux columns",
+                    x.volume_rel - 1.0,
+                    x.t,
+                    x.step
+                )]
+            })
+            .unwrap_or_default()
     }
 
     fn frame_name(&self, prefix: &str, ext: &str) -> String {
@@ -455,6 +511,10 @@ impl RunState {
                 .iter()
                 .map(|x| (x.volume_rel - 1.0).abs())
                 .fold(0.0, f64::max),
+            volume_drift_rate: slope(s.iter().map(|x| (x.t, x.volume_rel))),
+            mean_volume_flux: s.iter().map(|x| x.volume_flux).sum::<f64>() / s.len().max(1) as f64,
+            advection: c.advection.name().to_string(),
+            warnings: self.warnings(),
             max_mach: s.iter().map(|x| x.max_mach).fold(0.0, f64::max),
             lattice: LatticeSummary {
                 dims: c.dims,
@@ -530,6 +590,8 @@ struct Progress {
     sites: f64,
     dt_seed: f64,
     t_end: f64,
+    /// A short flag shown on every progress line once the run has warned.
+    flag: String,
 }
 
 impl Progress {
@@ -556,7 +618,22 @@ impl Progress {
             sites: st.case.updates_per_step(),
             dt_seed: st.case.dt_seed(),
             t_end: st.t_end,
+            flag: if st.warnings().is_empty() {
+                String::new()
+            } else {
+                " | VOLUME DRIFT (see summary.json)".into()
+            },
         }
+    }
+
+    /// Say `msg` once, above the bar or on its own line, and flag every later line.
+    fn warn(&mut self, msg: &str, flag: String) {
+        if let Some(b) = &self.bar {
+            b.println(format!("warning: {msg}"));
+        } else if !self.quiet {
+            eprintln!("warning: {msg}");
+        }
+        self.flag = flag;
     }
 
     fn update(&mut self, step: u64) {
@@ -567,15 +644,19 @@ impl Progress {
         if let Some(b) = &self.bar {
             if step % 20 == 0 || step == self.total {
                 b.set_position(step);
-                b.set_message(format!("T = {t:.2}/{} | {mlups:.1} MLUPS", self.t_end));
+                b.set_message(format!(
+                    "T = {t:.2}/{} | {mlups:.1} MLUPS{}",
+                    self.t_end, self.flag
+                ));
             }
         } else if !self.quiet && (step >= self.next_line || step == self.total) {
             let left = (self.total - step) as f64 / (done / el);
             eprintln!(
-                "step {step}/{} ({:.0} %), T = {t:.2}/{}, {mlups:.1} MLUPS, {left:.0} s left",
+                "step {step}/{} ({:.0} %), T = {t:.2}/{}, {mlups:.1} MLUPS, {left:.0} s left{}",
                 self.total,
                 100.0 * step as f64 / self.total as f64,
-                self.t_end
+                self.t_end,
+                self.flag
             );
             self.next_line = step + self.total.div_ceil(10);
         }
@@ -627,7 +708,27 @@ fn drive(st: &mut RunState, out: &Path, opts: &RunOptions) -> Result<RunReport, 
             }
             let k = st.sim.steps;
             if k % ts_every == 0 || k == total {
-                st.sample();
+                let row = st.sample();
+                let drift = row.volume_rel - 1.0;
+                let g = st.case.guard;
+                if drift.abs() > g.volume_stop || !drift.is_finite() {
+                    st.wall_s = wall0 + start.elapsed().as_secs_f64();
+                    st.write_checkpoint(out)?;
+                    return Err(CommandError::Failed(format!(
+                        "{}: the capsule's volume drifted by {drift:.2e} at T = {:.3} (step {k}), past simulation.guard.volume_stop = {}; stopped with the rows, summary and a checkpoint in {}",
+                        st.name,
+                        row.t,
+                        g.volume_stop,
+                        out.display()
+                    )));
+                }
+                if drift.abs() > g.volume_warn && progress.flag.is_empty() {
+                    let msg = st.warnings().join("; ");
+                    progress.warn(
+                        &format!("{}: {msg}", st.name),
+                        format!(" | VOLUME DRIFT {drift:+.1e}"),
+                    );
+                }
             }
             if vtk_every > 0 && k % vtk_every == 0 {
                 st.write_vtk(out)?;
@@ -674,6 +775,9 @@ fn drive(st: &mut RunState, out: &Path, opts: &RunOptions) -> Result<RunReport, 
         summary.late_range_d_xy[1],
         summary.max_volume_drift
     );
+    for w in &summary.warnings {
+        let _ = writeln!(text, "warning: {w}");
+    }
     if !finished {
         let _ = writeln!(
             text,

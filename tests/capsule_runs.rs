@@ -74,7 +74,7 @@ fn run_writes_its_outputs_and_the_capsule_deforms_along_the_extensional_axis() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach,roughness"
+        "step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach,roughness,volume_flux"
     );
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
@@ -421,4 +421,89 @@ fn the_two_level_lattice_matches_the_uniform_one() {
         "{text}"
     );
     assert!(text.contains("lbm_uniform: uniform 40x40x40"), "{text}");
+}
+
+/// The seed's oblate capsule (r2 = 10/11, Lambda = 0.1, theta0 = pi/4) in a
+/// rotation-dominated flow, Xi = 5, at small resolution (R0 = 4, box 6 R0, Re = 0.1,
+/// tau = 1, 512 elements) to T = 4: about a flip and a half.
+const ROTATING: &str = r#"name = "rotating"
+[capsule]
+r2 = 0.9090909090909091
+theta0 = 0.7853981633974483
+Lambda = 0.1
+[flow]
+type = "planar"
+xi = 5.0
+[run]
+t_end = 4.0
+[simulation]
+r0_cells = 4
+box = 6
+reynolds = 0.1
+tau = 1.0
+mesh = { subdivision = 3 }
+output = { timeseries_dt = 0.05, vtk_dt = 0.0 }
+"#;
+
+/// Volume in a rotation-dominated flow (docs/capsule.md, "Volume conservation"). With
+/// the seed's Euler advection (Eq. 21) one step maps the imposed flow's volumes by
+/// det(I + dt A) = 1 + (Xi^2 - 1) (s dt)^2, a drift of 12 s dt per unit T at Xi = 5:
+/// 6.3e-3 here (s dt = 5.2e-4), 2.5 % by T = 4. Heun's advection leaves the flux of the
+/// interpolated field, measured at about 1e-4 per unit T at R0 = 6; the bound 0.5 %
+/// over T = 4 (1.25e-3 per unit T) leaves room for a few times that at R0 = 4 and fails
+/// Euler's drift by a factor of five. The guard: Euler's run with volume_warn = 0.005
+/// and volume_stop = 0.015 warns (summary.json) and stops with exit code 1 and one line
+/// near T = 2.4 (0.015 / 6.3e-3), keeping its rows, summary and checkpoint; Heun's run
+/// with the default guard warns of nothing.
+#[test]
+fn volume_is_kept_in_a_rotation_dominated_flow_and_a_drift_is_guarded() {
+    let dir = tmp("volume");
+    let out = dir.join("heun");
+    let r = run::run(&scenario(&dir, ROTATING), &out, quiet()).unwrap();
+    assert!(r.finished);
+    let drift = r.summary.max_volume_drift;
+    assert!(drift < 5e-3, "Heun: volume drift {drift} over T = 4");
+    assert!(r.summary.warnings.is_empty(), "{:?}", r.summary.warnings);
+    assert_eq!(r.summary.advection, "heun");
+    // the interpolated field's flux is what is left: small, of either sign
+    let flux = r.summary.mean_volume_flux;
+    assert!(flux.abs() < 1e-3, "mean flux {flux}");
+
+    let euler = ROTATING.replace(
+        "tau = 1.0\n",
+        "tau = 1.0\nadvection = \"euler\"\nguard = { volume_warn = 0.005, volume_stop = 0.015 }\n",
+    );
+    let file = dir.join("euler.toml");
+    std::fs::write(&file, euler).unwrap();
+    let out = dir.join("euler");
+    let o = capflow(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--threads",
+        "2",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let last = err.trim_end().lines().last().unwrap_or("");
+    assert!(
+        last.contains("simulation.guard.volume_stop = 0.015"),
+        "{err}"
+    );
+    assert!(
+        err.contains("warning:") && err.contains("volume_warn = 0.005"),
+        "{err}"
+    );
+    let json: serde_json::Value = serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+    let t = json["t"].as_f64().unwrap();
+    assert!((1.8..3.2).contains(&t), "stopped at T = {t}");
+    assert!(json["max_volume_drift"].as_f64().unwrap() > 0.015);
+    let rate = json["volume_drift_rate"].as_f64().unwrap();
+    assert!(
+        (4e-3..9e-3).contains(&rate),
+        "Euler's drift rate {rate} against 12 s dt = 6.3e-3"
+    );
+    assert_eq!(json["warnings"].as_array().unwrap().len(), 1);
+    assert!(out.join("checkpoint.bin").exists() && out.join("timeseries.csv").exists());
 }

@@ -34,6 +34,7 @@
 //! every built-in plugin crate.
 #![warn(missing_docs)]
 
+pub mod advection;
 pub mod error;
 pub mod flow;
 pub mod fluid;
@@ -41,6 +42,7 @@ pub mod kernel;
 pub mod law;
 pub mod plugin;
 
+pub use advection::Advection;
 pub use error::CoreError;
 pub use flow::{BuildContext, FlowField, FlowSpec, PlanarRates};
 pub use fluid::{

@@ -8,7 +8,10 @@
 //! 2. spread them to the fluid's grid with the kernel (body-force density, Eq. 22);
 //! 3. fluid step with forcing (Eq. 26);
 //! 4. interpolate the half-force-corrected velocity at the nodes (Eq. 25, 27);
-//! 5. advect the nodes, X <- X + dt u (Eq. 21, explicit Euler).
+//! 5. advect the nodes through the step's velocity field: by Heun's predictor-corrector
+//!    (default; X* = X + dt u(X), X <- X + dt (u(X) + u(X*)) / 2, a second stencil and
+//!    interpolation at X*) or by the seed's explicit Euler X <- X + dt u (Eq. 21), which
+//!    leaks volume in rotating flows ([`capflow_core::advection`]).
 //!
 //! Every piece is deterministic (ordered spreading, fixed-order membrane assembly,
 //! plane-parallel fluid update), so a run does not depend on the thread count.
@@ -24,7 +27,7 @@ pub mod regime;
 pub use observe::{Observer, Sample};
 
 use capflow_core::glam::DVec3;
-use capflow_core::{ConstitutiveLaw, CoreError, DeltaKernel, FluidSolver, Stencils};
+use capflow_core::{Advection, ConstitutiveLaw, CoreError, DeltaKernel, FluidSolver, Stencils};
 use capflow_membrane::{Membrane, Mesh, Parallelism, ShapeMeasures};
 
 /// A capsule: its reference mesh, the membrane mechanics and the current node state.
@@ -37,6 +40,8 @@ pub struct Capsule {
     pub positions: Vec<DVec3>,
     forces: Vec<DVec3>,
     velocities: Vec<DVec3>,
+    /// Node positions at the start of the last step (where `velocities` were taken).
+    start_positions: Vec<DVec3>,
     /// A material node on the initial major axis, for the tank-treading phase.
     pub marker: usize,
 }
@@ -58,6 +63,7 @@ impl Capsule {
         let n = reference.nodes.len();
         Self {
             positions: reference.nodes.clone(),
+            start_positions: reference.nodes.clone(),
             reference,
             membrane,
             law,
@@ -82,9 +88,17 @@ impl Capsule {
         &self.reference.triangles
     }
 
-    /// The node velocities interpolated in the last step.
+    /// The fluid velocity interpolated in the last step at the positions the step
+    /// started from ([`Capsule::start_positions`]; Heun's corrector also used the
+    /// velocity at the predicted positions, which is not kept).
     pub fn velocities(&self) -> &[DVec3] {
         &self.velocities
+    }
+
+    /// The node positions at the start of the last step: where the forces and
+    /// [`Capsule::velocities`] were evaluated.
+    pub fn start_positions(&self) -> &[DVec3] {
+        &self.start_positions
     }
 
     /// Principal stretches (l1 >= l2) of every element, in triangle order.
@@ -135,12 +149,19 @@ pub struct Simulation {
     pub steps: u64,
     /// Parallelism of the membrane force evaluation.
     pub parallelism: Parallelism,
+    /// How the nodes are advected (stage 5).
+    pub advection: Advection,
     /// The nodes' kernel stencils of the current step (reused allocation).
     stencils: Stencils,
+    /// Heun's predicted positions, their stencils and velocities (reused allocations).
+    predicted: Vec<DVec3>,
+    predicted_stencils: Stencils,
+    predicted_velocities: Vec<DVec3>,
 }
 
 impl Simulation {
-    /// Couple `capsule` to `fluid` through `kernel`.
+    /// Couple `capsule` to `fluid` through `kernel` (nodes advected by
+    /// [`Advection::Heun`]; set [`Simulation::advection`] for another scheme).
     pub fn new(
         fluid: Box<dyn FluidSolver>,
         kernel: Box<dyn DeltaKernel>,
@@ -152,13 +173,18 @@ impl Simulation {
             capsule,
             steps: 0,
             parallelism: Parallelism::Rayon,
+            advection: Advection::default(),
             stencils: Stencils::default(),
+            predicted: Vec::new(),
+            predicted_stencils: Stencils::default(),
+            predicted_velocities: Vec::new(),
         }
     }
 
     /// One coupled time step (the five stages of the crate docs).
     pub fn step(&mut self) -> Result<(), EngineError> {
         let c = &mut self.capsule;
+        c.start_positions.clone_from(&c.positions);
         c.membrane
             .forces(&*c.law, &c.positions, &mut c.forces, self.parallelism);
         // One stencil per node per step, shared by spreading and interpolation.
@@ -178,21 +204,54 @@ impl Simulation {
                 g.dims[2] as f64 - 1.0,
             ) * g.spacing;
         self.steps += 1;
-        for (k, (x, u)) in c.positions.iter_mut().zip(&c.velocities).enumerate() {
-            *x += dt * *u;
+        let step = self.steps;
+        let check = |k: usize, x: DVec3| -> Result<(), EngineError> {
             if !x.is_finite() {
                 return Err(EngineError::Unstable {
-                    step: self.steps,
+                    step,
                     node: k,
                     what: "not finite",
                 });
             }
             if x.cmplt(g.origin).any() || x.cmpgt(hi).any() {
                 return Err(EngineError::Unstable {
-                    step: self.steps,
+                    step,
                     node: k,
                     what: "outside the fluid grid",
                 });
+            }
+            Ok(())
+        };
+        match self.advection {
+            Advection::Euler => {
+                for (k, (x, u)) in c.positions.iter_mut().zip(&c.velocities).enumerate() {
+                    *x += dt * *u;
+                    check(k, *x)?;
+                }
+            }
+            Advection::Heun => {
+                self.predicted.clear();
+                for (k, (x, u)) in c.positions.iter().zip(&c.velocities).enumerate() {
+                    let p = *x + dt * *u;
+                    check(k, p)?;
+                    self.predicted.push(p);
+                }
+                self.fluid
+                    .stencils(&*self.kernel, &self.predicted, &mut self.predicted_stencils);
+                self.predicted_velocities
+                    .resize(self.predicted.len(), DVec3::ZERO);
+                self.fluid
+                    .interpolate_stencils(&self.predicted_stencils, &mut self.predicted_velocities);
+                let half = 0.5 * dt;
+                for (k, (x, (u, v))) in c
+                    .positions
+                    .iter_mut()
+                    .zip(c.velocities.iter().zip(&self.predicted_velocities))
+                    .enumerate()
+                {
+                    *x += half * (*u + *v);
+                    check(k, *x)?;
+                }
             }
         }
         Ok(())
@@ -256,6 +315,7 @@ impl Simulation {
             positions.push(DVec3::from_array(x));
         }
         self.fluid.restore(input)?;
+        self.capsule.start_positions.clone_from(&positions);
         self.capsule.positions = positions;
         self.steps = steps;
         Ok(())

@@ -20,10 +20,11 @@ pub const COLUMNS: [&str; NCOL] = [
     "area_rel",
     "max_mach",
     "roughness",
+    "volume_flux",
 ];
 
 /// Number of columns of a [`Sample`].
-pub const NCOL: usize = 12;
+pub const NCOL: usize = 13;
 
 /// One row of the time series. Lengths in units of R0.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -55,6 +56,15 @@ pub struct Sample {
     /// for edge length h); wrinkles of a membrane under compression (Lac et al. 2004)
     /// make it grow while the shape stays steady.
     pub roughness: f64,
+    /// The flux of the interpolated velocity through the membrane, (dV/dT) / V0 for
+    /// the surface at the last step's start moving with that step's interpolated
+    /// node velocities ([`volume_rate`]): what the volume would do under exact time
+    /// integration.
+    /// It is zero for a divergence-free field interpolated without error, so it
+    /// measures the interpolated field's divergence at the membrane; the difference
+    /// between the slope of `volume_rel` and this column is the advection scheme's
+    /// share of the drift.
+    pub volume_flux: f64,
 }
 
 impl Sample {
@@ -73,6 +83,7 @@ impl Sample {
             self.area_rel,
             self.max_mach,
             self.roughness,
+            self.volume_flux,
         ]
     }
 
@@ -91,6 +102,7 @@ impl Sample {
             area_rel: v[9],
             max_mach: v[10],
             roughness: v[11],
+            volume_flux: v[12],
         }
     }
 }
@@ -115,6 +127,24 @@ fn neighbours(nodes: usize, tris: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
         start.push(list.len() as u32);
     }
     (start, list)
+}
+
+/// dV/dt of the closed triangulated surface with nodes `x` moving with velocities `u`:
+/// exact for the piecewise-linear surface, from V = sum over triangles of
+/// x_a . (x_b x x_c) / 6, so
+/// dV/dt = sum of (u_a . (x_b x x_c) + u_b . (x_c x x_a) + u_c . (x_a x x_b)) / 6.
+/// Positions are taken about the first node, which leaves a closed surface's rate
+/// unchanged and keeps the products small.
+pub fn volume_rate(x: &[DVec3], tris: &[[u32; 3]], u: &[DVec3]) -> f64 {
+    let o = x.first().copied().unwrap_or(DVec3::ZERO);
+    tris.iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| i as usize);
+            let (xa, xb, xc) = (x[a] - o, x[b] - o, x[c] - o);
+            u[a].dot(xb.cross(xc)) + u[b].dot(xc.cross(xa)) + u[c].dot(xa.cross(xb))
+        })
+        .sum::<f64>()
+        / 6.0
 }
 
 /// `x` moved by a multiple of `period` to lie within half a period of `reference`.
@@ -176,8 +206,17 @@ impl Observer {
         d.get(d.len() / 2).copied().unwrap_or(0.0) / self.r0
     }
 
-    /// Record the capsule's state at `step`, time `t`, with the fluid's `max_mach`.
-    pub fn sample(&mut self, capsule: &Capsule, step: u64, t: f64, max_mach: f64) -> Sample {
+    /// Record the capsule's state at `step`, time `t`, with the fluid's `max_mach`;
+    /// `t_per_time` converts the fluid's time to the sample's (the seed's T per unit of
+    /// lattice time, for [`Sample::volume_flux`]).
+    pub fn sample(
+        &mut self,
+        capsule: &Capsule,
+        step: u64,
+        t: f64,
+        max_mach: f64,
+        t_per_time: f64,
+    ) -> Sample {
         let m = capsule.measures();
         if m.d_xy > ISOTROPIC {
             self.theta = unwrap_near(m.theta, self.theta, PI);
@@ -197,6 +236,11 @@ impl Observer {
             area_rel: area(&capsule.positions, capsule.triangles()) / self.area0,
             max_mach,
             roughness: self.roughness(&capsule.positions),
+            volume_flux: volume_rate(
+                capsule.start_positions(),
+                capsule.triangles(),
+                capsule.velocities(),
+            ) / (self.volume0 * t_per_time),
         };
         self.samples.push(s);
         s
@@ -206,6 +250,41 @@ impl Observer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn volume_rate_is_the_derivative_of_the_volume() {
+        use capflow_membrane::geometry::volume;
+        use capflow_membrane::Mesh;
+        let m = Mesh::octahedron_sphere(3).shaped(5.0, 0.8, 1.1, 0.4);
+        let x = &m.nodes;
+        // a smooth non-linear, non-solenoidal field
+        let u: Vec<DVec3> = x
+            .iter()
+            .map(|p| {
+                DVec3::new(
+                    p.y * p.z + 0.3 * p.x,
+                    (0.2 * p.x).sin() - p.y * p.y * 0.01,
+                    p.x,
+                )
+            })
+            .collect();
+        let h = 1e-6;
+        let moved =
+            |sgn: f64| -> Vec<DVec3> { x.iter().zip(&u).map(|(p, v)| *p + sgn * h * *v).collect() };
+        let fd =
+            (volume(&moved(1.0), &m.triangles) - volume(&moved(-1.0), &m.triangles)) / (2.0 * h);
+        let rate = volume_rate(x, &m.triangles, &u);
+        assert!(
+            (rate - fd).abs() < 1e-6 * fd.abs().max(1.0),
+            "{rate} vs {fd}"
+        );
+        // a rigid motion and a linear trace-free field keep the volume exactly
+        let w: Vec<DVec3> = x
+            .iter()
+            .map(|p| DVec3::new(0.7 * p.y + 1.0, -0.2 * p.x, 0.5))
+            .collect();
+        assert!(volume_rate(x, &m.triangles, &w).abs() < 1e-9 * volume(x, &m.triangles));
+    }
 
     #[test]
     fn unwrapping_follows_a_steady_rotation() {

@@ -39,8 +39,8 @@ mod theory_case;
 
 pub use error::ScenarioError;
 pub use simulation::{
-    fluid, kernel, law, MeshKind, MeshSpec, OutputSpec, SimulationCase, SimulationSpec, MACH_LIMIT,
-    ROOM_FACTOR, TAU_RANGE,
+    fluid, kernel, law, GuardSpec, MeshKind, MeshSpec, OutputSpec, SimulationCase, SimulationSpec,
+    MACH_LIMIT, ROOM_FACTOR, TAU_RANGE,
 };
 pub use spec::{CapsuleSpec, Integrator, PlotSpec, RunSpec, Scenario, TheorySpec};
 pub use sweep::{Case, Sweep, SweepAxis};

@@ -35,7 +35,9 @@
 
 use crate::spec::core_error;
 use crate::{Scenario, ScenarioError};
-use capflow_core::{BuildContext, DeltaKernel, FlowField, FluidSpec, KernelSpec, LawSpec};
+use capflow_core::{
+    Advection, BuildContext, DeltaKernel, FlowField, FluidSpec, KernelSpec, LawSpec,
+};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -68,6 +70,13 @@ pub struct SimulationSpec {
     pub kernel: Option<Box<dyn KernelSpec>>,
     /// The membrane mesh.
     pub mesh: MeshSpec,
+    /// How the membrane nodes move through the fluid's velocity: `"heun"` (default,
+    /// second order, volume kept in rotating flows) or `"euler"` (the seed's Eq. 21,
+    /// first order: its volume leak grows as dt (Xi^2 - 1) per unit time;
+    /// [`capflow_core::advection`]).
+    pub advection: Advection,
+    /// Bounds on the run's drift (what a run reports and where it stops).
+    pub guard: GuardSpec,
     /// Output intervals.
     pub output: OutputSpec,
 }
@@ -82,7 +91,32 @@ impl Default for SimulationSpec {
             fluid: None,
             kernel: None,
             mesh: MeshSpec::default(),
+            advection: Advection::default(),
+            guard: GuardSpec::default(),
             output: OutputSpec::default(),
+        }
+    }
+}
+
+/// `[simulation.guard]`: when a run's volume drift |V/V0 - 1| is reported and when it
+/// ends the run.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GuardSpec {
+    /// Above this drift the run warns (progress line, stderr, `warnings` in
+    /// summary.json) and goes on. Default 0.01, > 0.
+    pub volume_warn: f64,
+    /// Above this drift the run stops with exit code 1 and one line, keeping its rows,
+    /// summary and a checkpoint of the last sampled state. Default 0.05, at least
+    /// `volume_warn`.
+    pub volume_stop: f64,
+}
+
+impl Default for GuardSpec {
+    fn default() -> Self {
+        Self {
+            volume_warn: 0.01,
+            volume_stop: 0.05,
         }
     }
 }
@@ -179,6 +213,22 @@ impl SimulationSpec {
                 format!("must be 1 to 7 (got {})", self.mesh.subdivision),
             );
         }
+        let g = &self.guard;
+        if !(g.volume_warn.is_finite() && g.volume_warn > 0.0) {
+            return err(
+                "simulation.guard.volume_warn",
+                format!("must be > 0 (got {})", g.volume_warn),
+            );
+        }
+        if !(g.volume_stop.is_finite() && g.volume_stop >= g.volume_warn) {
+            return err(
+                "simulation.guard.volume_stop",
+                format!(
+                    "must be finite and at least volume_warn = {} (got {})",
+                    g.volume_warn, g.volume_stop
+                ),
+            );
+        }
         let o = &self.output;
         if !(o.timeseries_dt.is_finite() && o.timeseries_dt > 0.0) {
             return err(
@@ -242,6 +292,14 @@ pub struct SimulationCase {
     pub vtk_every: u64,
     /// Mesh kind and level.
     pub mesh: MeshSpec,
+    /// Node advection scheme.
+    pub advection: Advection,
+    /// The relative volume change per unit T that the seed's Euler advection makes in
+    /// the imposed flow alone, (det(I + dt G) - 1) / (2 s dt) with G the flow's
+    /// gradient at the centre: (Xi^2 - 1) s dt / 2 for Eq. (3) ([`capflow_core::advection`]).
+    pub euler_leak_per_t: f64,
+    /// Drift bounds.
+    pub guard: GuardSpec,
     /// Output options.
     pub output: OutputSpec,
 }
@@ -294,6 +352,10 @@ impl SimulationCase {
             .build(&ctx)
             .map_err(|e| core_error(file, "flow", e))?;
         let corner_mach = corner_mach(&*flow, n);
+        // Euler's volume factor per step for the imposed flow, det(I + dt G) (dt = 1)
+        let g = flow.gradient(capflow_core::glam::DVec3::ZERO, 0.0);
+        let euler_leak_per_t =
+            ((capflow_core::glam::DMat3::IDENTITY + g).determinant() - 1.0) / two_s;
         if corner_mach > MACH_LIMIT {
             return err(
                 "simulation.reynolds",
@@ -370,6 +432,9 @@ impl SimulationCase {
                 0
             },
             mesh: sim.mesh,
+            advection: sim.advection,
+            euler_leak_per_t,
+            guard: sim.guard,
             output: sim.output,
         })
     }
