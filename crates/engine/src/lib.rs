@@ -1,7 +1,7 @@
 //! # capflow-engine
 //!
 //! The time loop that couples a fluid solver, a membrane and a delta kernel by the
-//! immersed-boundary method (seed section 2.2.3; DESIGN.md "One time step"):
+//! immersed-boundary method (seed section 2.2.3; docs/capsule.md, "One time step"):
 //!
 //! 1. membrane forces from the node positions (finite elements + law, Eq. 13-15), and
 //!    each node's kernel stencil (computed once, used by stages 2 and 4);
