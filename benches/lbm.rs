@@ -91,6 +91,7 @@ fn two_level(c: &mut Criterion) {
                 magic: 3.0 / 16.0,
                 precision: "f64".into(),
                 boundary: "zou_he".into(),
+                face_mass_correction: true,
             }),
         ),
         (
@@ -102,6 +103,7 @@ fn two_level(c: &mut Criterion) {
                 boundary: "zou_he".into(),
                 fine_block: 4.0,
                 mass_correction: true,
+                face_mass_correction: true,
             }),
         ),
     ];

@@ -392,6 +392,7 @@ fn fluid_step(n: usize, pool: &rayon::ThreadPool, repeat: usize) -> Result<f64, 
         magic: 3.0 / 16.0,
         precision: "f64".into(),
         boundary: "zou_he".into(),
+        face_mass_correction: true,
     }
     .build(
         &ctx,
@@ -476,6 +477,7 @@ pub fn two_level(o: &TwoLevelBench) -> Result<String, CommandError> {
         boundary: "zou_he".into(),
         fine_block: o.fine_block,
         mass_correction: true,
+        face_mass_correction: true,
     };
     let (nc, k) = spec.lattice(&grid).map_err(bad)?;
     let trt = Collision::Trt { magic: 3.0 / 16.0 };

@@ -449,9 +449,12 @@ output = { timeseries_dt = 0.05, vtk_dt = 0.0 }
 /// the seed's Euler advection (Eq. 21) one step maps the imposed flow's volumes by
 /// det(I + dt A) = 1 + (Xi^2 - 1) (s dt)^2, a drift of 12 s dt per unit T at Xi = 5:
 /// 6.3e-3 here (s dt = 5.2e-4), 2.5 % by T = 4. Heun's advection leaves the flux of the
-/// interpolated field, measured at about 1e-4 per unit T at R0 = 6; the bound 0.5 %
-/// over T = 4 (1.25e-3 per unit T) leaves room for a few times that at R0 = 4 and fails
-/// Euler's drift by a factor of five. The guard: Euler's run with volume_warn = 0.005
+/// interpolated field, which was the fluid's dilatation from the Zou-He faces' mass
+/// defect (7.8e-4 per unit T here, 3.1e-3 of drift by T = 4, with
+/// `face_mass_correction = false`) and with the faces' mass held is 5e-6 per unit T
+/// (largest drift 1.9e-4). Asserted: drift below 1e-3 over T = 4 (fails Euler by 25
+/// times and the uncorrected faces by 3) and mean flux below 1e-4 per unit T (fails the
+/// uncorrected faces by 8). The guard: Euler's run with volume_warn = 0.005
 /// and volume_stop = 0.015 warns (summary.json) and stops with exit code 1 and one line
 /// near T = 2.4 (0.015 / 6.3e-3), keeping its rows, summary and checkpoint; Heun's run
 /// with the default guard warns of nothing.
@@ -462,12 +465,12 @@ fn volume_is_kept_in_a_rotation_dominated_flow_and_a_drift_is_guarded() {
     let r = run::run(&scenario(&dir, ROTATING), &out, quiet()).unwrap();
     assert!(r.finished);
     let drift = r.summary.max_volume_drift;
-    assert!(drift < 5e-3, "Heun: volume drift {drift} over T = 4");
+    assert!(drift < 1e-3, "Heun: volume drift {drift} over T = 4");
     assert!(r.summary.warnings.is_empty(), "{:?}", r.summary.warnings);
     assert_eq!(r.summary.advection, "heun");
     // the interpolated field's flux is what is left: small, of either sign
     let flux = r.summary.mean_volume_flux;
-    assert!(flux.abs() < 1e-3, "mean flux {flux}");
+    assert!(flux.abs() < 1e-4, "mean flux {flux}");
 
     let euler = ROTATING.replace(
         "tau = 1.0\n",

@@ -23,6 +23,7 @@ fn shear_simulation(r0: f64, level: u32, s: f64, e: f64) -> Simulation {
         magic: 3.0 / 16.0,
         precision: "f64".into(),
         boundary: "zou_he".into(),
+        face_mass_correction: true,
     }
     .build(
         &ctx,

@@ -600,6 +600,14 @@ impl<S: Storage> UniformBlock<S> {
         (rho, [0, 1, 2].map(|a| (m[a] - half[a]) / rho))
     }
 
+    /// Add `drho` to the rest population of each of `sites` (mass, no momentum).
+    pub fn add_rest_density(&mut self, sites: &[[usize; 3]], drho: f64) {
+        for &[x, y, z] in sites {
+            let k = self.index(0, x, y, z);
+            self.f[k] = S::store(self.f[k].load(W[0]) + drho, W[0]);
+        }
+    }
+
     /// Total mass, summed in a fixed order.
     pub fn mass(&self) -> f64 {
         let row = self.n[0] * self.n[1];

@@ -301,6 +301,14 @@ impl<S: Storage> InPlaceBlock<S> {
         Ok(())
     }
 
+    /// Add `drho` to the rest population of each of `sites` (mass, no momentum).
+    pub fn add_rest_density(&mut self, sites: &[[usize; 3]], drho: f64) {
+        for &p in sites {
+            let k = self.slot(0, p);
+            self.a[k] = S::store(self.a[k].load(W[0]) + drho, W[0]);
+        }
+    }
+
     /// Total mass, summed in a fixed order.
     pub fn mass(&self) -> f64 {
         let row = self.n[0] * self.n[1];

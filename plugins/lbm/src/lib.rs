@@ -26,6 +26,7 @@
 
 pub mod block;
 pub mod d3q19;
+pub mod facemass;
 pub mod inplace;
 #[doc(hidden)]
 pub mod kernel;
@@ -33,6 +34,7 @@ pub mod plugin;
 pub mod twolevel;
 
 pub use block::{AxisBoundary, Collision, Kernel, Storage, UniformBlock};
+pub use facemass::FaceMass;
 pub use inplace::InPlaceBlock;
 pub use plugin::{UniformLbmSpec, UniformSolver};
 pub use twolevel::{TwoLevelLbmSpec, TwoLevelSolver};

@@ -11,7 +11,8 @@
 //! axis they wrap.
 
 use crate::block::{AxisBoundary, Collision, Storage, UniformBlock};
-use crate::d3q19::CS2;
+use crate::d3q19::{CS2, Q};
+use crate::facemass::{face_sites, FaceMass};
 use crate::inplace::InPlaceBlock;
 use capflow_core::glam::DVec3;
 use capflow_core::{
@@ -38,6 +39,14 @@ pub struct UniformLbmSpec {
     /// `"periodic"`.
     #[serde(default = "default_boundary")]
     pub boundary: String,
+    /// Hold the fluid's total mass against the Zou-He faces' defect (default true; see
+    /// [`crate::FaceMass`]); `false`: the faces' own mass balance.
+    #[serde(default = "default_face_mass_correction")]
+    pub face_mass_correction: bool,
+}
+
+pub(crate) fn default_face_mass_correction() -> bool {
+    true
 }
 
 pub(crate) fn default_collision() -> String {
@@ -157,28 +166,31 @@ impl FluidSpec for UniformLbmSpec {
         // in place (the AA pattern: the same populations, faster; with the vector
         // kernel only, the portable one being slower than the row passes)
         let (collision, boundary) = (c.collision, c.boundary);
+        let hold = self.face_mass_correction;
         Ok(if c.in_place() && c.single {
-            Box::new(UniformSolver::<f32, InPlaceBlock<f32>>::new_in_place(
-                grid, collision, boundary, flow,
-            ))
+            Box::new(
+                UniformSolver::<f32, InPlaceBlock<f32>>::new_in_place(
+                    grid, collision, boundary, flow,
+                )
+                .with_face_mass_correction(hold),
+            )
         } else if c.in_place() {
-            Box::new(UniformSolver::<f64, InPlaceBlock<f64>>::new_in_place(
-                grid, collision, boundary, flow,
-            ))
+            Box::new(
+                UniformSolver::<f64, InPlaceBlock<f64>>::new_in_place(
+                    grid, collision, boundary, flow,
+                )
+                .with_face_mass_correction(hold),
+            )
         } else if c.single {
-            Box::new(UniformSolver::<f32>::new(
-                grid,
-                c.collision,
-                c.boundary,
-                flow,
-            ))
+            Box::new(
+                UniformSolver::<f32>::new(grid, collision, boundary, flow)
+                    .with_face_mass_correction(hold),
+            )
         } else {
-            Box::new(UniformSolver::<f64>::new(
-                grid,
-                c.collision,
-                c.boundary,
-                flow,
-            ))
+            Box::new(
+                UniformSolver::<f64>::new(grid, collision, boundary, flow)
+                    .with_face_mass_correction(hold),
+            )
         })
     }
 
@@ -212,10 +224,13 @@ capflow_core::inventory::submit! {
                \x20 precision  \"f64\" (default) or \"f32\" (stores f_i - w_i)\n\
                \x20 boundary   \"zou_he\" (default: the imposed flow on all faces, edges and corners\n\
                \x20            by the imposed state) or \"periodic\"\n\
+               \x20 face_mass_correction  true (default): hold the total mass against the Zou-He\n\
+               \x20            faces' truncation defect, given back on the face sites every step\n\
+               \x20            (without it the mean density drifts and the fluid dilates)\n\
                The lattice size and tau come from the scenario's resolution and Reynolds number.\n\
                The step is a fused stream-collide kernel, vectorised with AVX2 where the CPU has it,\n\
                on one array updated in place (the AA pattern; two arrays without AVX2).",
-        example: "{ type = \"lbm_uniform\", collision = \"trt\", magic = 0.1875, precision = \"f64\", boundary = \"zou_he\" }",
+        example: "{ type = \"lbm_uniform\", collision = \"trt\", magic = 0.1875, precision = \"f64\", boundary = \"zou_he\", face_mass_correction = true }",
     }
 }
 
@@ -247,6 +262,31 @@ pub trait Lattice: Send + Sync + std::fmt::Debug {
     fn moments(&self, x: usize, y: usize, z: usize) -> (f64, [f64; 3]);
     /// Total mass.
     fn mass(&self) -> f64;
+    /// The 19 post-collision populations of a site.
+    fn site(&self, x: usize, y: usize, z: usize) -> [f64; Q];
+    /// Add `drho` to the rest population of each of `sites` (mass, no momentum).
+    fn add_rest_density(&mut self, sites: &[[usize; 3]], drho: f64);
+    /// Total mass summed site by site in storage order, each site's populations in
+    /// their order (planes in parallel, then in order): the same bits for either block
+    /// and any thread count.
+    fn ordered_mass(&self) -> f64 {
+        let [nx, ny, nz] = self.dims();
+        let planes: Vec<f64> = (0..nz)
+            .into_par_iter()
+            .map(|z| {
+                let mut m = 0.0;
+                for y in 0..ny {
+                    for x in 0..nx {
+                        for v in self.site(x, y, z) {
+                            m += v;
+                        }
+                    }
+                }
+                m
+            })
+            .collect();
+        planes.iter().sum()
+    }
     /// The complete state, bit for bit.
     fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()>;
     /// Restore [`Lattice::checkpoint`]'s state.
@@ -290,6 +330,12 @@ macro_rules! lattice {
             fn mass(&self) -> f64 {
                 $t::mass(self)
             }
+            fn site(&self, x: usize, y: usize, z: usize) -> [f64; Q] {
+                $t::site(self, x, y, z)
+            }
+            fn add_rest_density(&mut self, sites: &[[usize; 3]], drho: f64) {
+                $t::add_rest_density(self, sites, drho)
+            }
             fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
                 $t::checkpoint(self, out)
             }
@@ -311,6 +357,9 @@ pub struct UniformSolver<S: Storage, B: Lattice = UniformBlock<S>> {
     /// Rows (z range, y range) that may hold a nonzero force since the last clear;
     /// `None`: possibly any row.
     touched: Option<(std::ops::Range<usize>, std::ops::Range<usize>)>,
+    /// The total mass held against the velocity faces' defect ([`FaceMass`]), with the
+    /// face sites; `None` without velocity faces or with the correction off.
+    hold: Option<(FaceMass, Vec<[usize; 3]>)>,
 }
 
 impl<S: Storage> UniformSolver<S> {
@@ -363,7 +412,26 @@ impl<S: Storage, B: Lattice> UniformSolver<S, B> {
             storage: std::marker::PhantomData,
             origin: -DVec3::from_array(centre),
             touched: Some((0..0, 0..0)),
+            hold: None,
         }
+        .with_face_mass_correction(true)
+    }
+
+    /// Hold the total mass against the velocity faces' defect (the default; see
+    /// [`FaceMass`]) or not (the faces' own mass balance, Zou-He as published). The
+    /// mass held is the block's current one.
+    pub fn with_face_mass_correction(mut self, on: bool) -> Self {
+        let velocity = self.block.boundaries().map(|b| b == AxisBoundary::Velocity);
+        self.hold = (on && velocity.contains(&true)).then(|| {
+            let sites = face_sites(self.block.dims(), velocity);
+            (FaceMass::new(self.block.ordered_mass()), sites)
+        });
+        self
+    }
+
+    /// Whether the total mass is held against the velocity faces' defect.
+    pub fn face_mass_correction(&self) -> bool {
+        self.hold.is_some()
     }
 
     /// The underlying block, mutable (for a multi-block solver's interface values).
@@ -536,6 +604,13 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
 
     fn step(&mut self) -> Result<(), CoreError> {
         self.block.step();
+        if let Some((hold, sites)) = &mut self.hold {
+            let block = &self.block;
+            let drho = hold.after_step(block.steps(), sites.len() as f64, || block.ordered_mass());
+            if drho != 0.0 {
+                self.block.add_rest_density(sites, drho);
+            }
+        }
         Ok(())
     }
 
@@ -592,12 +667,32 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
     }
 
     fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
-        self.block.checkpoint(out)
+        self.block.checkpoint(out)?;
+        match &self.hold {
+            Some((hold, _)) => hold.checkpoint(out),
+            None => Ok(()),
+        }
     }
 
     fn restore(&mut self, input: &mut dyn std::io::Read) -> std::io::Result<()> {
+        // a failed restore leaves the solver as it was: the block's state is kept
+        // until the controller's has been read too
+        let mut kept = Vec::new();
+        if self.hold.is_some() {
+            self.block.checkpoint(&mut kept)?;
+        }
+        self.block.restore(input)?;
+        if let Some((hold, _)) = &mut self.hold {
+            match FaceMass::restore(input) {
+                Ok(h) => *hold = h,
+                Err(e) => {
+                    self.block.restore(&mut kept.as_slice())?;
+                    return Err(e);
+                }
+            }
+        }
         self.touched = None;
-        self.block.restore(input)
+        Ok(())
     }
 }
 
@@ -704,8 +799,9 @@ mod tests {
 
     /// The plugin runs the in-place block, periodic or with Zou-He faces: the same
     /// velocities as the two-array solver, bit for bit (f32 storage: to f32 round-off,
-    /// 1e-6 of the largest velocity: 16 f32 ulps), through spreading, steps and a
-    /// checkpoint taken after an odd step; the layout counts one array.
+    /// 1e-6 of the largest velocity: 16 f32 ulps), through spreading, 70 steps (two of
+    /// the face mass correction's measurements) and a checkpoint taken after an odd step
+    /// between them; the layout counts one array.
     #[test]
     fn in_place_same_as_two_arrays() {
         fn run<S: Storage>(boundary: AxisBoundary) {
@@ -742,7 +838,8 @@ mod tests {
                 out.map(|u| u.to_array().map(f64::to_bits))
             };
             let mut saved = Vec::new();
-            for step in 0..7 {
+            // past two of the face mass correction's measurements (every 32 steps)
+            for step in 0..70 {
                 forcing(&mut ab, step);
                 forcing(&mut aa, step);
                 if S::NAME == "f32" && crate::kernel::has_avx2() {
@@ -769,13 +866,13 @@ mod tests {
                     ab.block().velocity_field().len(),
                     aa.block().velocity_field().len()
                 );
-                if step == 2 {
+                if step == 36 {
                     aa.checkpoint(&mut saved).unwrap();
                 }
             }
             let mut again = InPlace::<S>::new_in_place(&grid, collision, boundary, flow());
             again.restore(&mut saved.as_slice()).unwrap();
-            for step in 3..7 {
+            for step in 37..70 {
                 forcing(&mut again, step);
             }
             assert_eq!(bits(&again), bits(&aa), "after restore");
@@ -793,6 +890,7 @@ mod tests {
             magic: default_magic(),
             precision: default_precision(),
             boundary: "periodic".into(),
+            face_mass_correction: true,
         };
         let grid = GridSetup {
             dims: [10, 10, 10],
@@ -802,6 +900,7 @@ mod tests {
         for boundary in ["periodic", "zou_he"] {
             let spec = UniformLbmSpec {
                 boundary: boundary.into(),
+                face_mass_correction: true,
                 ..spec.clone()
             };
             let one = spec.layout(&grid).unwrap().bytes;
@@ -825,15 +924,16 @@ mod tests {
                 s.spread(&*k, &POINTS, &[DVec3::new(1e-4, 0.0, -1e-4); 3]);
                 s.step().unwrap();
             };
+            // the checkpoint between two measurements of the face mass correction
             let mut a = solver::<S>();
-            (0..5).for_each(|_| forcing(&mut a));
+            (0..40).for_each(|_| forcing(&mut a));
             let mut saved = Vec::new();
             a.checkpoint(&mut saved).unwrap();
-            (0..5).for_each(|_| forcing(&mut a));
+            (0..30).for_each(|_| forcing(&mut a));
             let mut b = solver::<S>();
             b.restore(&mut saved.as_slice()).unwrap();
-            assert_eq!(b.time(), 5.0);
-            (0..5).for_each(|_| forcing(&mut b));
+            assert_eq!(b.time(), 40.0);
+            (0..30).for_each(|_| forcing(&mut b));
             let (mut ea, mut eb) = (Vec::new(), Vec::new());
             a.checkpoint(&mut ea).unwrap();
             b.checkpoint(&mut eb).unwrap();
@@ -848,6 +948,71 @@ mod tests {
             solver::<f64>().restore(&mut &saved[..100]).is_err(),
             "a truncated checkpoint is refused"
         );
+    }
+
+    /// The face mass correction ([`FaceMass`]): with Zou-He faces in a rotation-dominated
+    /// flow (Xi = 5, s = 0.002 per step, 16^3) the empty box's mass falls at a steady
+    /// rate without it (the faces' truncation defect, measured 1e-5 of the mass per
+    /// step, 2.3e-5 measured), and with it settles within three measuring intervals'
+    /// defect (32 steps each) of the initial mass with no trend: over the last 320 of
+    /// 640 steps it moves by less than 1 % of what it loses uncorrected (measured 1e-8
+    /// against 7e-3), on either block.
+    #[test]
+    fn face_mass_correction_holds_the_mass() {
+        fn run<B: Lattice>(make: impl Fn() -> UniformSolver<f64, B>, hold: bool) -> Vec<f64> {
+            let mut s = make().with_face_mass_correction(hold);
+            assert_eq!(s.face_mass_correction(), hold);
+            let m0 = s.block().ordered_mass();
+            (0..10)
+                .map(|_| {
+                    (0..64).for_each(|_| s.step().unwrap());
+                    (s.block().ordered_mass() - m0) / m0
+                })
+                .collect()
+        }
+        let grid = GridSetup {
+            dims: [16; 3],
+            tau: 0.8,
+            r0_cells: 4.0,
+        };
+        let flow = || {
+            let ctx = BuildContext {
+                strain_rate: 0.002,
+                modulus: 1.0,
+            };
+            capflow_flows::PlanarFlowSpec { xi: 5.0 }
+                .build(&ctx)
+                .unwrap()
+        };
+        let trt = Collision::Trt { magic: 0.1875 };
+        let two = || UniformSolver::<f64>::new(&grid, trt, AxisBoundary::Velocity, flow());
+        let one = || {
+            UniformSolver::<f64, InPlaceBlock<f64>>::new_in_place(
+                &grid,
+                trt,
+                AxisBoundary::Velocity,
+                flow(),
+            )
+        };
+        let free = run(two, false);
+        let d = -free[9] / 640.0;
+        assert!(d > 5e-6, "the uncorrected defect per step: {d:e}");
+        assert!(
+            free.windows(2).all(|w| w[1] < w[0]),
+            "a steady loss: {free:?}"
+        );
+        for held in [run(two, true), run(one, true)] {
+            // the offset that holds: an interval's defect over the share of the mass
+            // given back that stays (measured 0.54: the rest leaves through the faces
+            // again), 1.34e-3 here
+            let bound = 3.0 * FaceMass::EVERY as f64 * d;
+            assert!(
+                held.iter().all(|v| v.abs() < bound),
+                "{held:?} against {bound:e}"
+            );
+            let trend = (held[9] - held[4]).abs();
+            assert!(trend < 0.01 * (free[4] - free[9]), "trend {trend:e}");
+        }
     }
 
     /// Diagnostics: the imposed flow's largest speed at the box corners, as a Mach number.

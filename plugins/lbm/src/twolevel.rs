@@ -64,6 +64,7 @@
 
 use crate::block::{smooth_state, AxisBoundary, Collision, Storage, UniformBlock};
 use crate::d3q19::{equilibrium, CS2, E, OPP, Q};
+use crate::facemass::{face_sites, FaceMass};
 use crate::plugin::{
     default_boundary, default_collision, default_magic, default_precision, Choices, UniformSolver,
 };
@@ -208,6 +209,10 @@ pub struct TwoLevelSolver<S: Storage> {
     surface_volume: f64,
     /// Whether the mass defect is corrected (the default).
     reflux: bool,
+    /// The total mass held against the outer velocity faces' defect ([`FaceMass`], on
+    /// the coarse block's face sites, each standing for 8 fine cells); `None` with
+    /// periodic faces or with the correction off.
+    hold: Option<(FaceMass, Vec<[usize; 3]>)>,
 }
 
 impl<S: Storage> TwoLevelSolver<S> {
@@ -292,10 +297,12 @@ impl<S: Storage> TwoLevelSolver<S> {
             fine_links: Vec::new(),
             coarse_surface: Vec::new(),
             surface_volume: 0.0,
+            hold: None,
         };
         s.links();
         s.refresh_interface(false);
         s.set_surface(0.0);
+        s.set_face_mass_correction(true);
         Ok(s)
     }
 
@@ -326,6 +333,37 @@ impl<S: Storage> TwoLevelSolver<S> {
     pub fn set_mass_correction(&mut self, on: bool) {
         self.reflux = on;
         self.defect = 0.0;
+    }
+
+    /// Hold the total mass against the outer velocity faces' defect (the default; see
+    /// [`FaceMass`]) or not. The mass held is the current one.
+    pub fn set_face_mass_correction(&mut self, on: bool) {
+        let velocity = self
+            .coarse
+            .boundaries()
+            .map(|b| b == AxisBoundary::Velocity);
+        self.hold = (on && velocity.contains(&true)).then(|| {
+            let sites = face_sites(self.coarse.dims(), velocity);
+            (FaceMass::new(self.mass()), sites)
+        });
+    }
+
+    /// Whether the total mass is held against the outer velocity faces' defect.
+    pub fn face_mass_correction(&self) -> bool {
+        self.hold.is_some()
+    }
+
+    /// After a coarse step: the face sites' share of the mass held.
+    fn hold_mass(&mut self) {
+        let Some((mut hold, sites)) = self.hold.take() else {
+            return;
+        };
+        let volume: f64 = sites.iter().map(|&c| self.coarse_weight(c)).sum();
+        let drho = hold.after_step(self.coarse.steps(), volume, || self.mass());
+        if drho != 0.0 {
+            self.coarse.add_rest_density(&sites, drho);
+        }
+        self.hold = Some((hold, sites));
     }
 
     /// The fine block (the coupling grid).
@@ -737,6 +775,7 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
             std::mem::swap(&mut self.now, &mut self.next);
             self.set_surface(0.0);
             self.phase = 0;
+            self.hold_mass();
         }
         Ok(())
     }
@@ -831,6 +870,9 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
             }
         }
         out.write_all(&self.defect.to_bits().to_le_bytes())?;
+        if let Some((hold, _)) = &self.hold {
+            hold.checkpoint(out)?;
+        }
         self.coarse.checkpoint(out)?;
         self.fine.checkpoint(out)
     }
@@ -860,6 +902,10 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
         }
         input.read_exact(&mut b8)?;
         let defect = f64::from_bits(u64::from_le_bytes(b8));
+        let hold = match &self.hold {
+            Some(_) => Some(FaceMass::restore(input)?),
+            None => None,
+        };
         // restore into a copy first, so that a failure leaves the solver as it was
         let mut coarse = self.coarse.clone();
         coarse.restore(input)?;
@@ -868,6 +914,9 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
         self.next = macros.split_off(self.now.len());
         self.now = macros;
         self.defect = defect;
+        if let (Some(h), Some((held, _))) = (hold, &mut self.hold) {
+            *held = h;
+        }
         self.phase = tag[7];
         Ok(())
     }
@@ -896,6 +945,10 @@ pub struct TwoLevelLbmSpec {
     /// mass then holds to round-off with periodic faces.
     #[serde(default = "default_mass_correction")]
     pub mass_correction: bool,
+    /// Hold the fluid's total mass against the outer Zou-He faces' defect (default
+    /// true; see [`crate::FaceMass`]).
+    #[serde(default = "crate::plugin::default_face_mass_correction")]
+    pub face_mass_correction: bool,
 }
 
 fn default_fine_block() -> f64 {
@@ -966,10 +1019,12 @@ impl FluidSpec for TwoLevelLbmSpec {
         Ok(if c.single {
             let mut s = TwoLevelSolver::<f32>::new(nc, k, grid.tau, c.collision, c.boundary, flow)?;
             s.set_mass_correction(self.mass_correction);
+            s.set_face_mass_correction(self.face_mass_correction);
             Box::new(s)
         } else {
             let mut s = TwoLevelSolver::<f64>::new(nc, k, grid.tau, c.collision, c.boundary, flow)?;
             s.set_mass_correction(self.mass_correction);
+            s.set_face_mass_correction(self.face_mass_correction);
             Box::new(s)
         })
     }
@@ -1018,7 +1073,9 @@ capflow_core::inventory::submit! {
                \x20 precision  \"f64\" (default) or \"f32\"\n\
                \x20 boundary   outer faces: \"zou_he\" (default) or \"periodic\"\n\
                \x20 mass_correction  give the interface's mass defect back each coarse step\n\
-               \x20            (default true: mass to round-off with periodic faces)",
+               \x20            (default true: mass to round-off with periodic faces)\n\
+               \x20 face_mass_correction  true (default): hold the total mass against the outer\n\
+               \x20            Zou-He faces' truncation defect, given back on their sites every step",
         example: "{ type = \"lbm_two_level\", fine_block = 4.0, collision = \"trt\", precision = \"f64\" }",
     }
 }
@@ -1412,8 +1469,9 @@ mod tests {
             )
             .unwrap()
         };
+        // past the face mass correction's first measurement (coarse step 32)
         let mut a = make();
-        for _ in 0..7 {
+        for _ in 0..71 {
             a.step().unwrap();
         }
         let mut saved = Vec::new();
@@ -1421,7 +1479,7 @@ mod tests {
         let mut b = make();
         b.restore(&mut saved.as_slice()).unwrap();
         assert!(b.restore(&mut &saved[..saved.len() / 2]).is_err());
-        for _ in 0..5 {
+        for _ in 0..70 {
             a.step().unwrap();
             b.step().unwrap();
         }
@@ -1435,7 +1493,7 @@ mod tests {
                 .build()
                 .unwrap();
             let mut s = make();
-            pool.install(|| (0..12).for_each(|_| s.step().unwrap()));
+            pool.install(|| (0..80).for_each(|_| s.step().unwrap()));
             let mut out = Vec::new();
             s.checkpoint(&mut out).unwrap();
             out
@@ -1445,6 +1503,50 @@ mod tests {
         // (a serial pass over the same sites), bit for bit, and not zero
         let d = a.diagnostics().max_mach;
         assert!(d > 0.0 && a.max_mach().to_bits() == d.to_bits(), "{d}");
+    }
+
+    /// The face mass correction on the outer faces ([`FaceMass`]): in a
+    /// rotation-dominated flow (Xi = 5, s = 0.002 per fine step) the two-level box loses
+    /// mass steadily without it (the coarse Zou-He faces' defect: 4.4 % over 640 fine
+    /// steps) and with it settles at a constant offset (-8.0e-3, asserted within a fifth
+    /// of the uncorrected loss) that halves its distance to the final one every measuring
+    /// interval: over the last 320 steps it moves by 0.8 % of the uncorrected loss
+    /// (asserted below 2 %).
+    #[test]
+    fn face_mass_correction_holds_the_mass() {
+        let run = |hold: bool| -> Vec<f64> {
+            let mut two = TwoLevelSolver::<f64>::new(
+                [13; 3],
+                [4; 3],
+                0.8,
+                Collision::Trt { magic: 0.1875 },
+                AxisBoundary::Velocity,
+                planar(5.0, 0.002),
+            )
+            .unwrap();
+            two.set_face_mass_correction(hold);
+            assert_eq!(two.face_mass_correction(), hold);
+            let m0 = two.mass();
+            (0..10)
+                .map(|_| {
+                    (0..64).for_each(|_| two.step().unwrap());
+                    (two.mass() - m0) / m0
+                })
+                .collect()
+        };
+        let (free, held) = (run(false), run(true));
+        assert!(
+            free.windows(2).all(|w| w[1] < w[0]),
+            "a steady loss: {free:?}"
+        );
+        assert!(free[9] < -5e-3, "uncorrected loss {:.3e}", free[9]);
+        let trend = (held[9] - held[4]).abs();
+        assert!(trend < 0.02 * (free[4] - free[9]), "trend {trend:.3e}");
+        assert!(
+            held[9].abs() < 0.2 * free[9].abs(),
+            "offset {:.3e}",
+            held[9]
+        );
     }
 
     /// A force spread onto the fine block's surface (a capsule grown out of the block)
@@ -1486,6 +1588,7 @@ mod tests {
             boundary: default_boundary(),
             fine_block: default_fine_block(),
             mass_correction: true,
+            face_mass_correction: true,
         };
         let grid = GridSetup {
             dims: [80; 3],
