@@ -453,6 +453,14 @@ impl<S: Storage> UniformBlock<S> {
         self.f[self.index(i, x, y, z)].load(W[i])
     }
 
+    /// The post-collision populations `i` of the sites of row (y, z), x ascending.
+    pub fn population_row(&self, i: usize, y: usize, z: usize, out: &mut [f64]) {
+        let k = self.index(i, 0, y, z);
+        for (o, v) in out.iter_mut().zip(&self.f[k..k + self.n[0]]) {
+            *o = v.load(W[i]);
+        }
+    }
+
     /// The 19 (post-collision) populations of site (x, y, z).
     pub fn site(&self, x: usize, y: usize, z: usize) -> [f64; Q] {
         std::array::from_fn(|i| self.f[self.index(i, x, y, z)].load(W[i]))
@@ -600,10 +608,10 @@ impl<S: Storage> UniformBlock<S> {
         (rho, [0, 1, 2].map(|a| (m[a] - half[a]) / rho))
     }
 
-    /// Add `drho` to the rest population of each of `sites` (mass, no momentum).
-    pub fn add_rest_density(&mut self, sites: &[[usize; 3]], drho: f64) {
-        for &[x, y, z] in sites {
-            let k = self.index(0, x, y, z);
+    /// Add `drho` to the rest populations at `slots` (storage indices of population 0,
+    /// [`crate::facemass::rest_slots`]): mass, no momentum.
+    pub fn add_rest_density(&mut self, slots: &[usize], drho: f64) {
+        for &k in slots {
             self.f[k] = S::store(self.f[k].load(W[0]) + drho, W[0]);
         }
     }

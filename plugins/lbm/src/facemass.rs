@@ -17,13 +17,16 @@
 //! the total mass is measured and the rate at which mass is added on the face sites'
 //! rest populations (mass only, no momentum) over the next `EVERY` steps is set to
 //! give back the deficit against the mass at the start. About half of what is given
-//! back stays (the rest leaves through the faces again: measured 0.54 on 16^3), so the
-//! deficit settles geometrically, by a factor of about 0.46 per interval, at an
-//! interval's defect over that share: a constant offset of the mean density (1e-3 of
-//! the mass in the test's aggressive set-up, s = 0.002 per step on 16^3; about 3e-5 in
-//! the seed's case), not a drift. That is the incompressible fluid's condition that the
-//! net flux through the box vanishes. The correction is a boundary source and not a volume correction of
-//! the capsule: inside the box the lattice Boltzmann dynamics is untouched.
+//! back stays (the rest leaves through the faces again: measured 0.53 on 16^3), so the
+//! deficit settles geometrically, by a factor of about 0.47 per interval, at an
+//! interval's defect over that share: a constant offset of the mean density (2.7e-3 of
+//! the mass in the test's aggressive set-up, s = 0.002 per step on 16^3; of order 1e-5
+//! on the uniform and 1e-4 on the two-level lattice in the seed's case), not a drift.
+//! The measurement (a pass over the populations, about half a step) every 64 steps and
+//! the additions cost about 1 % of a step. Holding the mass is the incompressible
+//! fluid's condition that the net flux through the box vanishes. The correction is a
+//! boundary source, not a volume correction of the capsule: inside the box the lattice
+//! Boltzmann dynamics is untouched.
 
 /// The controller of the mass given back on the velocity faces.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -36,7 +39,7 @@ pub struct FaceMass {
 
 impl FaceMass {
     /// Steps between two measurements of the total mass.
-    pub const EVERY: u64 = 32;
+    pub const EVERY: u64 = 64;
 
     /// Hold the total mass `target`.
     pub fn new(target: f64) -> Self {
@@ -97,6 +100,15 @@ pub(crate) fn face_sites(n: [usize; 3], velocity: [bool; 3]) -> Vec<[usize; 3]> 
         }
     }
     out
+}
+
+/// The storage indices of the rest population (population 0, which both blocks keep in
+/// its site's own slot) of the [`face_sites`] of a block of `n` sites.
+pub(crate) fn rest_slots(n: [usize; 3], velocity: [bool; 3]) -> Vec<usize> {
+    face_sites(n, velocity)
+        .into_iter()
+        .map(|[x, y, z]| (z * crate::d3q19::Q * n[1] + y) * n[0] + x)
+        .collect()
 }
 
 #[cfg(test)]

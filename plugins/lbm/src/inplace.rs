@@ -225,6 +225,26 @@ impl<S: Storage> InPlaceBlock<S> {
         }
     }
 
+    /// The post-collision populations `i` of the sites of row (y, z), x ascending (as
+    /// [`InPlaceBlock::site`] places them: after an even step count each in its
+    /// neighbour's slot along e_i, after an odd one in the site's opposite slot).
+    pub fn population_row(&self, i: usize, y: usize, z: usize, out: &mut [f64]) {
+        let n = self.n;
+        let nx = n[0];
+        let (j, q, shift) = if self.steps % 2 == 0 {
+            let yq = wrap(y as isize + E[i][1] as isize, n[1]);
+            let zq = wrap(z as isize + E[i][2] as isize, n[2]);
+            (i, [yq, zq], E[i][0] as isize)
+        } else {
+            (OPP[i], [y, z], 0)
+        };
+        let start = ((q[1] * Q + j) * n[1] + q[0]) * nx;
+        let row = &self.a[start..start + nx];
+        for (x, o) in out.iter_mut().enumerate().take(nx) {
+            *o = row[wrap(x as isize + shift, nx)].load(W[i]);
+        }
+    }
+
     /// The 19 post-collision populations of site (x, y, z).
     pub fn site(&self, x: usize, y: usize, z: usize) -> [f64; Q] {
         std::array::from_fn(|i| self.a[self.slot(i, [x, y, z])].load(W[i]))
@@ -301,10 +321,11 @@ impl<S: Storage> InPlaceBlock<S> {
         Ok(())
     }
 
-    /// Add `drho` to the rest population of each of `sites` (mass, no momentum).
-    pub fn add_rest_density(&mut self, sites: &[[usize; 3]], drho: f64) {
-        for &p in sites {
-            let k = self.slot(0, p);
+    /// Add `drho` to the rest populations at `slots` (storage indices of population 0,
+    /// [`crate::facemass::rest_slots`]; the rest population stays in its site's slot on
+    /// either kind of step): mass, no momentum.
+    pub fn add_rest_density(&mut self, slots: &[usize], drho: f64) {
+        for &k in slots {
             self.a[k] = S::store(self.a[k].load(W[0]) + drho, W[0]);
         }
     }

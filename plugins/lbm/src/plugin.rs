@@ -12,7 +12,7 @@
 
 use crate::block::{AxisBoundary, Collision, Storage, UniformBlock};
 use crate::d3q19::{CS2, Q};
-use crate::facemass::{face_sites, FaceMass};
+use crate::facemass::{rest_slots, FaceMass};
 use crate::inplace::InPlaceBlock;
 use capflow_core::glam::DVec3;
 use capflow_core::{
@@ -264,20 +264,25 @@ pub trait Lattice: Send + Sync + std::fmt::Debug {
     fn mass(&self) -> f64;
     /// The 19 post-collision populations of a site.
     fn site(&self, x: usize, y: usize, z: usize) -> [f64; Q];
-    /// Add `drho` to the rest population of each of `sites` (mass, no momentum).
-    fn add_rest_density(&mut self, sites: &[[usize; 3]], drho: f64);
-    /// Total mass summed site by site in storage order, each site's populations in
-    /// their order (planes in parallel, then in order): the same bits for either block
-    /// and any thread count.
+    /// Add `drho` to the rest populations at `slots` (storage indices of population 0,
+    /// [`crate::facemass::rest_slots`]): mass, no momentum.
+    fn add_rest_density(&mut self, slots: &[usize], drho: f64);
+    /// The post-collision populations `i` of the sites of row (y, z), x ascending.
+    fn population_row(&self, i: usize, y: usize, z: usize, out: &mut [f64]);
+    /// Total mass summed in one order for either block: plane by plane (in parallel,
+    /// then in order), in each population by population, row by row: the same bits
+    /// for the two-array and the in-place block and any thread count.
     fn ordered_mass(&self) -> f64 {
         let [nx, ny, nz] = self.dims();
         let planes: Vec<f64> = (0..nz)
             .into_par_iter()
             .map(|z| {
+                let mut row = vec![0.0; nx];
                 let mut m = 0.0;
-                for y in 0..ny {
-                    for x in 0..nx {
-                        for v in self.site(x, y, z) {
+                for i in 0..Q {
+                    for y in 0..ny {
+                        self.population_row(i, y, z, &mut row);
+                        for v in &row {
                             m += v;
                         }
                     }
@@ -333,8 +338,11 @@ macro_rules! lattice {
             fn site(&self, x: usize, y: usize, z: usize) -> [f64; Q] {
                 $t::site(self, x, y, z)
             }
-            fn add_rest_density(&mut self, sites: &[[usize; 3]], drho: f64) {
-                $t::add_rest_density(self, sites, drho)
+            fn population_row(&self, i: usize, y: usize, z: usize, out: &mut [f64]) {
+                $t::population_row(self, i, y, z, out)
+            }
+            fn add_rest_density(&mut self, slots: &[usize], drho: f64) {
+                $t::add_rest_density(self, slots, drho)
             }
             fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
                 $t::checkpoint(self, out)
@@ -358,8 +366,9 @@ pub struct UniformSolver<S: Storage, B: Lattice = UniformBlock<S>> {
     /// `None`: possibly any row.
     touched: Option<(std::ops::Range<usize>, std::ops::Range<usize>)>,
     /// The total mass held against the velocity faces' defect ([`FaceMass`]), with the
-    /// face sites; `None` without velocity faces or with the correction off.
-    hold: Option<(FaceMass, Vec<[usize; 3]>)>,
+    /// face sites' rest-population slots; `None` without velocity faces or with the
+    /// correction off.
+    hold: Option<(FaceMass, Vec<usize>)>,
 }
 
 impl<S: Storage> UniformSolver<S> {
@@ -423,8 +432,8 @@ impl<S: Storage, B: Lattice> UniformSolver<S, B> {
     pub fn with_face_mass_correction(mut self, on: bool) -> Self {
         let velocity = self.block.boundaries().map(|b| b == AxisBoundary::Velocity);
         self.hold = (on && velocity.contains(&true)).then(|| {
-            let sites = face_sites(self.block.dims(), velocity);
-            (FaceMass::new(self.block.ordered_mass()), sites)
+            let slots = rest_slots(self.block.dims(), velocity);
+            (FaceMass::new(self.block.ordered_mass()), slots)
         });
         self
     }
@@ -799,9 +808,10 @@ mod tests {
 
     /// The plugin runs the in-place block, periodic or with Zou-He faces: the same
     /// velocities as the two-array solver, bit for bit (f32 storage: to f32 round-off,
-    /// 1e-6 of the largest velocity: 16 f32 ulps), through spreading, 70 steps (two of
-    /// the face mass correction's measurements) and a checkpoint taken after an odd step
-    /// between them; the layout counts one array.
+    /// 1e-6 of the largest velocity: 16 f32 ulps), and the same total mass as the face
+    /// mass correction measures it, through spreading, 140 steps (two of the
+    /// correction's measurements) and a checkpoint taken after an odd step between them;
+    /// the layout counts one array.
     #[test]
     fn in_place_same_as_two_arrays() {
         fn run<S: Storage>(boundary: AxisBoundary) {
@@ -838,8 +848,8 @@ mod tests {
                 out.map(|u| u.to_array().map(f64::to_bits))
             };
             let mut saved = Vec::new();
-            // past two of the face mass correction's measurements (every 32 steps)
-            for step in 0..70 {
+            // past two of the face mass correction's measurements (every 64 steps)
+            for step in 0..140 {
                 forcing(&mut ab, step);
                 forcing(&mut aa, step);
                 if S::NAME == "f32" && crate::kernel::has_avx2() {
@@ -866,13 +876,20 @@ mod tests {
                     ab.block().velocity_field().len(),
                     aa.block().velocity_field().len()
                 );
-                if step == 36 {
+                // the mass the correction measures, in one order for both blocks
+                let (ma, mb) = (ab.block().ordered_mass(), aa.block().ordered_mass());
+                if S::NAME == "f64" {
+                    assert_eq!(ma.to_bits(), mb.to_bits(), "step {step}: mass");
+                } else {
+                    assert!((ma - mb).abs() < 1e-9 * ma, "step {step}: {ma} vs {mb}");
+                }
+                if step == 100 {
                     aa.checkpoint(&mut saved).unwrap();
                 }
             }
             let mut again = InPlace::<S>::new_in_place(&grid, collision, boundary, flow());
             again.restore(&mut saved.as_slice()).unwrap();
-            for step in 37..70 {
+            for step in 101..140 {
                 forcing(&mut again, step);
             }
             assert_eq!(bits(&again), bits(&aa), "after restore");
@@ -926,14 +943,14 @@ mod tests {
             };
             // the checkpoint between two measurements of the face mass correction
             let mut a = solver::<S>();
-            (0..40).for_each(|_| forcing(&mut a));
+            (0..100).for_each(|_| forcing(&mut a));
             let mut saved = Vec::new();
             a.checkpoint(&mut saved).unwrap();
-            (0..30).for_each(|_| forcing(&mut a));
+            (0..40).for_each(|_| forcing(&mut a));
             let mut b = solver::<S>();
             b.restore(&mut saved.as_slice()).unwrap();
-            assert_eq!(b.time(), 40.0);
-            (0..30).for_each(|_| forcing(&mut b));
+            assert_eq!(b.time(), 100.0);
+            (0..40).for_each(|_| forcing(&mut b));
             let (mut ea, mut eb) = (Vec::new(), Vec::new());
             a.checkpoint(&mut ea).unwrap();
             b.checkpoint(&mut eb).unwrap();
@@ -952,18 +969,18 @@ mod tests {
 
     /// The face mass correction ([`FaceMass`]): with Zou-He faces in a rotation-dominated
     /// flow (Xi = 5, s = 0.002 per step, 16^3) the empty box's mass falls at a steady
-    /// rate without it (the faces' truncation defect, measured 1e-5 of the mass per
-    /// step, 2.3e-5 measured), and with it settles within three measuring intervals'
-    /// defect (32 steps each) of the initial mass with no trend: over the last 320 of
-    /// 640 steps it moves by less than 1 % of what it loses uncorrected (measured 1e-8
-    /// against 7e-3), on either block.
+    /// rate without it (the faces' truncation defect, 2.2e-5 of the mass per step), and
+    /// with it settles at a constant offset (-2.7e-3: an interval's defect over the
+    /// share of the mass given back that stays, 0.53) with no trend: over the last 320 of
+    /// 1280 steps it moves by 6e-6 of what it loses uncorrected (asserted below 1 %), on
+    /// either block.
     #[test]
     fn face_mass_correction_holds_the_mass() {
         fn run<B: Lattice>(make: impl Fn() -> UniformSolver<f64, B>, hold: bool) -> Vec<f64> {
             let mut s = make().with_face_mass_correction(hold);
             assert_eq!(s.face_mass_correction(), hold);
             let m0 = s.block().ordered_mass();
-            (0..10)
+            (0..20)
                 .map(|_| {
                     (0..64).for_each(|_| s.step().unwrap());
                     (s.block().ordered_mass() - m0) / m0
@@ -995,7 +1012,7 @@ mod tests {
             )
         };
         let free = run(two, false);
-        let d = -free[9] / 640.0;
+        let d = -free[19] / 1280.0;
         assert!(d > 5e-6, "the uncorrected defect per step: {d:e}");
         assert!(
             free.windows(2).all(|w| w[1] < w[0]),
@@ -1003,15 +1020,15 @@ mod tests {
         );
         for held in [run(two, true), run(one, true)] {
             // the offset that holds: an interval's defect over the share of the mass
-            // given back that stays (measured 0.54: the rest leaves through the faces
-            // again), 1.34e-3 here
+            // given back that stays (measured 0.53: the rest leaves through the faces
+            // again), 2.7e-3 here
             let bound = 3.0 * FaceMass::EVERY as f64 * d;
             assert!(
                 held.iter().all(|v| v.abs() < bound),
                 "{held:?} against {bound:e}"
             );
-            let trend = (held[9] - held[4]).abs();
-            assert!(trend < 0.01 * (free[4] - free[9]), "trend {trend:e}");
+            let trend = (held[19] - held[14]).abs();
+            assert!(trend < 0.01 * (free[14] - free[19]), "trend {trend:e}");
         }
     }
 

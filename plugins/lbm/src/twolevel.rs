@@ -64,7 +64,7 @@
 
 use crate::block::{smooth_state, AxisBoundary, Collision, Storage, UniformBlock};
 use crate::d3q19::{equilibrium, CS2, E, OPP, Q};
-use crate::facemass::{face_sites, FaceMass};
+use crate::facemass::{rest_slots, FaceMass};
 use crate::plugin::{
     default_boundary, default_collision, default_magic, default_precision, Choices, UniformSolver,
 };
@@ -212,7 +212,7 @@ pub struct TwoLevelSolver<S: Storage> {
     /// The total mass held against the outer velocity faces' defect ([`FaceMass`], on
     /// the coarse block's face sites, each standing for 8 fine cells); `None` with
     /// periodic faces or with the correction off.
-    hold: Option<(FaceMass, Vec<[usize; 3]>)>,
+    hold: Option<(FaceMass, Vec<usize>)>,
 }
 
 impl<S: Storage> TwoLevelSolver<S> {
@@ -343,8 +343,8 @@ impl<S: Storage> TwoLevelSolver<S> {
             .boundaries()
             .map(|b| b == AxisBoundary::Velocity);
         self.hold = (on && velocity.contains(&true)).then(|| {
-            let sites = face_sites(self.coarse.dims(), velocity);
-            (FaceMass::new(self.mass()), sites)
+            let slots = rest_slots(self.coarse.dims(), velocity);
+            (FaceMass::new(self.mass()), slots)
         });
     }
 
@@ -355,15 +355,17 @@ impl<S: Storage> TwoLevelSolver<S> {
 
     /// After a coarse step: the face sites' share of the mass held.
     fn hold_mass(&mut self) {
-        let Some((mut hold, sites)) = self.hold.take() else {
+        let Some((mut hold, slots)) = self.hold.take() else {
             return;
         };
-        let volume: f64 = sites.iter().map(|&c| self.coarse_weight(c)).sum();
+        // the outer face nodes stand for 8 fine cells each (the fine block is at least
+        // 2 coarse nodes inside)
+        let volume = 8.0 * slots.len() as f64;
         let drho = hold.after_step(self.coarse.steps(), volume, || self.mass());
         if drho != 0.0 {
-            self.coarse.add_rest_density(&sites, drho);
+            self.coarse.add_rest_density(&slots, drho);
         }
-        self.hold = Some((hold, sites));
+        self.hold = Some((hold, slots));
     }
 
     /// The fine block (the coupling grid).
@@ -1469,9 +1471,9 @@ mod tests {
             )
             .unwrap()
         };
-        // past the face mass correction's first measurement (coarse step 32)
+        // past the face mass correction's first measurement (coarse step 64)
         let mut a = make();
-        for _ in 0..71 {
+        for _ in 0..135 {
             a.step().unwrap();
         }
         let mut saved = Vec::new();
@@ -1493,7 +1495,7 @@ mod tests {
                 .build()
                 .unwrap();
             let mut s = make();
-            pool.install(|| (0..80).for_each(|_| s.step().unwrap()));
+            pool.install(|| (0..140).for_each(|_| s.step().unwrap()));
             let mut out = Vec::new();
             s.checkpoint(&mut out).unwrap();
             out
@@ -1507,11 +1509,11 @@ mod tests {
 
     /// The face mass correction on the outer faces ([`FaceMass`]): in a
     /// rotation-dominated flow (Xi = 5, s = 0.002 per fine step) the two-level box loses
-    /// mass steadily without it (the coarse Zou-He faces' defect: 4.4 % over 640 fine
-    /// steps) and with it settles at a constant offset (-8.0e-3, asserted within a fifth
+    /// mass steadily without it (the coarse Zou-He faces' defect: 13 % over 2048 fine
+    /// steps) and with it settles at a constant offset (-1.6e-2, asserted within a fifth
     /// of the uncorrected loss) that halves its distance to the final one every measuring
-    /// interval: over the last 320 steps it moves by 0.8 % of the uncorrected loss
-    /// (asserted below 2 %).
+    /// interval (128 fine steps): over the last 640 steps it moves by 1e-4 of the
+    /// uncorrected loss (asserted below 1 %).
     #[test]
     fn face_mass_correction_holds_the_mass() {
         let run = |hold: bool| -> Vec<f64> {
@@ -1527,9 +1529,9 @@ mod tests {
             two.set_face_mass_correction(hold);
             assert_eq!(two.face_mass_correction(), hold);
             let m0 = two.mass();
-            (0..10)
+            (0..16)
                 .map(|_| {
-                    (0..64).for_each(|_| two.step().unwrap());
+                    (0..128).for_each(|_| two.step().unwrap());
                     (two.mass() - m0) / m0
                 })
                 .collect()
@@ -1539,13 +1541,13 @@ mod tests {
             free.windows(2).all(|w| w[1] < w[0]),
             "a steady loss: {free:?}"
         );
-        assert!(free[9] < -5e-3, "uncorrected loss {:.3e}", free[9]);
-        let trend = (held[9] - held[4]).abs();
-        assert!(trend < 0.02 * (free[4] - free[9]), "trend {trend:.3e}");
+        assert!(free[15] < -5e-3, "uncorrected loss {:.3e}", free[15]);
+        let trend = (held[15] - held[10]).abs();
+        assert!(trend < 0.01 * (free[10] - free[15]), "trend {trend:.3e}");
         assert!(
-            held[9].abs() < 0.2 * free[9].abs(),
+            held[15].abs() < 0.2 * free[15].abs(),
             "offset {:.3e}",
-            held[9]
+            held[15]
         );
     }
 
