@@ -1,5 +1,5 @@
 //! The figure of docs/capsule.md: D_xy(T) of the validation runs against the published
-//! steady values (REFERENCES.md section 1).
+//! steady values (docs/references.md section 1).
 //!
 //! ```sh
 //! for ca in 0.0125 0.05 0.2; do

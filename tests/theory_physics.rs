@@ -111,7 +111,7 @@ fn simple_shear_reproduces_skotheim_secomb() {
 }
 
 /// A very stiff membrane locks phi, and theta follows Jeffery: in simple shear
-/// tan theta = -(1/r) tan(T / (r + 1/r)) (REFERENCES.md section 2, T = gdot t), with
+/// tan theta = -(1/r) tan(T / (r + 1/r)) (docs/references.md section 2, T = gdot t), with
 /// period 2 pi (r + 1/r) for a full turn; in general flow the half-turn takes
 /// pi / sqrt(Xi^2/4 - h3^2). Lambda = 2000: the locked phase deviates by O(1/Lambda),
 /// so the tolerances are 2e-3 relative.

@@ -174,7 +174,7 @@ pub trait FluidSpec: std::fmt::Debug + Send + Sync {
 
 /// A fluid solver advanced one (fine) time step at a time.
 ///
-/// Lifecycle per step, as driven by the engine (DESIGN.md, "One time step"):
+/// Lifecycle per step, as driven by the engine (docs/capsule.md, "One time step"):
 /// [`FluidSolver::clear_forces`], [`FluidSolver::spread`] of the membrane forces
 /// (seed Eq. 22), [`FluidSolver::step`] (collision with forcing, Eq. 26, streaming,
 /// boundaries), then [`FluidSolver::interpolate`] of the half-force-corrected velocity

@@ -11,7 +11,7 @@ pub trait KernelSpec: std::fmt::Debug + Send + Sync {
 }
 
 /// The discrete moment conditions a kernel satisfies, summed over the grid nodes around
-/// any point (REFERENCES.md section 4); the conformance tests check each claim.
+/// any point (docs/references.md section 4); the conformance tests check each claim.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct KernelProperties {
     /// The weights at even and at odd nodes each sum to 1/2 (no checkerboard coupling).

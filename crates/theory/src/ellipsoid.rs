@@ -223,7 +223,7 @@ mod tests {
 
     fn shapes() -> Vec<(f64, f64)> {
         vec![
-            (0.5, 1.0),         // REFERENCES.md's oblate case
+            (0.5, 1.0),         // docs/references.md's oblate case
             (10.0 / 11.0, 1.0), // the seed's capsule
             (0.3, 1.0),
             (0.3, 0.6), // general triaxial
@@ -272,7 +272,7 @@ mod tests {
             assert!((s.gp[i] - 0.4).abs() < 1e-14);
             assert!((s.gpp[i] - 4.0 / 15.0).abs() < 1e-14);
         }
-        // REFERENCES.md section 2, (a1, a2, a3) = (1, 0.5, 1), five digits.
+        // docs/references.md section 2, (a1, a2, a3) = (1, 0.5, 1), five digits.
         let c = Ellipsoid { a: [1.0, 0.5, 1.0] }.integrals();
         let want_g = [0.47280, 1.05440, 0.47280];
         let want_gp = [0.48851, 0.19285, 0.48851];

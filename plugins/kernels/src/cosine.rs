@@ -1,6 +1,6 @@
 //! The seed's kernel, Eq. (24): phi(r) = (1 + cos(pi r / 2)) / 4 for |r| <= 2.
 //! Partition of unity, even and odd sums 1/2, sum of squares 3/8; its first moment is
-//! not exact (error up to 0.021, REFERENCES.md section 4).
+//! not exact (error up to 0.021, docs/references.md section 4).
 
 use capflow_core::KernelProperties;
 use std::f64::consts::FRAC_PI_2;
@@ -22,7 +22,7 @@ mod tests {
     use capflow_core::DeltaKernel;
 
     /// The cosine kernel's first-moment error, sum_k (x - k) phi(x - k), reaches about
-    /// 0.021 (REFERENCES.md section 4) and vanishes at nodes and midpoints.
+    /// 0.021 (docs/references.md section 4) and vanishes at nodes and midpoints.
     #[test]
     fn first_moment_error_is_bounded() {
         let k = Cosine;

@@ -4,7 +4,7 @@
 //! W = (E / 6) (I1 - 1 + 1 / (I2 + 1)),  I1 = l1^2 + l2^2 - 2,  I2 = l1^2 l2^2 - 1,
 //!
 //! per unit reference area. E is the surface Young's modulus E_s = 3 G_s
-//! (REFERENCES.md section 1); the seed's "E s" in Eq. (8) is this E_s.
+//! (docs/references.md section 1); the seed's "E s" in Eq. (8) is this E_s.
 //!
 //! Tensions per reference length: dW/dl1 = (E / 3) (l1 - 1 / (l1^3 l2^2)), and the same
 //! with the stretches swapped. At small strain the law is linear elastic with shear

@@ -1,5 +1,5 @@
 //! A uniform D3Q19 block: BGK (Eq. 16) or TRT collision with Guo forcing (Eq. 26-27,
-//! in the standard form of REFERENCES.md section 3), fused pull-stream and collide on
+//! in the standard form of docs/references.md section 3), fused pull-stream and collide on
 //! two arrays; each axis periodic or bounded by half-way bounce-back walls that may
 //! move (Ladd 1994).
 //!

@@ -1,6 +1,6 @@
 //! # capflow-lbm
 //!
-//! D3Q19 lattice Boltzmann (seed section 2.2.2, Eq. 16-20; Guo forcing, REFERENCES.md
+//! D3Q19 lattice Boltzmann (seed section 2.2.2, Eq. 16-20; Guo forcing, docs/references.md
 //! section 3). So far: the uniform single block ([`UniformBlock`]) with BGK and TRT
 //! collision, a per-site body force, f64 or f32 storage (f32 holds f_i - w_i), and per
 //! axis periodic faces, half-way bounce-back walls that may move, or Zou-He velocity
