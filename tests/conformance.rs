@@ -288,6 +288,11 @@ fn kernel_conformance() {
         let k = example::<dyn KernelSpec>(d.example).build(&ctx).unwrap();
         let p = k.properties();
         let h = k.half_width();
+        assert!(
+            (1..=capflow::core::MAX_HALF_WIDTH).contains(&h),
+            "{}: half-width {h} outside the contract",
+            d.tag
+        );
         let mut w = vec![0.0; 2 * h];
         for j in 0..=1000 {
             let frac = (j as f64 / 1000.0).min(1.0 - 1e-12);

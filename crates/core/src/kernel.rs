@@ -30,11 +30,16 @@ pub struct KernelProperties {
     pub membrane_number_limit: f64,
 }
 
+/// The widest support a kernel may have: `half_width()` at most 4 (an 8-point kernel).
+/// Fluid solvers size their stencils by it; scenarios with a wider kernel are refused.
+pub const MAX_HALF_WIDTH: usize = 4;
+
 /// A 1-D kernel phi(r), r in grid spacings, with support |r| < `half_width()`.
 ///
-/// Contract, checked for every registered kernel by the conformance tests: the
-/// weights at all grid offsets of any point sum to one (partition of unity), and
-/// any further moment condition the kernel claims holds. The machinery calls
+/// Contract, checked for every registered kernel by the conformance tests:
+/// `half_width()` is in 1..=[`MAX_HALF_WIDTH`], the weights at all grid offsets of any
+/// point sum to one (partition of unity), and any further moment condition the kernel
+/// claims holds. The machinery calls
 /// [`DeltaKernel::weights`] once per Lagrangian node and axis and forms the 3-D
 /// tensor product itself, so a virtual call costs nothing measurable.
 pub trait DeltaKernel: std::fmt::Debug + Send + Sync {

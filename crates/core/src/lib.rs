@@ -49,7 +49,7 @@ pub use fluid::{
     BlockLayout, FluidDiagnostics, FluidLayout, FluidSolver, FluidSpec, GridGeometry, GridSetup,
     Stencils,
 };
-pub use kernel::{DeltaKernel, KernelProperties, KernelSpec};
+pub use kernel::{DeltaKernel, KernelProperties, KernelSpec, MAX_HALF_WIDTH};
 pub use law::{ConstitutiveLaw, LawSpec};
 pub use plugin::{registry, Family, PluginDescriptor};
 

@@ -364,6 +364,15 @@ impl SimulationCase {
         }
         let kernel = build_kernel(file, sim.kernel.as_deref(), &ctx)?;
         let h = kernel.half_width();
+        if !(1..=capflow_core::MAX_HALF_WIDTH).contains(&h) {
+            return err(
+                "simulation.kernel",
+                format!(
+                    "the kernel's support half-width is {h} grid spacings; the fluid solvers take 1 to {} (up to 8-point kernels)",
+                    capflow_core::MAX_HALF_WIDTH
+                ),
+            );
+        }
         // semi-axes of the equal-volume ellipsoid, Mesh::shaped
         let cr = (c.r2 * c.r3).cbrt();
         let max_semi_axis = r0 * 1f64.max(c.r2).max(c.r3) / cr;

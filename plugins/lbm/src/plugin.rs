@@ -17,7 +17,7 @@ use crate::inplace::InPlaceBlock;
 use capflow_core::glam::DVec3;
 use capflow_core::{
     BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics, FluidLayout,
-    FluidSolver, FluidSpec, GridGeometry, GridSetup, PluginDescriptor, Stencils,
+    FluidSolver, FluidSpec, GridGeometry, GridSetup, PluginDescriptor, Stencils, MAX_HALF_WIDTH,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -454,7 +454,12 @@ impl<S: Storage, B: Lattice> UniformSolver<S, B> {
     }
 
     /// For each axis, the lowest stencil node and the kernel weights of a point.
-    fn stencil(&self, kernel: &dyn DeltaKernel, p: DVec3, w: &mut [[f64; 4]; 3]) -> [i64; 3] {
+    fn stencil(
+        &self,
+        kernel: &dyn DeltaKernel,
+        p: DVec3,
+        w: &mut [[f64; 2 * MAX_HALF_WIDTH]; 3],
+    ) -> [i64; 3] {
         let h = kernel.half_width();
         let rel = p - self.origin; // lattice coordinates
         let mut lo = [0i64; 3];
@@ -471,8 +476,11 @@ impl<S: Storage, B: Lattice> UniformSolver<S, B> {
     /// their tensor-product weight.
     fn for_stencil(&self, kernel: &dyn DeltaKernel, p: DVec3, mut visit: impl FnMut(usize, f64)) {
         let h = kernel.half_width();
-        assert!(h <= 2, "kernels up to 4 points");
-        let mut w = [[0.0; 4]; 3];
+        assert!(
+            (1..=MAX_HALF_WIDTH).contains(&h),
+            "kernel half-width {h} outside the contract's 1..={MAX_HALF_WIDTH}"
+        );
+        let mut w = [[0.0; 2 * MAX_HALF_WIDTH]; 3];
         let lo = self.stencil(kernel, p, &mut w);
         let n = self.block.dims();
         let bounds = self.block.boundaries();
@@ -803,6 +811,69 @@ mod tests {
                     assert!(err < bound, "{name} at {p}: error {err} above {bound}");
                 }
             }
+        }
+    }
+
+    /// A kernel wider than the built-in ones (6 points, phi(r) = (1 + cos(pi r / 3)) / 6,
+    /// a partition of unity: six cosines a sixth of a turn apart sum to zero) goes
+    /// through the stencils: spreading conserves the force to round-off, and the
+    /// interpolated linear flow is G (p - m(p)) to round-off (1e-12 of the speed), m the
+    /// kernel's own first moment per axis, as Eq. (25) says it must be.
+    #[test]
+    fn a_six_point_kernel_goes_through_the_stencils() {
+        #[derive(Debug)]
+        struct Cos6;
+        impl DeltaKernel for Cos6 {
+            fn half_width(&self) -> usize {
+                3
+            }
+            fn weight(&self, r: f64) -> f64 {
+                if r.abs() < 3.0 {
+                    (1.0 + (std::f64::consts::PI * r / 3.0).cos()) / 6.0
+                } else {
+                    0.0
+                }
+            }
+            fn properties(&self) -> capflow_core::KernelProperties {
+                capflow_core::KernelProperties {
+                    even_odd: true,
+                    first_moment: false,
+                    sum_of_squares: None,
+                    membrane_number_limit: 0.1,
+                }
+            }
+        }
+        let k = Cos6;
+        let mut s = solver::<f64>();
+        let f = DVec3::new(1e-4, -2e-4, 3e-5);
+        s.spread(&k, &POINTS, &[f; 3]);
+        let total = s
+            .block()
+            .force_field()
+            .unwrap()
+            .iter()
+            .fold(DVec3::ZERO, |t, v| t + DVec3::from_array(*v));
+        assert!((total - 3.0 * f).length() < 1e-18, "{total} vs {}", 3.0 * f);
+        let s = solver::<f64>();
+        let mut out = [DVec3::ZERO; 3];
+        s.interpolate(&k, &POINTS, &mut out);
+        let exact = capflow_flows::GeneralPlanarFlow::new(RATE, XI * RATE);
+        for (p, u) in POINTS.iter().zip(out) {
+            // the first moment along each axis, sum_j (x - j) phi(x - j) (node offsets)
+            let m = DVec3::from_array([0, 1, 2].map(|a| {
+                let rel = p[a] - s.origin[a];
+                (-4..=4)
+                    .map(|j| {
+                        let d = rel - (rel.floor() + j as f64);
+                        d * k.weight(d)
+                    })
+                    .sum::<f64>()
+            }));
+            let want = exact.velocity(*p - m, 0.0);
+            assert!(
+                (u - want).length() < 1e-12 * want.length(),
+                "at {p}: {u} vs {want}"
+            );
         }
     }
 
