@@ -87,20 +87,20 @@ fn two_level(c: &mut Criterion) {
         (
             "uniform_80^3",
             Box::new(capflow::lbm::UniformLbmSpec {
-                collision: "trt".into(),
+                collision: capflow::lbm::plugin::CollisionChoice::Trt,
                 magic: 3.0 / 16.0,
-                precision: "f64".into(),
-                boundary: "zou_he".into(),
+                precision: capflow::lbm::plugin::Precision::F64,
+                boundary: capflow::lbm::plugin::Faces::ZouHe,
                 face_mass_correction: true,
             }),
         ),
         (
             "two_level_33^3_in_41^3",
             Box::new(capflow::lbm::TwoLevelLbmSpec {
-                collision: "trt".into(),
+                collision: capflow::lbm::plugin::CollisionChoice::Trt,
                 magic: 3.0 / 16.0,
-                precision: "f64".into(),
-                boundary: "zou_he".into(),
+                precision: capflow::lbm::plugin::Precision::F64,
+                boundary: capflow::lbm::plugin::Faces::ZouHe,
                 fine_block: 4.0,
                 mass_correction: true,
                 face_mass_correction: true,

@@ -388,10 +388,10 @@ fn fluid_step(n: usize, pool: &rayon::ThreadPool, repeat: usize) -> Result<f64, 
         .build(&ctx)
         .map_err(bad)?;
     let mut fluid = capflow_lbm::UniformLbmSpec {
-        collision: "trt".into(),
+        collision: capflow_lbm::plugin::CollisionChoice::Trt,
         magic: 3.0 / 16.0,
-        precision: "f64".into(),
-        boundary: "zou_he".into(),
+        precision: capflow_lbm::plugin::Precision::F64,
+        boundary: capflow_lbm::plugin::Faces::ZouHe,
         face_mass_correction: true,
     }
     .build(
@@ -471,10 +471,10 @@ pub fn two_level(o: &TwoLevelBench) -> Result<String, CommandError> {
         r0_cells: o.r0,
     };
     let spec = capflow_lbm::TwoLevelLbmSpec {
-        collision: "trt".into(),
+        collision: capflow_lbm::plugin::CollisionChoice::Trt,
         magic: 3.0 / 16.0,
-        precision: "f64".into(),
-        boundary: "zou_he".into(),
+        precision: capflow_lbm::plugin::Precision::F64,
+        boundary: capflow_lbm::plugin::Faces::ZouHe,
         fine_block: o.fine_block,
         mass_correction: true,
         face_mass_correction: true,

@@ -36,5 +36,5 @@ pub mod twolevel;
 pub use block::{AxisBoundary, Collision, Kernel, Storage, UniformBlock};
 pub use facemass::FaceMass;
 pub use inplace::InPlaceBlock;
-pub use plugin::{UniformLbmSpec, UniformSolver};
+pub use plugin::{CollisionChoice, Faces, Precision, UniformLbmSpec, UniformSolver};
 pub use twolevel::{TwoLevelLbmSpec, TwoLevelSolver};

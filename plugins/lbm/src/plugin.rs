@@ -22,44 +22,104 @@ use capflow_core::{
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+/// A scenario's collision operator: `"trt"` (default) or `"bgk"`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CollisionChoice {
+    /// Two-relaxation-time, with the spec's magic parameter.
+    #[default]
+    Trt,
+    /// Single relaxation time.
+    Bgk,
+}
+
+/// A scenario's population storage: `"f64"` (default) or `"f32"` (f_i - w_i in single
+/// precision).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Precision {
+    /// Double precision.
+    #[default]
+    F64,
+    /// Single precision, f_i - w_i stored.
+    F32,
+}
+
+/// A scenario's box faces: `"zou_he"` (default: the imposed flow on all six faces, the
+/// seed's set-up) or `"periodic"`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Faces {
+    /// Zou-He velocity faces carrying the imposed flow.
+    #[default]
+    ZouHe,
+    /// Periodic in every direction.
+    Periodic,
+}
+
+/// `FromStr` by the scenario's spelling (`"trt"`, `"f32"`, `"zou_he"`, ...), for
+/// command-line options; the error lists the choices.
+macro_rules! choice_from_str {
+    ($t:ty, $what:literal, $($name:literal => $v:expr),+) => {
+        impl std::str::FromStr for $t {
+            type Err = String;
+            fn from_str(s: &str) -> Result<Self, String> {
+                match s {
+                    $($name => Ok($v),)+
+                    other => Err(format!(
+                        concat!("`{}`: expected ", $what),
+                        other
+                    )),
+                }
+            }
+        }
+    };
+}
+choice_from_str!(CollisionChoice, "trt or bgk", "trt" => CollisionChoice::Trt, "bgk" => CollisionChoice::Bgk);
+choice_from_str!(Precision, "f64 or f32", "f64" => Precision::F64, "f32" => Precision::F32);
+choice_from_str!(Faces, "zou_he or periodic", "zou_he" => Faces::ZouHe, "periodic" => Faces::Periodic);
+
 /// Scenario spec of the uniform D3Q19 block.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct UniformLbmSpec {
     /// `"trt"` (default) or `"bgk"`.
-    #[serde(default = "default_collision")]
-    pub collision: String,
+    #[serde(default)]
+    pub collision: CollisionChoice,
     /// TRT magic parameter Lambda = (tau - 1/2)(tau_odd - 1/2), > 0; default 3/16.
     #[serde(default = "default_magic")]
     pub magic: f64,
     /// Population storage `"f64"` (default) or `"f32"` (f_i - w_i in single precision).
-    #[serde(default = "default_precision")]
-    pub precision: String,
+    #[serde(default)]
+    pub precision: Precision,
     /// `"zou_he"` (default: the imposed flow on all six faces, the seed's set-up) or
     /// `"periodic"`.
-    #[serde(default = "default_boundary")]
-    pub boundary: String,
+    #[serde(default)]
+    pub boundary: Faces,
     /// Hold the fluid's total mass against the Zou-He faces' defect (default true; see
     /// [`crate::FaceMass`]); `false`: the faces' own mass balance.
     #[serde(default = "default_face_mass_correction")]
     pub face_mass_correction: bool,
 }
 
+impl Default for UniformLbmSpec {
+    fn default() -> Self {
+        Self {
+            collision: CollisionChoice::default(),
+            magic: default_magic(),
+            precision: Precision::default(),
+            boundary: Faces::default(),
+            face_mass_correction: default_face_mass_correction(),
+        }
+    }
+}
+
 pub(crate) fn default_face_mass_correction() -> bool {
     true
 }
 
-pub(crate) fn default_collision() -> String {
-    "trt".into()
-}
 pub(crate) fn default_magic() -> f64 {
     3.0 / 16.0
-}
-pub(crate) fn default_precision() -> String {
-    "f64".into()
-}
-pub(crate) fn default_boundary() -> String {
-    "zou_he".into()
 }
 
 /// The scenario's choices common to the lattice Boltzmann plugins, checked.
@@ -73,25 +133,19 @@ pub(crate) struct Choices {
 
 impl Choices {
     pub(crate) fn parse(
-        collision: &str,
+        collision: CollisionChoice,
         magic: f64,
-        precision: &str,
-        boundary: &str,
+        precision: Precision,
+        boundary: Faces,
         grid: &GridSetup,
     ) -> Result<Self, CoreError> {
         let collision = match collision {
-            "bgk" => Collision::Bgk,
-            "trt" if magic > 0.0 && magic.is_finite() => Collision::Trt { magic },
-            "trt" => {
+            CollisionChoice::Bgk => Collision::Bgk,
+            CollisionChoice::Trt if magic > 0.0 && magic.is_finite() => Collision::Trt { magic },
+            CollisionChoice::Trt => {
                 return Err(CoreError::bad(
                     "magic",
                     format!("must be > 0 (got {magic})"),
-                ))
-            }
-            other => {
-                return Err(CoreError::bad(
-                    "collision",
-                    format!("`{other}`: expected \"bgk\" or \"trt\""),
                 ))
             }
         };
@@ -102,7 +156,7 @@ impl Choices {
             ));
         }
         let boundary = match boundary {
-            "zou_he" => {
+            Faces::ZouHe => {
                 if grid.dims.iter().any(|&n| n < 3) {
                     return Err(CoreError::bad(
                         "boundary",
@@ -111,28 +165,12 @@ impl Choices {
                 }
                 AxisBoundary::Velocity
             }
-            "periodic" => AxisBoundary::Periodic,
-            other => {
-                return Err(CoreError::bad(
-                    "boundary",
-                    format!("`{other}`: expected \"zou_he\" or \"periodic\""),
-                ))
-            }
-        };
-        let single = match precision {
-            "f64" => false,
-            "f32" => true,
-            other => {
-                return Err(CoreError::bad(
-                    "precision",
-                    format!("`{other}`: expected \"f64\" or \"f32\""),
-                ))
-            }
+            Faces::Periodic => AxisBoundary::Periodic,
         };
         Ok(Self {
             collision,
             boundary,
-            single,
+            single: precision == Precision::F32,
         })
     }
 
@@ -203,10 +241,10 @@ impl FluidSpec for UniformLbmSpec {
 impl UniformLbmSpec {
     fn choices(&self, grid: &GridSetup) -> Result<Choices, CoreError> {
         Choices::parse(
-            &self.collision,
+            self.collision,
             self.magic,
-            &self.precision,
-            &self.boundary,
+            self.precision,
+            self.boundary,
             grid,
         )
     }
@@ -974,10 +1012,10 @@ mod tests {
             run::<f32>(boundary);
         }
         let spec = UniformLbmSpec {
-            collision: default_collision(),
+            collision: CollisionChoice::Trt,
             magic: default_magic(),
-            precision: default_precision(),
-            boundary: "periodic".into(),
+            precision: Precision::F64,
+            boundary: Faces::Periodic,
             face_mass_correction: true,
         };
         let grid = GridSetup {
@@ -985,9 +1023,9 @@ mod tests {
             tau: 0.8,
             r0_cells: 4.0,
         };
-        for boundary in ["periodic", "zou_he"] {
+        for boundary in [Faces::Periodic, Faces::ZouHe] {
             let spec = UniformLbmSpec {
-                boundary: boundary.into(),
+                boundary,
                 face_mass_correction: true,
                 ..spec.clone()
             };

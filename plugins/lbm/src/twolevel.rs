@@ -65,9 +65,7 @@
 use crate::block::{smooth_state, AxisBoundary, Collision, Storage, UniformBlock};
 use crate::d3q19::{equilibrium, CS2, E, OPP, Q};
 use crate::facemass::{rest_slots, FaceMass};
-use crate::plugin::{
-    default_boundary, default_collision, default_magic, default_precision, Choices, UniformSolver,
-};
+use crate::plugin::{default_magic, Choices, CollisionChoice, Faces, Precision, UniformSolver};
 use capflow_core::glam::{DMat3, DVec3};
 use capflow_core::{
     BlockLayout, BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics,
@@ -929,17 +927,17 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
 #[serde(deny_unknown_fields)]
 pub struct TwoLevelLbmSpec {
     /// `"trt"` (default) or `"bgk"`, on both blocks.
-    #[serde(default = "default_collision")]
-    pub collision: String,
+    #[serde(default)]
+    pub collision: CollisionChoice,
     /// TRT magic parameter Lambda, > 0; default 3/16 (the same on both blocks).
     #[serde(default = "default_magic")]
     pub magic: f64,
     /// Population storage `"f64"` (default) or `"f32"`.
-    #[serde(default = "default_precision")]
-    pub precision: String,
+    #[serde(default)]
+    pub precision: Precision,
     /// Outer faces of the coarse block: `"zou_he"` (default) or `"periodic"`.
-    #[serde(default = "default_boundary")]
-    pub boundary: String,
+    #[serde(default)]
+    pub boundary: Faces,
     /// Side of the fine block in R0 (default 4, the seed's), centred on the capsule.
     #[serde(default = "default_fine_block")]
     pub fine_block: f64,
@@ -971,10 +969,10 @@ impl TwoLevelLbmSpec {
     /// per axis.
     fn plan(&self, grid: &GridSetup) -> Result<(Choices, [usize; 3], [usize; 3]), CoreError> {
         let c = Choices::parse(
-            &self.collision,
+            self.collision,
             self.magic,
-            &self.precision,
-            &self.boundary,
+            self.precision,
+            self.boundary,
             grid,
         )?;
         if !(self.fine_block.is_finite() && self.fine_block > 0.0) {
@@ -1584,10 +1582,10 @@ mod tests {
     #[test]
     fn spec_layout() {
         let spec = TwoLevelLbmSpec {
-            collision: default_collision(),
+            collision: CollisionChoice::Trt,
             magic: default_magic(),
-            precision: default_precision(),
-            boundary: default_boundary(),
+            precision: Precision::F64,
+            boundary: Faces::ZouHe,
             fine_block: default_fine_block(),
             mass_correction: true,
             face_mass_correction: true,
