@@ -18,6 +18,24 @@ pub use roma3::Roma3Spec;
 /// its compute object from a weight function.
 macro_rules! kernel_plugin {
     ($spec:ident, $compute:ident, $tag:literal, $summary:literal, $docs:literal, $half:expr, $props:expr, $phi:expr) => {
+        crate::kernel_plugin!(
+            $spec,
+            $compute,
+            $tag,
+            $summary,
+            $docs,
+            $half,
+            $props,
+            $phi,
+            |k: &$compute, frac: f64, out: &mut [f64]| {
+                let h = capflow_core::DeltaKernel::half_width(k) as f64;
+                for (i, w) in out.iter_mut().enumerate() {
+                    *w = capflow_core::DeltaKernel::weight(k, h - 1.0 + frac - i as f64);
+                }
+            }
+        );
+    };
+    ($spec:ident, $compute:ident, $tag:literal, $summary:literal, $docs:literal, $half:expr, $props:expr, $phi:expr, $weights:expr) => {
         /// Scenario spec (no parameters).
         #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
         #[serde(deny_unknown_fields)]
@@ -58,6 +76,11 @@ macro_rules! kernel_plugin {
             }
             fn properties(&self) -> capflow_core::KernelProperties {
                 $props
+            }
+            #[inline]
+            fn weights(&self, frac: f64, out: &mut [f64]) {
+                let weights: fn(&$compute, f64, &mut [f64]) = $weights;
+                weights(self, frac, out)
             }
         }
     };

@@ -522,28 +522,35 @@ impl<S: Storage, B: Lattice> UniformSolver<S, B> {
         let lo = self.stencil(kernel, p, &mut w);
         let n = self.block.dims();
         let bounds = self.block.boundaries();
-        let index = |a: usize, k: i64| -> Option<usize> {
+        // each axis's node indices once (None: outside a non-periodic block), then the
+        // tensor product in z, y, x order
+        let mut idx = [[None; 2 * MAX_HALF_WIDTH]; 3];
+        for a in 0..3 {
             let m = n[a] as i64;
-            match bounds[a] {
-                AxisBoundary::Periodic => Some(k.rem_euclid(m) as usize),
-                _ => (0..m).contains(&k).then_some(k as usize),
+            for (k, slot) in idx[a][..2 * h].iter_mut().enumerate() {
+                let c = lo[a] + k as i64;
+                *slot = match bounds[a] {
+                    AxisBoundary::Periodic => Some(c.rem_euclid(m) as usize),
+                    _ => (0..m).contains(&c).then_some(c as usize),
+                };
             }
-        };
+        }
         for k in 0..2 * h {
-            let Some(z) = index(2, lo[2] + k as i64) else {
+            let Some(z) = idx[2][k] else {
                 continue;
             };
             for j in 0..2 * h {
-                let Some(y) = index(1, lo[1] + j as i64) else {
+                let Some(y) = idx[1][j] else {
                     continue;
                 };
+                let row = (z * n[1] + y) * n[0];
                 for i in 0..2 * h {
-                    let Some(x) = index(0, lo[0] + i as i64) else {
+                    let Some(x) = idx[0][i] else {
                         continue;
                     };
                     let weight = w[0][i] * w[1][j] * w[2][k];
                     if weight != 0.0 {
-                        visit((z * n[1] + y) * n[0] + x, weight);
+                        visit(row + x, weight);
                     }
                 }
             }
@@ -590,31 +597,46 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
     }
 
     fn stencils(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut Stencils) {
-        out.clear();
-        // Chunks of points in parallel, joined in point order: the same stencils as a
-        // serial pass, for any thread count.
+        // Each point fills a slot of the full tensor product, in parallel chunks; the
+        // slots are then closed up in point order (entries with zero weight or outside
+        // the block leave gaps): the same stencils as a serial pass, for any thread
+        // count, in the output's own allocations.
         const CHUNK: usize = 256;
-        let parts: Vec<Stencils> = points
-            .par_chunks(CHUNK)
-            .map(|chunk| {
-                let mut part = Stencils::default();
-                part.clear();
-                for p in chunk {
-                    self.for_stencil(kernel, *p, |site, w| {
-                        part.site.push(site as u32);
-                        part.weight.push(w);
+        let per = (2 * kernel.half_width()).pow(3);
+        let n = points.len();
+        out.site.resize(n * per, 0);
+        out.weight.resize(n * per, 0.0);
+        out.start.resize(n + 1, 0);
+        out.start[0] = 0;
+        out.site
+            .par_chunks_mut(CHUNK * per)
+            .zip(out.weight.par_chunks_mut(CHUNK * per))
+            .zip(out.start[1..].par_chunks_mut(CHUNK))
+            .zip(points.par_chunks(CHUNK))
+            .for_each(|(((site, weight), count), chunk)| {
+                for (j, p) in chunk.iter().enumerate() {
+                    let base = j * per;
+                    let mut m = 0;
+                    self.for_stencil(kernel, *p, |s, w| {
+                        site[base + m] = s as u32;
+                        weight[base + m] = w;
+                        m += 1;
                     });
-                    part.end_point();
+                    count[j] = m as u32;
                 }
-                part
-            })
-            .collect();
-        for part in parts {
-            let base = out.site.len() as u32;
-            out.start.extend(part.start[1..].iter().map(|s| s + base));
-            out.site.extend_from_slice(&part.site);
-            out.weight.extend_from_slice(&part.weight);
+            });
+        let mut end = 0;
+        for k in 0..n {
+            let (from, len) = (k * per, out.start[k + 1] as usize);
+            if from != end {
+                out.site.copy_within(from..from + len, end);
+                out.weight.copy_within(from..from + len, end);
+            }
+            end += len;
+            out.start[k + 1] = end as u32;
         }
+        out.site.truncate(end);
+        out.weight.truncate(end);
     }
 
     fn spread_stencils(&mut self, stencils: &Stencils, forces: &[DVec3]) {
