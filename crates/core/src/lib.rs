@@ -41,6 +41,7 @@ pub mod fluid;
 pub mod kernel;
 pub mod law;
 pub mod plugin;
+pub mod stencil;
 
 pub use advection::Advection;
 pub use error::CoreError;
@@ -52,6 +53,7 @@ pub use fluid::{
 pub use kernel::{DeltaKernel, KernelProperties, KernelSpec, MAX_HALF_WIDTH};
 pub use law::{ConstitutiveLaw, LawSpec};
 pub use plugin::{registry, Family, PluginDescriptor};
+pub use stencil::UniformGrid;
 
 /// Math crates re-exported so that every plugin uses the same versions.
 pub use glam;

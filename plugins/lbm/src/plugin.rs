@@ -1,7 +1,8 @@
 //! The uniform block as a registered `FluidSolver` plugin, `type = "lbm_uniform"`, with
 //! the immersed-boundary transfers: spreading of point forces (seed Eq. 22) and
 //! interpolation of the half-force-corrected velocity (Eq. 25, 27) with any
-//! [`DeltaKernel`], as tensor products (Eq. 23).
+//! [`DeltaKernel`], as tensor products (Eq. 23), by the grid-generic transfers of
+//! [`capflow_core::stencil`] on the lattice's own grid.
 //!
 //! The coupling grid is the lattice itself (spacing 1), centred on the origin of the
 //! imposed flow. Spreading runs over the points in order, so the force field does not
@@ -17,7 +18,7 @@ use crate::inplace::InPlaceBlock;
 use capflow_core::glam::DVec3;
 use capflow_core::{
     BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics, FluidLayout,
-    FluidSolver, FluidSpec, GridGeometry, GridSetup, PluginDescriptor, Stencils, MAX_HALF_WIDTH,
+    FluidSolver, FluidSpec, GridGeometry, GridSetup, PluginDescriptor, Stencils, UniformGrid,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -491,69 +492,13 @@ impl<S: Storage, B: Lattice> UniformSolver<S, B> {
         &self.block
     }
 
-    /// For each axis, the lowest stencil node and the kernel weights of a point.
-    fn stencil(
-        &self,
-        kernel: &dyn DeltaKernel,
-        p: DVec3,
-        w: &mut [[f64; 2 * MAX_HALF_WIDTH]; 3],
-    ) -> [i64; 3] {
-        let h = kernel.half_width();
-        let rel = p - self.origin; // lattice coordinates
-        let mut lo = [0i64; 3];
-        for a in 0..3 {
-            let base = rel[a].floor();
-            let frac = rel[a] - base;
-            kernel.weights(frac, &mut w[a][..2 * h]);
-            lo[a] = base as i64 - (h as i64 - 1);
-        }
-        lo
-    }
-
-    /// Visit the stencil nodes of `p` inside the block (wrapping periodic axes) with
-    /// their tensor-product weight.
-    fn for_stencil(&self, kernel: &dyn DeltaKernel, p: DVec3, mut visit: impl FnMut(usize, f64)) {
-        let h = kernel.half_width();
-        assert!(
-            (1..=MAX_HALF_WIDTH).contains(&h),
-            "kernel half-width {h} outside the contract's 1..={MAX_HALF_WIDTH}"
-        );
-        let mut w = [[0.0; 2 * MAX_HALF_WIDTH]; 3];
-        let lo = self.stencil(kernel, p, &mut w);
-        let n = self.block.dims();
-        let bounds = self.block.boundaries();
-        // each axis's node indices once (None: outside a non-periodic block), then the
-        // tensor product in z, y, x order
-        let mut idx = [[None; 2 * MAX_HALF_WIDTH]; 3];
-        for a in 0..3 {
-            let m = n[a] as i64;
-            for (k, slot) in idx[a][..2 * h].iter_mut().enumerate() {
-                let c = lo[a] + k as i64;
-                *slot = match bounds[a] {
-                    AxisBoundary::Periodic => Some(c.rem_euclid(m) as usize),
-                    _ => (0..m).contains(&c).then_some(c as usize),
-                };
-            }
-        }
-        for k in 0..2 * h {
-            let Some(z) = idx[2][k] else {
-                continue;
-            };
-            for j in 0..2 * h {
-                let Some(y) = idx[1][j] else {
-                    continue;
-                };
-                let row = (z * n[1] + y) * n[0];
-                for i in 0..2 * h {
-                    let Some(x) = idx[0][i] else {
-                        continue;
-                    };
-                    let weight = w[0][i] * w[1][j] * w[2][k];
-                    if weight != 0.0 {
-                        visit(row + x, weight);
-                    }
-                }
-            }
+    /// The coupling grid as the immersed-boundary transfers see it.
+    fn grid(&self) -> UniformGrid {
+        UniformGrid {
+            origin: self.origin,
+            spacing: 1.0,
+            dims: self.block.dims(),
+            periodic: self.block.boundaries().map(|b| b == AxisBoundary::Periodic),
         }
     }
 }
@@ -597,46 +542,7 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
     }
 
     fn stencils(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut Stencils) {
-        // Each point fills a slot of the full tensor product, in parallel chunks; the
-        // slots are then closed up in point order (entries with zero weight or outside
-        // the block leave gaps): the same stencils as a serial pass, for any thread
-        // count, in the output's own allocations.
-        const CHUNK: usize = 256;
-        let per = (2 * kernel.half_width()).pow(3);
-        let n = points.len();
-        out.site.resize(n * per, 0);
-        out.weight.resize(n * per, 0.0);
-        out.start.resize(n + 1, 0);
-        out.start[0] = 0;
-        out.site
-            .par_chunks_mut(CHUNK * per)
-            .zip(out.weight.par_chunks_mut(CHUNK * per))
-            .zip(out.start[1..].par_chunks_mut(CHUNK))
-            .zip(points.par_chunks(CHUNK))
-            .for_each(|(((site, weight), count), chunk)| {
-                for (j, p) in chunk.iter().enumerate() {
-                    let base = j * per;
-                    let mut m = 0;
-                    self.for_stencil(kernel, *p, |s, w| {
-                        site[base + m] = s as u32;
-                        weight[base + m] = w;
-                        m += 1;
-                    });
-                    count[j] = m as u32;
-                }
-            });
-        let mut end = 0;
-        for k in 0..n {
-            let (from, len) = (k * per, out.start[k + 1] as usize);
-            if from != end {
-                out.site.copy_within(from..from + len, end);
-                out.weight.copy_within(from..from + len, end);
-            }
-            end += len;
-            out.start[k + 1] = end as u32;
-        }
-        out.site.truncate(end);
-        out.weight.truncate(end);
+        self.grid().stencils(kernel, points, out);
     }
 
     fn spread_stencils(&mut self, stencils: &Stencils, forces: &[DVec3]) {
@@ -668,15 +574,7 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
             Some((z, y)) => self.block.force_field_in_rows_mut(z.clone(), y.clone()),
             None => self.block.force_field_mut(),
         };
-        for (k, f) in forces.iter().enumerate().take(stencils.len()) {
-            let (sites, weights) = stencils.point(k);
-            for (&s, &w) in sites.iter().zip(weights) {
-                let cell = &mut field[s as usize];
-                cell[0] += w * f.x;
-                cell[1] += w * f.y;
-                cell[2] += w * f.z;
-            }
-        }
+        capflow_core::stencil::spread(stencils, forces, field);
     }
 
     fn step(&mut self) -> Result<(), CoreError> {
@@ -692,24 +590,7 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
     }
 
     fn interpolate_stencils(&self, stencils: &Stencils, out: &mut [DVec3]) {
-        let field = self.block.velocity_field();
-        let one = |(k, o): (usize, &mut DVec3)| {
-            let (sites, weights) = stencils.point(k);
-            let mut u = [0.0; 3];
-            for (&s, &w) in sites.iter().zip(weights) {
-                let v = field[s as usize];
-                u[0] += w * v[0];
-                u[1] += w * v[1];
-                u[2] += w * v[2];
-            }
-            *o = DVec3::from_array(u);
-        };
-        // Each point is independent: parallel, and still the same sums in the same order.
-        out[..stencils.len()]
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(256)
-            .for_each(one);
+        capflow_core::stencil::interpolate(stencils, self.block.velocity_field(), out);
     }
 
     fn diagnostics(&self) -> FluidDiagnostics {
