@@ -65,3 +65,73 @@ fn fig5_sweep_is_the_seeds_grid() {
     );
     assert!((file.base.capsule.r2 - 10.0 / 11.0).abs() < 1e-15);
 }
+
+/// A 10-point kernel, wider than any fluid solver's stencils take (the contract's
+/// `MAX_HALF_WIDTH` = 4), registered by this test binary only.
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+struct WideSpec {}
+
+#[typetag::serde(name = "test_wide_10")]
+impl capflow::core::KernelSpec for WideSpec {
+    fn build(
+        &self,
+        _: &capflow::core::BuildContext,
+    ) -> Result<Box<dyn capflow::core::DeltaKernel>, capflow::core::CoreError> {
+        Ok(Box::new(Wide))
+    }
+}
+
+#[derive(Debug)]
+struct Wide;
+
+impl capflow::core::DeltaKernel for Wide {
+    fn half_width(&self) -> usize {
+        5
+    }
+    fn weight(&self, r: f64) -> f64 {
+        if r.abs() < 5.0 {
+            (1.0 + (std::f64::consts::PI * r / 5.0).cos()) / 10.0
+        } else {
+            0.0
+        }
+    }
+    fn properties(&self) -> capflow::core::KernelProperties {
+        capflow::core::KernelProperties {
+            even_odd: true,
+            first_moment: false,
+            sum_of_squares: None,
+            membrane_number_limit: 1.0,
+        }
+    }
+}
+
+/// A kernel wider than the fluid solvers take is refused when the run is set up, with
+/// one line naming the key and the limit (it used to pass `check` and then panic in
+/// `run`).
+#[test]
+fn a_kernel_wider_than_the_solvers_take_is_refused() {
+    let text = r#"name = "wide"
+[capsule]
+r2 = 1.0
+capillary = 0.05
+[flow]
+type = "planar"
+xi = 1.0
+[run]
+t_end = 1.0
+[simulation]
+r0_cells = 4
+box = 8
+kernel = { type = "test_wide_10" }
+"#;
+    let path = Path::new("wide.toml");
+    let file = ScenarioFile::parse(path, text).unwrap();
+    let case = &file.cases().unwrap()[0];
+    let e = SimulationCase::new(path, &case.scenario)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("simulation.kernel") && e.contains("half-width is 5") && !e.contains('\n'),
+        "{e}"
+    );
+}
