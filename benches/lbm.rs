@@ -40,17 +40,17 @@ fn steps(c: &mut Criterion) {
 
 fn kernels(c: &mut Criterion) {
     use capflow::bench::benchmark_state;
-    use capflow::lbm::{InPlaceBlock, Kernel};
+    use capflow::lbm::{InPlaceBlock, Sweep};
     let n = 64usize;
     let mut g = c.benchmark_group("lbm_kernels");
     g.throughput(Throughput::Elements((n * n * n) as u64));
     g.sample_size(10);
     for (name, k) in [
-        ("passes", Kernel::Passes),
-        ("fused", Kernel::Fused),
-        ("simd", Kernel::FusedSimd),
+        ("passes", Sweep::Passes),
+        ("fused", Sweep::Fused),
+        ("simd", Sweep::FusedSimd),
     ] {
-        let mut b = benchmark_block::<f64>(n, Collision::Bgk).with_kernel(k);
+        let mut b = benchmark_block::<f64>(n, Collision::Bgk).with_sweep(k);
         b.step();
         g.bench_function(format!("{n}^3_f64_two_arrays_{name}"), |bench| {
             bench.iter(|| b.step())

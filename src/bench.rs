@@ -6,7 +6,7 @@ use crate::commands::CommandError;
 use capflow_core::glam::DVec3;
 use capflow_core::{BuildContext, LawSpec};
 use capflow_lbm::Storage;
-use capflow_lbm::{AxisBoundary, Collision, InPlaceBlock, Kernel, UniformBlock};
+use capflow_lbm::{AxisBoundary, Collision, InPlaceBlock, Sweep, UniformBlock};
 use capflow_membrane::{Membrane, Mesh, Parallelism};
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -74,9 +74,9 @@ pub fn lbm(o: &LbmBench) -> Result<String, CommandError> {
         }
     };
     let kernel = match o.kernel.as_str() {
-        "simd" => Kernel::FusedSimd,
-        "fused" => Kernel::Fused,
-        "passes" => Kernel::Passes,
+        "simd" => Sweep::FusedSimd,
+        "fused" => Sweep::Fused,
+        "passes" => Sweep::Passes,
         other => {
             return Err(CommandError::Input(format!(
                 "--kernel {other}: expected simd, fused or passes"
@@ -162,21 +162,21 @@ fn zou_he_flow(n: usize) -> (f64, Box<dyn capflow_core::FlowField>) {
 fn run_lbm<S: Storage>(
     o: &LbmBench,
     collision: Collision,
-    kernel: Kernel,
+    kernel: Sweep,
     pool: &rayon::ThreadPool,
 ) -> String {
     let mut lat: Box<dyn FnMut() + Send> = if o.pattern == "aa" && o.faces == "zou-he" {
-        let mut b = zou_he_in_place::<S>(o.n, collision).with_kernel(kernel);
+        let mut b = zou_he_in_place::<S>(o.n, collision).with_sweep(kernel);
         Box::new(move || b.step())
     } else if o.pattern == "aa" {
-        let mut b = InPlaceBlock::<S>::new([o.n; 3], 0.8, collision).with_kernel(kernel);
+        let mut b = InPlaceBlock::<S>::new([o.n; 3], 0.8, collision).with_sweep(kernel);
         b.initialise(benchmark_state(o.n));
         Box::new(move || b.step())
     } else if o.faces == "zou-he" {
-        let mut b = zou_he_block::<S>(o.n, collision).with_kernel(kernel);
+        let mut b = zou_he_block::<S>(o.n, collision).with_sweep(kernel);
         Box::new(move || b.step())
     } else {
-        let mut b = benchmark_block::<S>(o.n, collision).with_kernel(kernel);
+        let mut b = benchmark_block::<S>(o.n, collision).with_sweep(kernel);
         Box::new(move || b.step())
     };
     let sites = (o.n * o.n * o.n) as f64;
@@ -190,7 +190,7 @@ fn run_lbm<S: Storage>(
         S::NAME,
         if o.pattern == "aa" { "one array in place (AA)" } else { "two arrays" },
         o.kernel,
-        if kernel == Kernel::FusedSimd && !capflow_lbm::kernel::has_avx2() {
+        if kernel == Sweep::FusedSimd && !capflow_lbm::kernel::has_avx2() {
             "no AVX2 here: portable"
         } else {
             "as asked"

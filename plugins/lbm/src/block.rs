@@ -16,13 +16,13 @@
 //! slice, so planes are updated in parallel (rayon) without locks; every site's update
 //! depends only on the source array, so the result is independent of the thread count.
 //!
-//! Two paths through a plane ([`Kernel`]): rows without a y or z boundary go through the
+//! Two paths through a plane ([`Sweep`]): rows without a y or z boundary go through the
 //! fused kernel ([`crate::kernel`]: each site's 19 populations loaded once, collided in
 //! registers and stored once, four sites per instruction with AVX2 where the CPU has it;
 //! their end sites on x walls or faces then by the general rules); rows on y or z walls
 //! and faces are pulled into a row buffer by the general rules (shifted copies of the
 //! source rows, bounce-back, Zou-He) and collided from it by the same vector code. The
-//! reference `Kernel::Passes` collides every row in passes over the buffer; all paths
+//! reference `Sweep::Passes` collides every row in passes over the buffer; all paths
 //! give the same bits (tested). Measurements, and the one-array in-place scheme against
 //! these two arrays: docs/lbm.md and [`crate::inplace`].
 
@@ -49,7 +49,7 @@ pub enum Collision {
 
 /// How the step sweeps the block (all three give the same populations, bit for bit).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Kernel {
+pub enum Sweep {
     /// Every row by passes over the row, one per quantity (pull, moments, velocity,
     /// nine pairs), each stored in a row buffer: the reference, and the path of rows
     /// with body force or on y and z boundaries under the other kernels.
@@ -307,7 +307,7 @@ pub struct UniformBlock<S: Storage = f64> {
     /// The velocity field (Eq. 27) of the current state, x fastest, kept up to date by
     /// the collision (which computes it anyway).
     velocity: Vec<[f64; 3]>,
-    kernel: Kernel,
+    sweep: Sweep,
     steps: u64,
 }
 
@@ -332,7 +332,7 @@ impl<S: Storage> UniformBlock<S> {
             force_rows: None,
             imposed: None,
             velocity: vec![[0.0; 3]; sites],
-            kernel: Kernel::default(),
+            sweep: Sweep::default(),
             steps: 0,
         };
         s.initialise(|_| (1.0, [0.0; 3], [[0.0; 3]; 3]));
@@ -360,15 +360,15 @@ impl<S: Storage> UniformBlock<S> {
         self
     }
 
-    /// The same block swept by `kernel` (the default is the fastest here).
-    pub fn with_kernel(mut self, kernel: Kernel) -> Self {
-        self.kernel = kernel;
+    /// The same block swept by `sweep` (the default is the fastest here).
+    pub fn with_sweep(mut self, sweep: Sweep) -> Self {
+        self.sweep = sweep;
         self
     }
 
-    /// The kernel that sweeps the block.
-    pub fn kernel(&self) -> Kernel {
-        self.kernel
+    /// How the step sweeps the block.
+    pub fn sweep(&self) -> Sweep {
+        self.sweep
     }
 
     /// The imposed flow, in lattice units, that drives the `Velocity` faces; `origin` is
@@ -639,7 +639,7 @@ impl<S: Storage> UniformBlock<S> {
         let imposed = self.imposed.as_deref();
         let time = (self.steps + 1) as f64;
         let tau = self.tau;
-        let kernel_choice = self.kernel;
+        let sweep = self.sweep;
         assert!(
             imposed.is_some() || !bounds.contains(&AxisBoundary::Velocity),
             "velocity faces need an imposed flow (with_imposed_flow)"
@@ -664,8 +664,8 @@ impl<S: Storage> UniformBlock<S> {
                 };
                 // without AVX2 the default takes the row passes, which vectorise
                 // portably (the portable fused kernel is 3 x slower than they are)
-                let simd = kernel_choice == Kernel::FusedSimd && kernel::has_avx2();
-                let fused = kernel_choice == Kernel::Fused || simd;
+                let simd = sweep == Sweep::FusedSimd && kernel::has_avx2();
+                let fused = sweep == Sweep::Fused || simd;
                 ROW.with(|row| {
                     let mut row = row.borrow_mut();
                     row.resize((Q + 9) * nx, 0.0);
@@ -1905,7 +1905,7 @@ mod tests {
             bounds: [AxisBoundary; 3],
             collision: Collision,
             forced: bool,
-            kernel: Kernel,
+            sweep: Sweep,
         ) -> (Vec<S>, Vec<[f64; 3]>) {
             let flow = capflow_flows::PlanarFlowSpec { xi: 2.0 }
                 .build(&BuildContext {
@@ -1917,7 +1917,7 @@ mod tests {
             let mut lat = UniformBlock::<S>::new(n, 0.7, collision)
                 .with_boundaries(bounds)
                 .with_imposed_flow(flow, c)
-                .with_kernel(kernel);
+                .with_sweep(sweep);
             // a state with structure at every site (not a smooth field)
             lat.initialise(|[x, y, z]| {
                 let h = |k: usize| ((x * 7 + y * 13 + z * 29 + k * 3) % 17) as f64 / 17.0 - 0.5;
@@ -1979,9 +1979,9 @@ mod tests {
         for (n, bounds) in cases {
             for collision in [Collision::Bgk, Collision::Trt { magic: 3.0 / 16.0 }] {
                 for forced in [false, true] {
-                    let reference = run::<f64>(n, bounds, collision, forced, Kernel::Passes);
-                    let reference32 = run::<f32>(n, bounds, collision, forced, Kernel::Passes);
-                    for kernel in [Kernel::Fused, Kernel::FusedSimd] {
+                    let reference = run::<f64>(n, bounds, collision, forced, Sweep::Passes);
+                    let reference32 = run::<f32>(n, bounds, collision, forced, Sweep::Passes);
+                    for kernel in [Sweep::Fused, Sweep::FusedSimd] {
                         let what =
                             format!("{n:?} {bounds:?} {collision:?} forced {forced} {kernel:?}");
                         let got = run::<f64>(n, bounds, collision, forced, kernel);
@@ -1994,7 +1994,7 @@ mod tests {
                             "f64 velocities differ: {what}"
                         );
                         let got = run::<f32>(n, bounds, collision, forced, kernel);
-                        if kernel == Kernel::FusedSimd && kernel::has_avx2() {
+                        if kernel == Sweep::FusedSimd && kernel::has_avx2() {
                             // f32 arithmetic on the deviations (eight lanes): not the
                             // reference's bits, within a few f32 ulps of the largest
                             // deviation (about 0.03 here: 2e-9 per ulp); measured 1.3e-9, bound 1e-8

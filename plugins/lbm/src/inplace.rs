@@ -36,7 +36,7 @@
 
 use crate::block::{
     face_site, imposed_state, read_state, row_force, smooth_state, wrap, write_state, zou_he_row,
-    AxisBoundary, Collision, Imposed, Kernel, Storage,
+    AxisBoundary, Collision, Imposed, Storage, Sweep,
 };
 use crate::d3q19::{E, OPP, Q, W};
 use crate::kernel;
@@ -56,7 +56,7 @@ pub struct InPlaceBlock<S: Storage = f64> {
     /// Rows (z range, y range) outside which the force is known to be zero.
     force_rows: Option<(std::ops::Range<usize>, std::ops::Range<usize>)>,
     velocity: Vec<[f64; 3]>,
-    kernel: Kernel,
+    sweep: Sweep,
     steps: u64,
     bounds: [AxisBoundary; 3],
     imposed: Option<Arc<Imposed>>,
@@ -101,7 +101,7 @@ impl<S: Storage> InPlaceBlock<S> {
             force: None,
             force_rows: None,
             velocity: vec![[0.0; 3]; sites],
-            kernel: Kernel::default(),
+            sweep: Sweep::default(),
             steps: 0,
             bounds: [AxisBoundary::Periodic; 3],
             imposed: None,
@@ -168,8 +168,8 @@ impl<S: Storage> InPlaceBlock<S> {
 
     /// The same block with this collision kernel: `Fused` (portable) or `FusedSimd`
     /// (AVX2 where the CPU has it; the default). `Passes` is taken as `Fused`.
-    pub fn with_kernel(mut self, kernel: Kernel) -> Self {
-        self.kernel = kernel;
+    pub fn with_sweep(mut self, sweep: Sweep) -> Self {
+        self.sweep = sweep;
         self
     }
 
@@ -419,7 +419,7 @@ impl<S: Storage> InPlaceBlock<S> {
         let [nx, ny, nz] = n;
         let omega = 1.0 / self.tau;
         let omega_odd = 1.0 / self.tau_odd();
-        let simd = self.kernel == Kernel::FusedSimd && kernel::has_avx2() && nx >= 4;
+        let simd = self.sweep == Sweep::FusedSimd && kernel::has_avx2() && nx >= 4;
         let odd = self.steps % 2 == 1;
         let bounds = self.bounds;
         let imposed = self.imposed.clone();
@@ -692,7 +692,7 @@ mod tests {
             bounds: [AxisBoundary; 3],
             collision: Collision,
             forced: bool,
-            kernel: Kernel,
+            sweep: Sweep,
         ) {
             let state = |[x, y, z]: [usize; 3]| {
                 let h = |k: usize| ((x * 7 + y * 13 + z * 29 + k * 3) % 17) as f64 / 17.0 - 0.5;
@@ -716,11 +716,11 @@ mod tests {
             };
             let c = n.map(|k| (k - 1) as f64 / 2.0);
             let mut ab = UniformBlock::<S>::new(n, 0.7, collision)
-                .with_kernel(kernel)
+                .with_sweep(sweep)
                 .with_boundaries(bounds)
                 .with_imposed_flow(flow(), c);
             let mut aa = InPlaceBlock::<S>::new(n, 0.7, collision)
-                .with_kernel(kernel)
+                .with_sweep(sweep)
                 .with_boundaries(bounds)
                 .with_imposed_flow(flow(), c);
             ab.initialise(state);
@@ -752,7 +752,7 @@ mod tests {
             // whose rebuilt populations the in-place block stores (rounded to f32)
             // where the collision reads them, while the two-array block collides them
             // in f64 as they are
-            let f32_simd = kernel == Kernel::FusedSimd && kernel::has_avx2();
+            let f32_simd = sweep == Sweep::FusedSimd && kernel::has_avx2();
             let faces = bounds.contains(&AxisBoundary::Velocity);
             let exact = !(S::NAME == "f32" && (f32_simd || faces));
             let same = |a: f64, b: f64| {
@@ -766,7 +766,7 @@ mod tests {
                 ab.step();
                 aa.step();
                 let what = format!(
-                    "{} {n:?} {bounds:?} {collision:?} forced {forced} {kernel:?} step {step}",
+                    "{} {n:?} {bounds:?} {collision:?} forced {forced} {sweep:?} step {step}",
                     S::NAME
                 );
                 for z in 0..nz {
@@ -822,7 +822,7 @@ mod tests {
                 }
                 for collision in [Collision::Bgk, Collision::Trt { magic: 3.0 / 16.0 }] {
                     for forced in [false, true] {
-                        for kernel in [Kernel::Fused, Kernel::FusedSimd] {
+                        for kernel in [Sweep::Fused, Sweep::FusedSimd] {
                             check::<f64>(n, bounds, collision, forced, kernel);
                             check::<f32>(n, bounds, collision, forced, kernel);
                         }

@@ -33,7 +33,7 @@ pub mod kernel;
 pub mod plugin;
 pub mod twolevel;
 
-pub use block::{AxisBoundary, Collision, Kernel, Storage, UniformBlock};
+pub use block::{AxisBoundary, Collision, Storage, Sweep, UniformBlock};
 pub use facemass::FaceMass;
 pub use inplace::InPlaceBlock;
 pub use plugin::{CollisionChoice, Faces, Precision, UniformLbmSpec, UniformSolver};
