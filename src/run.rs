@@ -35,7 +35,7 @@ use capflow_engine::{regime, Capsule, Observer, Sample, Simulation};
 use capflow_membrane::Mesh;
 use capflow_scenario::{MeshKind, ScenarioFile, SimulationCase, TheoryCase};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::io::Read as _;
 use std::path::{Path, PathBuf};
@@ -71,25 +71,34 @@ pub struct RunReport {
 }
 
 /// Lattice numbers of a run, in summary.json.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct LatticeSummary {
     /// Sites per axis.
     pub dims: [usize; 3],
     /// R0 in lattice spacings.
+    #[serde(deserialize_with = "null_as_nan")]
     pub r0: f64,
     /// Relaxation time.
+    #[serde(deserialize_with = "null_as_nan")]
     pub tau: f64,
     /// Viscosity (lattice units).
+    #[serde(deserialize_with = "null_as_nan")]
     pub nu: f64,
     /// Strain rate s per step.
+    #[serde(deserialize_with = "null_as_nan")]
     pub strain_rate: f64,
     /// Modulus E (lattice units).
+    #[serde(deserialize_with = "null_as_nan")]
     pub modulus: f64,
     /// Capillary number mu 2s R0 / E.
+    #[serde(deserialize_with = "null_as_nan")]
     pub capillary: f64,
     /// E dt / (mu dx).
+    #[serde(deserialize_with = "null_as_nan")]
     pub membrane_number: f64,
     /// Mach number of the imposed flow at the box corners.
+    #[serde(deserialize_with = "null_as_nan")]
     pub corner_mach: f64,
     /// Membrane elements.
     pub elements: usize,
@@ -97,8 +106,10 @@ pub struct LatticeSummary {
     pub nodes: usize,
 }
 
-/// summary.json of a run.
-#[derive(Clone, Debug, Serialize)]
+/// summary.json of a run; it reads back with [`RunSummary::read`] (fields a
+/// summary written by an older build lacks take their defaults).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct RunSummary {
     /// Scenario name.
     pub scenario: String,
@@ -107,37 +118,48 @@ pub struct RunSummary {
     /// Flips (half turns of the major axis) seen.
     pub flips: usize,
     /// <theta'>/(<theta'> + <phi'>) over the second half of the run (Eq. 36).
+    #[serde(deserialize_with = "null_as_nan")]
     pub tumbling_rate: f64,
     /// Steps of the whole run.
     pub steps: u64,
     /// Steps done so far.
     pub steps_done: u64,
     /// Time reached, in 1/(2s).
+    #[serde(deserialize_with = "null_as_nan")]
     pub t: f64,
     /// Wall-clock seconds over all sessions of the run.
+    #[serde(deserialize_with = "null_as_nan")]
     pub wall_s: f64,
     /// Lattice updates per second (millions), whole coupled steps.
+    #[serde(deserialize_with = "null_as_nan")]
     pub mlups: f64,
     /// How many times the run was resumed.
     pub resumed: u64,
     /// The last row.
+    #[serde(deserialize_with = "null_as_nan")]
     pub final_d_xy: f64,
     /// The last row's theta.
+    #[serde(deserialize_with = "null_as_nan")]
     pub final_theta: f64,
     /// Mean D_xy over the last quarter of the time reached.
+    #[serde(deserialize_with = "null_as_nan")]
     pub late_mean_d_xy: f64,
     /// Smallest and largest D_xy over the last quarter.
     pub late_range_d_xy: [f64; 2],
     /// Mean theta over the last quarter.
+    #[serde(deserialize_with = "null_as_nan")]
     pub late_mean_theta: f64,
     /// Largest |volume / initial volume - 1| over the run.
+    #[serde(deserialize_with = "null_as_nan")]
     pub max_volume_drift: f64,
     /// Least-squares slope of volume / initial volume against T over the run: the
     /// drift per unit of the seed's time.
+    #[serde(deserialize_with = "null_as_nan")]
     pub volume_drift_rate: f64,
     /// Mean over the rows of the interpolated velocity's flux through the membrane,
     /// (dV/dT)/V0 (the `volume_flux` column): the part of the drift that exact time
     /// integration would keep.
+    #[serde(deserialize_with = "null_as_nan")]
     pub mean_volume_flux: f64,
     /// The node advection scheme (`heun` or `euler`).
     pub advection: String,
@@ -145,9 +167,28 @@ pub struct RunSummary {
     /// empty when nothing was.
     pub warnings: Vec<String>,
     /// Largest Mach number seen in the fluid.
+    #[serde(deserialize_with = "null_as_nan")]
     pub max_mach: f64,
     /// The lattice numbers.
     pub lattice: LatticeSummary,
+}
+
+/// An f64 of summary.json, where serde_json writes a NaN as null.
+fn null_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+impl RunSummary {
+    /// The summary.json in `dir`, if there is a readable one.
+    pub fn read(dir: &Path) -> Option<Self> {
+        let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+
+    /// Whether the run reached its end time.
+    pub fn finished(&self) -> bool {
+        self.steps_done == self.steps
+    }
 }
 
 /// A run in memory: the scenario, its derived numbers, the coupled state and the
@@ -936,11 +977,9 @@ pub fn checked_cases(
     Ok(cases)
 }
 
-/// The summary.json of a finished case in `dir`, if there is one.
-fn finished_case(dir: &Path) -> Option<serde_json::Value> {
-    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
-    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
-    (v["steps_done"] == v["steps"]).then_some(v)
+/// The summary of a finished case in `dir`, if there is one.
+fn finished_case(dir: &Path) -> Option<RunSummary> {
+    RunSummary::read(dir).filter(RunSummary::finished)
 }
 
 fn sweep_cases(
@@ -961,9 +1000,7 @@ fn sweep_cases(
     let header: Vec<&str> = header.iter().map(String::as_str).collect();
     let mut csv = Csv::new(&header);
     let (mut failed, mut done) = (0, 0);
-    let as_json = |r: RunReport| {
-        serde_json::to_value(&r.summary).map_err(|e| CommandError::Failed(e.to_string()))
-    };
+    let summary = |r: RunReport| Ok(r.summary);
     for (k, c) in cases.iter().enumerate() {
         let name = format!("case_{k:0width$}");
         let dir = out.join(&name);
@@ -973,33 +1010,33 @@ fn sweep_cases(
         let result = match (resume_cases, finished_case(&dir)) {
             (true, Some(v)) => Ok(v),
             (true, None) if dir.join("checkpoint.bin").exists() => {
-                resume(&dir, opts).and_then(as_json)
+                resume(&dir, opts).and_then(summary)
             }
-            _ => run_text(&dir.join("scenario.toml"), &c.text, &dir, opts).and_then(as_json),
+            _ => run_text(&dir.join("scenario.toml"), &c.text, &dir, opts).and_then(summary),
         };
         let mut row: Vec<String> = vec![name.clone()];
         row.extend(c.values.iter().map(|(_, v)| num(*v)));
         match result {
             Ok(v) => {
-                let status = if v["steps_done"] == v["steps"] {
+                let status = if v.finished() {
                     done += 1;
                     "done"
                 } else {
                     "stopped"
                 };
                 row.push(status.into());
-                row.push(v["regime"].as_str().unwrap_or("").into());
-                for key in [
-                    "flips",
-                    "tumbling_rate",
-                    "late_mean_d_xy",
-                    "final_d_xy",
-                    "final_theta",
-                    "max_volume_drift",
-                    "steps_done",
-                    "wall_s",
+                row.push(v.regime.clone());
+                for x in [
+                    v.flips as f64,
+                    v.tumbling_rate,
+                    v.late_mean_d_xy,
+                    v.final_d_xy,
+                    v.final_theta,
+                    v.max_volume_drift,
+                    v.steps_done as f64,
+                    v.wall_s,
                 ] {
-                    row.push(v[key].as_f64().map_or("NaN".into(), num));
+                    row.push(num(x));
                 }
             }
             Err(e) if e.exit_code() == 1 => {
@@ -1172,4 +1209,54 @@ pub fn compare(
         cmp.theory_regime, cmp.theory_tumbling_rate, cmp.rms_d_xy, cmp.rms_theta
     );
     Ok((report, cmp))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A summary reads back as it was written, a NaN (null in JSON) included, and one
+    /// from an older build (fields missing) takes the defaults instead of failing.
+    #[test]
+    fn summary_reads_back() {
+        let dir = std::env::temp_dir().join(format!("capflow-summary-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let s = RunSummary {
+            scenario: "x".into(),
+            regime: "TU".into(),
+            flips: 3,
+            tumbling_rate: f64::NAN,
+            steps: 10,
+            steps_done: 10,
+            late_range_d_xy: [0.1, 0.2],
+            warnings: vec!["w".into()],
+            lattice: LatticeSummary {
+                dims: [4, 5, 6],
+                r0: 4.0,
+                ..LatticeSummary::default()
+            },
+            ..RunSummary::default()
+        };
+        std::fs::write(dir.join("summary.json"), serde_json::to_string(&s).unwrap()).unwrap();
+        let back = RunSummary::read(&dir).unwrap();
+        assert!(back.tumbling_rate.is_nan() && back.finished());
+        assert_eq!(
+            RunSummary {
+                tumbling_rate: 0.0,
+                ..back
+            },
+            RunSummary {
+                tumbling_rate: 0.0,
+                ..s
+            }
+        );
+        std::fs::write(
+            dir.join("summary.json"),
+            r#"{"scenario": "old", "steps": 5}"#,
+        )
+        .unwrap();
+        let old = RunSummary::read(&dir).unwrap();
+        assert!(old.scenario == "old" && !old.finished());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
