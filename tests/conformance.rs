@@ -347,8 +347,11 @@ fn kernel_conformance() {
 
 /// Fluid solvers: an imposed linear flow (Eq. 3, Xi = 1 and 4) stays that flow (interior
 /// deviation below 1e-3 of the peak speed after 100 steps: the O(u^2) lattice error at
-/// speeds up to 0.02), the reported Mach number is the imposed flow's, and a checkpoint
-/// restores the state bit for bit. The box is 24^3 with R0 = 2 cells (a two-level
+/// speeds up to 0.02), the reported Mach number is the imposed flow's, a checkpoint
+/// restores the state bit for bit, and the mass holds: after settling at an offset
+/// (measured -3.5e-5 uniform, -3.0e-4 two-level at Xi = 4) it changes over the second
+/// 600 of 1200 steps by less than a tenth of the offset (measured 0.1 % and 3 %), where
+/// a drifting mass would change by the whole offset again. The box is 24^3 with R0 = 2 cells (a two-level
 /// solver's default fine block of 4 R0 is then 9^3 nodes); the points checked are the
 /// coupling grid's, two nodes clear of its faces.
 #[test]
@@ -419,6 +422,23 @@ fn fluid_conformance() {
             let mut again = Vec::new();
             restored.checkpoint(&mut again).unwrap();
             assert!(saved == again, "{}: checkpoint round trip", d.tag);
+            // mass: after a settling offset, no trend. An unheld mass would drift
+            // linearly, changing over the second 600 steps as much as over the first.
+            let m0 = restored.diagnostics().mass;
+            let mut at = Vec::new();
+            for step in 1..=1200 {
+                restored.clear_forces();
+                restored.step().unwrap();
+                if step % 600 == 0 {
+                    at.push((restored.diagnostics().mass - m0) / m0);
+                }
+            }
+            let trend = (at[1] - at[0]).abs();
+            assert!(
+                at[1].abs() < 1e-3 && trend < 0.1 * at[0].abs().max(1e-7),
+                "{} Xi = {xi}: mass change {at:?}",
+                d.tag
+            );
         }
     }
 }
