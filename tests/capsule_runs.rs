@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// An initially spherical neo-Hookean capsule in simple shear at Ca = 0.05.
-const SMALL: &str = r#"name = "small"
+pub(crate) const SMALL: &str = r#"name = "small"
 [capsule]
 r2 = 1.0
 capillary = 0.05

@@ -110,22 +110,12 @@ impl capflow::core::DeltaKernel for Wide {
 /// `run`).
 #[test]
 fn a_kernel_wider_than_the_solvers_take_is_refused() {
-    let text = r#"name = "wide"
-[capsule]
-r2 = 1.0
-capillary = 0.05
-[flow]
-type = "planar"
-xi = 1.0
-[run]
-t_end = 1.0
-[simulation]
-r0_cells = 4
-box = 8
-kernel = { type = "test_wide_10" }
-"#;
+    let text = crate::capsule_runs::SMALL.replace(
+        "[simulation]\n",
+        "[simulation]\nkernel = { type = \"test_wide_10\" }\n",
+    );
     let path = Path::new("wide.toml");
-    let file = ScenarioFile::parse(path, text).unwrap();
+    let file = ScenarioFile::parse(path, &text).unwrap();
     let case = &file.cases().unwrap()[0];
     let e = SimulationCase::new(path, &case.scenario)
         .unwrap_err()
