@@ -126,7 +126,10 @@ fn flow_conformance() {
 
 /// Laws: zero energy and tension at rest; tensions are the derivatives of the energy
 /// (central differences, relative 1e-6: the O(h^2) truncation at h = 1e-5 is ~1e-10);
-/// symmetric in the two stretches.
+/// symmetric in the two stretches; where the law has the invariant form, its
+/// derivatives give the tensions by the chain rule (relative 1e-12, round-off) and the
+/// batch method gives the scalar method's values (1e-14), so that neither can be wrong
+/// alone.
 #[test]
 fn law_conformance() {
     let ctx = BuildContext {
@@ -173,6 +176,34 @@ fn law_conformance() {
                 "{}: symmetric tensions",
                 d.tag
             );
+            // the invariant form, where the law has one: the chain rule to the
+            // tensions, dW/dl1 = 2 l1 (dW/dI1 + l2^2 dW/dI2), and the batch method
+            // giving the scalar one's values
+            let (i1, i2) = (l1 * l1 + l2 * l2 - 2.0, l1 * l1 * l2 * l2 - 1.0);
+            let (mut w1, mut w2) = ([0.0; 2], [0.0; 2]);
+            let batch = law.invariant_derivatives_batch(&[i1, 0.0], &[i2, 0.0], &mut w1, &mut w2);
+            match law.invariant_derivatives(i1, i2) {
+                Some((a, b)) => {
+                    let c1 = 2.0 * l1 * (a + l2 * l2 * b);
+                    let c2 = 2.0 * l2 * (a + l1 * l1 * b);
+                    assert!(
+                        (c1 - t1).abs() <= 1e-12 * t1.abs().max(1e-3)
+                            && (c2 - t2).abs() <= 1e-12 * t2.abs().max(1e-3),
+                        "{}: invariant derivatives at ({l1}, {l2}) give ({c1}, {c2}), tensions ({t1}, {t2})",
+                        d.tag
+                    );
+                    assert!(batch, "{}: the batch method has no invariant form", d.tag);
+                    assert!(
+                        (w1[0] - a).abs() <= 1e-14 * a.abs().max(1e-3)
+                            && (w2[0] - b).abs() <= 1e-14 * b.abs().max(1e-3),
+                        "{}: batch ({}, {}) against scalar ({a}, {b})",
+                        d.tag,
+                        w1[0],
+                        w2[0]
+                    );
+                }
+                None => assert!(!batch, "{}: a batch form without a scalar one", d.tag),
+            }
         }
     }
 }
