@@ -207,7 +207,8 @@ pub trait FluidSolver: Send {
         self.stencils(kernel, points, &mut st);
         self.spread_stencils(&st, forces);
     }
-    /// [`FluidSolver::interpolate_stencils`] with stencils computed on the fly.
+    /// [`FluidSolver::interpolate_stencils`] with stencils computed on the fly (a solver
+    /// may fuse the two and keep no stencil: the same values bit for bit).
     fn interpolate(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut [DVec3]) {
         let mut st = Stencils::default();
         self.stencils(kernel, points, &mut st);

@@ -28,8 +28,8 @@ pub struct UniformGrid {
 
 impl UniformGrid {
     /// Visit the stencil nodes of `p` inside the grid (wrapping periodic axes) with
-    /// their tensor-product weight, z-major (z, then y, then x ascending); zero weights
-    /// are left out.
+    /// their tensor-product weight, z-major (z, then y, then x ascending); nodes whose
+    /// weight along an axis is zero are left out.
     ///
     /// # Panics
     /// If the kernel's half-width is outside the contract's 1..=[`MAX_HALF_WIDTH`].
@@ -47,40 +47,36 @@ impl UniformGrid {
         let mut w = [[0.0; 2 * MAX_HALF_WIDTH]; 3];
         let rel = (p - self.origin) / self.spacing;
         let n = self.dims;
-        // each axis's weights and node indices once (None: outside a non-periodic
-        // grid), then the tensor product
-        let mut idx = [[None; 2 * MAX_HALF_WIDTH]; 3];
+        // each axis's nodes inside the grid with a nonzero weight, once (a product of
+        // nonzero weights of this size is nonzero), then the tensor product
+        let mut node = [[0usize; 2 * MAX_HALF_WIDTH]; 3];
+        let mut weight = [[0.0; 2 * MAX_HALF_WIDTH]; 3];
+        let mut len = [0usize; 3];
         for a in 0..3 {
             let base = rel[a].floor();
             kernel.weights(rel[a] - base, &mut w[a][..2 * h]);
             let lo = base as i64 - (h as i64 - 1);
             let m = n[a] as i64;
-            for (k, slot) in idx[a][..2 * h].iter_mut().enumerate() {
+            for (k, &wk) in w[a][..2 * h].iter().enumerate() {
                 let c = lo + k as i64;
-                *slot = if self.periodic[a] {
+                let at = if self.periodic[a] {
                     Some(c.rem_euclid(m) as usize)
                 } else {
                     (0..m).contains(&c).then_some(c as usize)
                 };
+                if let (Some(c), true) = (at, wk != 0.0) {
+                    node[a][len[a]] = c;
+                    weight[a][len[a]] = wk;
+                    len[a] += 1;
+                }
             }
         }
-        for k in 0..2 * h {
-            let Some(z) = idx[2][k] else {
-                continue;
-            };
-            for j in 0..2 * h {
-                let Some(y) = idx[1][j] else {
-                    continue;
-                };
+        let (xs, wxs) = (&node[0][..len[0]], &weight[0][..len[0]]);
+        for (&z, &wz) in node[2][..len[2]].iter().zip(&weight[2][..len[2]]) {
+            for (&y, &wy) in node[1][..len[1]].iter().zip(&weight[1][..len[1]]) {
                 let row = (z * n[1] + y) * n[0];
-                for i in 0..2 * h {
-                    let Some(x) = idx[0][i] else {
-                        continue;
-                    };
-                    let weight = w[0][i] * w[1][j] * w[2][k];
-                    if weight != 0.0 {
-                        visit(row + x, weight);
-                    }
+                for (&x, &wx) in xs.iter().zip(wxs) {
+                    visit(row + x, wx * wy * wz);
                 }
             }
         }
@@ -127,6 +123,35 @@ impl UniformGrid {
         }
         out.site.truncate(end);
         out.weight.truncate(end);
+    }
+}
+
+impl UniformGrid {
+    /// The velocity `field` interpolated at `points` (Eq. 25) with the stencils of
+    /// [`UniformGrid::stencils`] computed on the fly and not kept: the same sums in the
+    /// same order as [`interpolate`] over stored stencils, bit for bit, without writing
+    /// the stencils out. Points in parallel.
+    pub fn interpolate_at(
+        &self,
+        kernel: &dyn DeltaKernel,
+        points: &[DVec3],
+        field: &[[f64; 3]],
+        out: &mut [DVec3],
+    ) {
+        out[..points.len()]
+            .par_iter_mut()
+            .zip(points)
+            .with_min_len(256)
+            .for_each(|(o, p)| {
+                let mut u = [0.0; 3];
+                self.for_stencil(kernel, *p, |s, w| {
+                    let v = field[s];
+                    u[0] += w * v[0];
+                    u[1] += w * v[1];
+                    u[2] += w * v[2];
+                });
+                *o = DVec3::from_array(u);
+            });
     }
 }
 

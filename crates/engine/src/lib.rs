@@ -153,9 +153,8 @@ pub struct Simulation {
     pub advection: Advection,
     /// The nodes' kernel stencils of the current step (reused allocation).
     stencils: Stencils,
-    /// Heun's predicted positions, their stencils and velocities (reused allocations).
+    /// Heun's predicted positions and their velocities (reused allocations).
     predicted: Vec<DVec3>,
-    predicted_stencils: Stencils,
     predicted_velocities: Vec<DVec3>,
 }
 
@@ -176,7 +175,6 @@ impl Simulation {
             advection: Advection::default(),
             stencils: Stencils::default(),
             predicted: Vec::new(),
-            predicted_stencils: Stencils::default(),
             predicted_velocities: Vec::new(),
         }
     }
@@ -236,12 +234,14 @@ impl Simulation {
                     check(k, p)?;
                     self.predicted.push(p);
                 }
-                self.fluid
-                    .stencils(&*self.kernel, &self.predicted, &mut self.predicted_stencils);
+                // the predictor's stencils are used once: interpolated on the fly
                 self.predicted_velocities
                     .resize(self.predicted.len(), DVec3::ZERO);
-                self.fluid
-                    .interpolate_stencils(&self.predicted_stencils, &mut self.predicted_velocities);
+                self.fluid.interpolate(
+                    &*self.kernel,
+                    &self.predicted,
+                    &mut self.predicted_velocities,
+                );
                 let half = 0.5 * dt;
                 for (k, (x, (u, v))) in c
                     .positions

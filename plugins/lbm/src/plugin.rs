@@ -593,6 +593,11 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
         capflow_core::stencil::interpolate(stencils, self.block.velocity_field(), out);
     }
 
+    fn interpolate(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut [DVec3]) {
+        self.grid()
+            .interpolate_at(kernel, points, self.block.velocity_field(), out);
+    }
+
     fn diagnostics(&self) -> FluidDiagnostics {
         let n = self.block.dims();
         let mut momentum = [0.0; 3];

@@ -732,6 +732,10 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
         self.fine.interpolate_stencils(stencils, out);
     }
 
+    fn interpolate(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut [DVec3]) {
+        self.fine.interpolate(kernel, points, out);
+    }
+
     fn step(&mut self) -> Result<(), CoreError> {
         // Body force on a surface node would be lost (the surface is overwritten from
         // the coarse block): the capsule has grown or drifted out of the fine block.
