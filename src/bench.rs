@@ -38,22 +38,85 @@ pub struct LbmBench {
     pub n: usize,
     /// Time steps per repetition.
     pub steps: usize,
-    /// Population storage, `f64` or `f32` (f_i - w_i in single precision).
-    pub precision: String,
-    /// `bgk` or `trt`.
-    pub collision: String,
+    /// Population storage.
+    pub precision: BenchPrecision,
+    /// Collision operator (TRT with the magic 3/16).
+    pub collision: BenchCollision,
     /// Worker threads (None: all cores).
     pub threads: Option<usize>,
     /// Repetitions; the median is reported.
     pub repeat: usize,
-    /// `simd`, `fused` or `passes` ([`capflow_lbm::Kernel`]).
-    pub kernel: String,
-    /// `periodic`, or `zou-he` (Zou-He faces driven by the planar flow, Xi = 1).
-    pub faces: String,
-    /// `ab` (two arrays, [`UniformBlock`]) or `aa` (one array in place,
-    /// [`capflow_lbm::InPlaceBlock`]).
-    pub pattern: String,
+    /// How the step sweeps the block ([`capflow_lbm::Sweep`]).
+    pub kernel: BenchSweep,
+    /// The box faces.
+    pub faces: BenchFaces,
+    /// Two arrays or one in place.
+    pub pattern: Pattern,
 }
+
+/// Names shared by the command line and the report.
+macro_rules! bench_choice {
+    ($(#[$m:meta])* $t:ident { $($(#[$vm:meta])* $v:ident => $name:literal),+ $(,)? }) => {
+        $(#[$m])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+        pub enum $t {
+            $($(#[$vm])* #[value(name = $name)] $v,)+
+        }
+        impl std::fmt::Display for $t {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(match self { $(Self::$v => $name,)+ })
+            }
+        }
+    };
+}
+
+bench_choice!(
+    /// `--precision`.
+    BenchPrecision {
+        /// f64 populations.
+        F64 => "f64",
+        /// f32 populations (f_i - w_i).
+        F32 => "f32",
+    }
+);
+bench_choice!(
+    /// `--collision`.
+    BenchCollision {
+        /// Single relaxation time.
+        Bgk => "bgk",
+        /// Two relaxation times, magic 3/16.
+        Trt => "trt",
+    }
+);
+bench_choice!(
+    /// `--kernel`.
+    BenchSweep {
+        /// Fused, AVX2 where the CPU has it.
+        Simd => "simd",
+        /// Fused, portable.
+        Fused => "fused",
+        /// One pass over a row per quantity (the reference).
+        Passes => "passes",
+    }
+);
+bench_choice!(
+    /// `--faces`.
+    BenchFaces {
+        /// Periodic.
+        Periodic => "periodic",
+        /// Zou-He faces driven by the planar flow (Xi = 1).
+        ZouHe => "zou-he",
+    }
+);
+bench_choice!(
+    /// `--pattern`.
+    Pattern {
+        /// Two arrays, pull ([`UniformBlock`]; every boundary).
+        Ab => "ab",
+        /// One array in place, the AA pattern ([`capflow_lbm::InPlaceBlock`]).
+        Aa => "aa",
+    }
+);
 
 /// An N^3 box at rest plus a small perturbation (periodic), or at the imposed planar
 /// flow (Zou-He faces), whole steps timed. The report's last line is `MLUPS <median>`
@@ -64,48 +127,23 @@ pub fn lbm(o: &LbmBench) -> Result<String, CommandError> {
             "--n must be >= 2, --steps and --repeat >= 1".into(),
         ));
     }
-    let collision = match o.collision.as_str() {
-        "bgk" => Collision::Bgk,
-        "trt" => Collision::Trt { magic: 3.0 / 16.0 },
-        other => {
-            return Err(CommandError::Input(format!(
-                "--collision {other}: expected bgk or trt"
-            )))
-        }
+    let collision = match o.collision {
+        BenchCollision::Bgk => Collision::Bgk,
+        BenchCollision::Trt => Collision::Trt { magic: 3.0 / 16.0 },
     };
-    let kernel = match o.kernel.as_str() {
-        "simd" => Sweep::FusedSimd,
-        "fused" => Sweep::Fused,
-        "passes" => Sweep::Passes,
-        other => {
-            return Err(CommandError::Input(format!(
-                "--kernel {other}: expected simd, fused or passes"
-            )))
-        }
+    let kernel = match o.kernel {
+        BenchSweep::Simd => Sweep::FusedSimd,
+        BenchSweep::Fused => Sweep::Fused,
+        BenchSweep::Passes => Sweep::Passes,
     };
-    if !matches!(o.faces.as_str(), "periodic" | "zou-he") {
-        return Err(CommandError::Input(format!(
-            "--faces {}: expected periodic or zou-he",
-            o.faces
-        )));
-    }
-    if !matches!(o.pattern.as_str(), "ab" | "aa") {
-        return Err(CommandError::Input(format!(
-            "--pattern {}: expected ab or aa",
-            o.pattern
-        )));
-    }
-    if o.faces == "zou-he" && o.n < 3 {
+    if o.faces == BenchFaces::ZouHe && o.n < 3 {
         return Err(CommandError::Input("--faces zou-he needs --n >= 3".into()));
     }
     let pool = pool(o.threads)?;
-    match o.precision.as_str() {
-        "f64" => Ok(run_lbm::<f64>(o, collision, kernel, &pool)),
-        "f32" => Ok(run_lbm::<f32>(o, collision, kernel, &pool)),
-        other => Err(CommandError::Input(format!(
-            "--precision {other}: expected f64 or f32"
-        ))),
-    }
+    Ok(match o.precision {
+        BenchPrecision::F64 => run_lbm::<f64>(o, collision, kernel, &pool),
+        BenchPrecision::F32 => run_lbm::<f32>(o, collision, kernel, &pool),
+    })
 }
 
 /// The benchmark's state: a periodic N^3 box, tau = 0.8, at rest plus a smooth
@@ -165,20 +203,21 @@ fn run_lbm<S: Storage>(
     kernel: Sweep,
     pool: &rayon::ThreadPool,
 ) -> String {
-    let mut lat: Box<dyn FnMut() + Send> = if o.pattern == "aa" && o.faces == "zou-he" {
-        let mut b = zou_he_in_place::<S>(o.n, collision).with_sweep(kernel);
-        Box::new(move || b.step())
-    } else if o.pattern == "aa" {
-        let mut b = InPlaceBlock::<S>::new([o.n; 3], 0.8, collision).with_sweep(kernel);
-        b.initialise(benchmark_state(o.n));
-        Box::new(move || b.step())
-    } else if o.faces == "zou-he" {
-        let mut b = zou_he_block::<S>(o.n, collision).with_sweep(kernel);
-        Box::new(move || b.step())
-    } else {
-        let mut b = benchmark_block::<S>(o.n, collision).with_sweep(kernel);
-        Box::new(move || b.step())
-    };
+    let mut lat: Box<dyn FnMut() + Send> =
+        if o.pattern == Pattern::Aa && o.faces == BenchFaces::ZouHe {
+            let mut b = zou_he_in_place::<S>(o.n, collision).with_sweep(kernel);
+            Box::new(move || b.step())
+        } else if o.pattern == Pattern::Aa {
+            let mut b = InPlaceBlock::<S>::new([o.n; 3], 0.8, collision).with_sweep(kernel);
+            b.initialise(benchmark_state(o.n));
+            Box::new(move || b.step())
+        } else if o.faces == BenchFaces::ZouHe {
+            let mut b = zou_he_block::<S>(o.n, collision).with_sweep(kernel);
+            Box::new(move || b.step())
+        } else {
+            let mut b = benchmark_block::<S>(o.n, collision).with_sweep(kernel);
+            Box::new(move || b.step())
+        };
     let sites = (o.n * o.n * o.n) as f64;
     let mut out = String::new();
     let _ = writeln!(
@@ -188,7 +227,7 @@ fn run_lbm<S: Storage>(
         o.faces,
         o.collision,
         S::NAME,
-        if o.pattern == "aa" { "one array in place (AA)" } else { "two arrays" },
+        if o.pattern == Pattern::Aa { "one array in place (AA)" } else { "two arrays" },
         o.kernel,
         if kernel == Sweep::FusedSimd && !capflow_lbm::kernel::has_avx2() {
             "no AVX2 here: portable"
@@ -214,12 +253,12 @@ fn run_lbm<S: Storage>(
     // two arrays: each update reads 19 populations, writes 19 (plus the read for
     // ownership of the written line); in place: reads and writes 19; both write the
     // site's velocity (3 f64, with its read for ownership)
-    let per = if o.pattern == "aa" { 2 } else { 3 };
+    let per = if o.pattern == Pattern::Aa { 2 } else { 3 };
     let bytes = (per * 19 * std::mem::size_of::<S>() + 2 * 24) as f64;
     let _ = writeln!(
         out,
         "memory traffic: {bytes:.0} B per update ({}, velocity field): {:.1} GB/s",
-        if o.pattern == "aa" {
+        if o.pattern == Pattern::Aa {
             "in place"
         } else {
             "two arrays with write-allocate"

@@ -88,11 +88,11 @@ enum BenchTarget {
         #[arg(long, default_value_t = 20)]
         steps: usize,
         /// Population storage: f64, or f32 (f_i - w_i in single precision).
-        #[arg(long, default_value = "f64")]
-        precision: String,
+        #[arg(long, value_enum, default_value_t = bench::BenchPrecision::F64)]
+        precision: bench::BenchPrecision,
         /// Collision: bgk or trt.
-        #[arg(long, default_value = "bgk")]
-        collision: String,
+        #[arg(long, value_enum, default_value_t = bench::BenchCollision::Bgk)]
+        collision: bench::BenchCollision,
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
@@ -101,16 +101,16 @@ enum BenchTarget {
         repeat: usize,
         /// Kernel: simd (fused, AVX2 where the CPU has it), fused (portable), or passes
         /// (one pass over a row per quantity, the reference).
-        #[arg(long, default_value = "simd")]
-        kernel: String,
+        #[arg(long, value_enum, default_value_t = bench::BenchSweep::Simd)]
+        kernel: bench::BenchSweep,
         /// Faces: periodic, or zou-he (Zou-He faces on all six, driven by the planar
         /// flow of Eq. 3 with Xi = 1, as in a capsule run).
-        #[arg(long, default_value = "periodic")]
-        faces: String,
+        #[arg(long, value_enum, default_value_t = bench::BenchFaces::Periodic)]
+        faces: bench::BenchFaces,
         /// Memory pattern: ab (two arrays, pull; every boundary) or aa (one array in
         /// place, the AA pattern).
-        #[arg(long, default_value = "ab")]
-        pattern: String,
+        #[arg(long, value_enum, default_value_t = bench::Pattern::Ab)]
+        pattern: bench::Pattern,
     },
     /// This machine's memory bandwidth (a STREAM-like probe: copy and in-place update of
     /// large arrays) and the D3Q19 roofline it implies for two arrays and for one in
