@@ -275,7 +275,7 @@ fn build(path: &Path, text: &str) -> Result<RunState, CommandError> {
     })
 }
 
-const RUN_MAGIC: &[u8; 8] = b"CFRUN04\n";
+const RUN_MAGIC: &[u8; 8] = b"CFRUN05\n";
 
 fn put_u64(b: &mut Vec<u8>, v: u64) {
     b.extend_from_slice(&v.to_le_bytes());

@@ -58,28 +58,6 @@ pub enum Faces {
     Periodic,
 }
 
-/// `FromStr` by the scenario's spelling (`"trt"`, `"f32"`, `"zou_he"`, ...), for
-/// command-line options; the error lists the choices.
-macro_rules! choice_from_str {
-    ($t:ty, $what:literal, $($name:literal => $v:expr),+) => {
-        impl std::str::FromStr for $t {
-            type Err = String;
-            fn from_str(s: &str) -> Result<Self, String> {
-                match s {
-                    $($name => Ok($v),)+
-                    other => Err(format!(
-                        concat!("`{}`: expected ", $what),
-                        other
-                    )),
-                }
-            }
-        }
-    };
-}
-choice_from_str!(CollisionChoice, "trt or bgk", "trt" => CollisionChoice::Trt, "bgk" => CollisionChoice::Bgk);
-choice_from_str!(Precision, "f64 or f32", "f64" => Precision::F64, "f32" => Precision::F32);
-choice_from_str!(Faces, "zou_he or periodic", "zou_he" => Faces::ZouHe, "periodic" => Faces::Periodic);
-
 /// Scenario spec of the uniform D3Q19 block.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -101,18 +79,6 @@ pub struct UniformLbmSpec {
     /// [`crate::FaceMass`]); `false`: the faces' own mass balance.
     #[serde(default = "default_face_mass_correction")]
     pub face_mass_correction: bool,
-}
-
-impl Default for UniformLbmSpec {
-    fn default() -> Self {
-        Self {
-            collision: CollisionChoice::default(),
-            magic: default_magic(),
-            precision: Precision::default(),
-            boundary: Faces::default(),
-            face_mass_correction: default_face_mass_correction(),
-        }
-    }
 }
 
 pub(crate) fn default_face_mass_correction() -> bool {
@@ -301,8 +267,6 @@ pub trait Lattice: Send + Sync + std::fmt::Debug {
     fn moments(&self, x: usize, y: usize, z: usize) -> (f64, [f64; 3]);
     /// Total mass.
     fn mass(&self) -> f64;
-    /// The 19 post-collision populations of a site.
-    fn site(&self, x: usize, y: usize, z: usize) -> [f64; Q];
     /// Add `drho` to the rest populations at `slots` (storage indices of population 0,
     /// [`crate::facemass::rest_slots`]): mass, no momentum.
     fn add_rest_density(&mut self, slots: &[usize], drho: f64);
@@ -373,9 +337,6 @@ macro_rules! lattice {
             }
             fn mass(&self) -> f64 {
                 $t::mass(self)
-            }
-            fn site(&self, x: usize, y: usize, z: usize) -> [f64; Q] {
-                $t::site(self, x, y, z)
             }
             fn population_row(&self, i: usize, y: usize, z: usize, out: &mut [f64]) {
                 $t::population_row(self, i, y, z, out)
@@ -630,29 +591,22 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
     }
 
     fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
-        self.block.checkpoint(out)?;
-        match &self.hold {
-            Some((hold, _)) => hold.checkpoint(out),
-            None => Ok(()),
+        if let Some((hold, _)) = &self.hold {
+            hold.checkpoint(out)?;
         }
+        self.block.checkpoint(out)
     }
 
     fn restore(&mut self, input: &mut dyn std::io::Read) -> std::io::Result<()> {
-        // a failed restore leaves the solver as it was: the block's state is kept
-        // until the controller's has been read too
-        let mut kept = Vec::new();
-        if self.hold.is_some() {
-            self.block.checkpoint(&mut kept)?;
-        }
+        // the controller is read first and kept only if the block restores too (a
+        // failed block restore leaves the block as it was)
+        let hold = match &self.hold {
+            Some(_) => Some(FaceMass::restore(input)?),
+            None => None,
+        };
         self.block.restore(input)?;
-        if let Some((hold, _)) = &mut self.hold {
-            match FaceMass::restore(input) {
-                Ok(h) => *hold = h,
-                Err(e) => {
-                    self.block.restore(&mut kept.as_slice())?;
-                    return Err(e);
-                }
-            }
+        if let (Some(h), Some((held, _))) = (hold, &mut self.hold) {
+            *held = h;
         }
         self.touched = None;
         Ok(())
