@@ -339,6 +339,8 @@ pub struct MembraneBench {
     pub n: u32,
     /// Law tag.
     pub law: String,
+    /// A bending plugin's tag, timed beside the law (built from its documented example).
+    pub bending: Option<String>,
     /// Worker threads (None: all cores).
     pub threads: Option<usize>,
     /// Evaluations per repetition.
@@ -400,6 +402,47 @@ pub fn membrane(o: &MembraneBench) -> Result<String, CommandError> {
         "per element: {:.2} ns",
         t / m.element_count() as f64 * 1e9
     );
+    if let Some(tag) = &o.bending {
+        let d = capflow_core::plugin::find(tag)
+            .filter(|d| d.family == capflow_core::Family::Bending)
+            .ok_or_else(|| CommandError::Input(format!("--bending {tag}: not a registered bending plugin (`capflow plugins` lists them)")))?;
+        let doc: toml::Table = format!("spec = {}", d.example)
+            .parse()
+            .map_err(|e| CommandError::Input(format!("--bending {tag}: {e}")))?;
+        let spec: Box<dyn capflow_core::BendingSpec> = doc["spec"]
+            .clone()
+            .try_into()
+            .map_err(|e| CommandError::Input(format!("--bending {tag}: {e}")))?;
+        let mut model = spec
+            .build(&capflow_core::BendingContext {
+                modulus: 1.0,
+                length: 1.0,
+                nodes: &reference.nodes,
+                triangles: &reference.triangles,
+            })
+            .map_err(|e| CommandError::Input(format!("--bending {tag}: {e}")))?;
+        let mut times = Vec::with_capacity(o.repeat);
+        for _ in 0..o.repeat {
+            let t = Instant::now();
+            pool.install(|| {
+                for _ in 0..o.evaluations {
+                    model.add_forces(&x, &mut f);
+                }
+            });
+            times.push(t.elapsed().as_secs_f64() / o.evaluations as f64);
+        }
+        let tb = median(times);
+        let _ = writeln!(
+            out,
+            "bending {} ({}): per element {:.2} ns, {:.4} ms per evaluation ({:.2}x the law's forces)",
+            tag,
+            d.example,
+            tb / m.element_count() as f64 * 1e9,
+            tb * 1e3,
+            tb / t
+        );
+        let _ = writeln!(out, "bending_ms {:.4}", tb * 1e3);
+    }
     if o.fluid_n > 0 {
         let step = fluid_step(o.fluid_n, &pool, o.repeat)?;
         let _ = writeln!(

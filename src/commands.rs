@@ -284,6 +284,22 @@ fn simulation_report(
                 "  membrane  E = {:.6e} (lattice), capillary = {:.6}, membrane number E dt/(mu dx) = {:.4}",
                 c.modulus, c.capillary, c.membrane_number
             );
+            // the law and the bending model are built as `capflow run` builds them
+            let ctx = c.context();
+            capflow_scenario::law(path, sc, &ctx)?;
+            let mesh = crate::run::capsule_mesh(&c, &sc.capsule);
+            if let Some(b) =
+                capflow_scenario::bending(path, sc, &ctx, c.r0, &mesh.nodes, &mesh.triangles)?
+            {
+                let unit = c.modulus * c.r0 * c.r0;
+                let _ = writeln!(
+                    out,
+                    "  bending   {}: k_b = {:.6e} (lattice) = {} E R0^2",
+                    sc.capsule.bending.as_ref().map_or("", |s| s.typetag_name()),
+                    b.modulus(),
+                    b.modulus() / unit
+                );
+            }
             let _ = writeln!(
                 out,
                 "  limits    corner Mach {:.4} (limit {}), coupling-grid half-width {:.1} >= {:.1} needed",
@@ -301,6 +317,16 @@ fn simulation_report(
                 c.timeseries_every,
                 c.vtk_every
             );
+            let _ = writeln!(
+                out,
+                "  kernel    first moment up to {:.4} spacings: membrane drift near the vorticity axis up to {:.3} R0 over the run (warned above {})",
+                c.kernel_first_moment,
+                c.kernel_drift,
+                capflow_scenario::KERNEL_DRIFT_WARN
+            );
+            for w in c.warnings() {
+                let _ = writeln!(out, "warning: {w}");
+            }
             let leak = c.euler_leak_per_t;
             let _ = writeln!(
                 out,

@@ -6,7 +6,7 @@
 //! so that their registrations (typetag tags and plugin descriptors) are present in
 //! any binary or test that uses `capflow`.
 //!
-//! - [`core`]: the four plugin families and the registry;
+//! - [`core`]: the five plugin families and the registry;
 //! - [`theory`]: the fixed-shape model of the seed (Eq. 11, 34, 36-40, appendix A);
 //! - [`scenario`]: scenario files, validation, sweeps;
 //! - [`lbm`]: the D3Q19 lattice Boltzmann solvers (uniform block so far, the `lbm_uniform` plugin);
@@ -35,12 +35,13 @@ pub mod vtk;
 
 /// Names of the built-in plugin crates' types, referenced so that the linker keeps
 /// those crates (and their `inventory` registrations) in every binary using the facade.
-pub fn builtin_plugin_types() -> [&'static str; 5] {
+pub fn builtin_plugin_types() -> [&'static str; 6] {
     [
         std::any::type_name::<lbm::UniformLbmSpec>(),
         std::any::type_name::<flows::PlanarFlowSpec>(),
         std::any::type_name::<kernels::CosineSpec>(),
         std::any::type_name::<laws::NeoHookeanSpec>(),
         std::any::type_name::<laws::SkalakSpec>(),
+        std::any::type_name::<laws::DihedralSpec>(),
     ]
 }

@@ -163,6 +163,10 @@ enum BenchTarget {
         /// Law plugin tag.
         #[arg(long, default_value = "neo_hookean")]
         law: String,
+        /// Also time a bending plugin (its tag, built from its documented example, e.g.
+        /// `dihedral`) and print its cost per element beside the law's.
+        #[arg(long)]
+        bending: Option<String>,
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
@@ -317,6 +321,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
             BenchTarget::Membrane {
                 n,
                 law,
+                bending,
                 threads,
                 evaluations,
                 repeat,
@@ -327,6 +332,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                     bench::membrane(&MembraneBench {
                         n,
                         law,
+                        bending,
                         threads,
                         evaluations,
                         repeat,

@@ -227,6 +227,17 @@ fn input(e: capflow_scenario::ScenarioError) -> CommandError {
     CommandError::Input(e.to_string())
 }
 
+/// The capsule's reference mesh of a case: the scenario's sphere mesh shaped to the
+/// capsule's axes and inclination, in lattice units.
+pub(crate) fn capsule_mesh(case: &SimulationCase, c: &capflow_scenario::CapsuleSpec) -> Mesh {
+    let n = case.mesh.subdivision;
+    let sphere = match case.mesh.kind {
+        MeshKind::Octahedron => Mesh::octahedron_sphere(n),
+        MeshKind::Icosahedron => Mesh::icosahedron_sphere(n),
+    };
+    sphere.shaped(case.r0, c.r2, c.r3, c.theta0)
+}
+
 /// Parse `text` (from `path`) and build the coupled simulation at its initial state.
 fn build(path: &Path, text: &str) -> Result<RunState, CommandError> {
     let file = ScenarioFile::parse(path, text).map_err(input)?;
@@ -252,14 +263,14 @@ fn build(path: &Path, text: &str) -> Result<RunState, CommandError> {
     let fluid = capflow_scenario::fluid(path, sc, &ctx, &grid, flow).map_err(input)?;
     let kernel = capflow_scenario::kernel(path, sc, &ctx).map_err(input)?;
     let law = capflow_scenario::law(path, sc, &ctx).map_err(input)?;
-    let n = case.mesh.subdivision;
-    let sphere = match case.mesh.kind {
-        MeshKind::Octahedron => Mesh::octahedron_sphere(n),
-        MeshKind::Icosahedron => Mesh::icosahedron_sphere(n),
-    };
     let c = &sc.capsule;
-    let mesh = sphere.shaped(case.r0, c.r2, c.r3, c.theta0);
-    let capsule = Capsule::new(mesh, law);
+    let mesh = capsule_mesh(&case, c);
+    let bending = capflow_scenario::bending(path, sc, &ctx, case.r0, &mesh.nodes, &mesh.triangles)
+        .map_err(input)?;
+    let mut capsule = Capsule::new(mesh, law);
+    if let Some(b) = bending {
+        capsule = capsule.with_bending(b);
+    }
     let observer = Observer::new(&capsule, case.r0, c.theta0);
     let mut sim = Simulation::new(fluid, kernel, capsule);
     sim.advection = case.advection;
@@ -555,7 +566,7 @@ impl RunState {
             volume_drift_rate: slope(s.iter().map(|x| (x.t, x.volume_rel))),
             mean_volume_flux: s.iter().map(|x| x.volume_flux).sum::<f64>() / s.len().max(1) as f64,
             advection: c.advection.name().to_string(),
-            warnings: self.warnings(),
+            warnings: c.warnings().into_iter().chain(self.warnings()).collect(),
             max_mach: s.iter().map(|x| x.max_mach).fold(0.0, f64::max),
             lattice: LatticeSummary {
                 dims: c.dims,
@@ -728,6 +739,11 @@ fn drive(st: &mut RunState, out: &Path, opts: &RunOptions) -> Result<RunReport, 
     let wall0 = st.wall_s;
     let start = Instant::now();
     let mut last_ckpt = Instant::now();
+    if !opts.quiet {
+        for w in st.case.warnings() {
+            eprintln!("warning: {w}");
+        }
+    }
     let mut progress = Progress::new(opts, st);
     let total = st.case.steps;
     let (ts_every, vtk_every) = (st.case.timeseries_every, st.case.vtk_every);

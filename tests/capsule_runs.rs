@@ -510,3 +510,46 @@ fn volume_is_kept_in_a_rotation_dominated_flow_and_a_drift_is_guarded() {
     assert_eq!(json["warnings"].as_array().unwrap().len(), 1);
     assert!(out.join("checkpoint.bin").exists() && out.join("timeseries.csv").exists());
 }
+
+/// The kernel's first moment (docs/capsule.md, "The kernel's first moment"): the seed's
+/// oblate capsule at Xi = 10 (R0 = 4, box 6 R0, Re = 0.03, 512 elements, uniform
+/// lattice) to T = 8. The cosine kernel interpolates the rotation with an error of up
+/// to 0.021 spacings times the velocity gradient, which does not average out near the
+/// vorticity axis: the membrane piles up at the poles and the volume falls (measured
+/// 3.2e-3 by T = 8), and the set-up is warned about (drift bound 0.33 R0 > 0.1). The
+/// Peskin 4-point kernel (first-moment condition) keeps the volume to 2e-5 with
+/// everything else the same. Asserted: cosine above 1.5e-3 and warned, Peskin below
+/// 5e-4 (16 times the measured) and not warned.
+#[test]
+fn a_kernel_without_the_first_moment_leaks_in_strong_rotation() {
+    let dir = tmp("first-moment");
+    let base = ROTATING
+        .replace("xi = 5.0", "xi = 10.0")
+        .replace("t_end = 4.0", "t_end = 8.0")
+        .replace("reynolds = 0.1", "reynolds = 0.03")
+        .replace("timeseries_dt = 0.05", "timeseries_dt = 0.1");
+    let mut drift = Vec::new();
+    for kernel in ["cosine", "peskin4"] {
+        let text = base.replace(
+            "[simulation]\n",
+            &format!("[simulation]\nkernel = {{ type = \"{kernel}\" }}\n"),
+        );
+        let out = dir.join(kernel);
+        let r = run::run(&scenario(&dir, &text), &out, quiet()).unwrap();
+        assert!(r.finished);
+        let warned = r
+            .summary
+            .warnings
+            .iter()
+            .any(|w| w.contains("no first moment"));
+        assert_eq!(
+            warned,
+            kernel == "cosine",
+            "{kernel}: {:?}",
+            r.summary.warnings
+        );
+        drift.push(r.summary.max_volume_drift);
+    }
+    assert!(drift[0] > 1.5e-3, "cosine: volume drift {}", drift[0]);
+    assert!(drift[1] < 5e-4, "peskin4: volume drift {}", drift[1]);
+}

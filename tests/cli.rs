@@ -116,6 +116,35 @@ fn malformed_scenarios_fail_with_one_line() {
             assert!(!err.contains("panicked"), "{name}: {err}");
         }
     }
+    // A bad bending modulus: `check` and `run` name the key and the reason; `theory`
+    // refuses any bending (the model has none), naming the key.
+    let f = write(
+        &dir,
+        "kbneg.toml",
+        &format!(
+            "{}[simulation]\nr0_cells = 3\n",
+            BASE.replace(
+                "Lambda = 0.2",
+                "Lambda = 0.2\nbending = { type = \"dihedral\", kb = -1.0 }"
+            )
+        ),
+    );
+    for args in [
+        vec!["check", f.to_str().unwrap()],
+        vec!["run", f.to_str().unwrap(), "--out", o.to_str().unwrap()],
+        vec!["theory", f.to_str().unwrap(), "--out", o.to_str().unwrap()],
+    ] {
+        let out = capflow(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err:?}");
+        let reason = if args[0] == "theory" {
+            "no bending energy"
+        } else {
+            "capsule.bending.kb: must be positive"
+        };
+        assert!(err.contains(reason), "{args:?}: {err}");
+    }
     // A theory-only restriction is still an input error (exit 2).
     let f = write(&dir, "sphere.toml", &BASE.replace("r2 = 0.5", "r2 = 1.0"));
     let out = capflow(&[

@@ -48,6 +48,18 @@ fn every_registered_tag_deserialises_and_builds() {
                 assert_eq!(spec.typetag_name(), d.tag);
                 spec.build(&ctx).unwrap();
             }
+            Family::Bending => {
+                let spec: Box<dyn capflow::core::BendingSpec> = example(d.example);
+                assert_eq!(spec.typetag_name(), d.tag);
+                let mesh = capflow::membrane::Mesh::icosahedron_sphere(1);
+                spec.build(&capflow::core::BendingContext {
+                    modulus: 1.0,
+                    length: 1.0,
+                    nodes: &mesh.nodes,
+                    triangles: &mesh.triangles,
+                })
+                .unwrap();
+            }
             Family::Kernel => {
                 let spec: Box<dyn capflow::core::KernelSpec> = example(d.example);
                 assert_eq!(spec.typetag_name(), d.tag);
@@ -300,6 +312,208 @@ fn law_conformance_through_the_membrane() {
         );
         assert!(e_r.abs() < 1e-12, "{}: rigid motion energy {e_r}", d.tag);
     }
+}
+
+/// Bending models: for any deformation the forces add to zero and exert no torque
+/// (relative 1e-12 of the largest force times the node count: round-off); they are
+/// minus the gradient of the energy (central differences, h = 1e-6: the O(h^2)
+/// truncation is ~1e-12 of the force, the tolerance 1e-6 of the largest force leaves
+/// room for the round-off of the energy differences, ~1e-16 E_b / h); a rigid motion of
+/// the reference shape leaves the energy unchanged (1e-12 of its scale); the forces
+/// are the same bits on one thread and on four; the model states the modulus it was
+/// built with.
+#[test]
+fn bending_conformance() {
+    use capflow::core::{BendingContext, BendingSpec};
+    use capflow::membrane::Mesh;
+    let reference = Mesh::capsule(2, 1.3, 0.7, 0.9, 0.4);
+    let n = reference.nodes.len();
+    let ctx = BendingContext {
+        modulus: 1.7,
+        length: 1.3,
+        nodes: &reference.nodes,
+        triangles: &reference.triangles,
+    };
+    let mut count = 0;
+    for d in registry().iter().filter(|d| d.family == Family::Bending) {
+        count += 1;
+        let spec = example::<dyn BendingSpec>(d.example);
+        let mut model = spec.build(&ctx).unwrap();
+        assert!(model.modulus() > 0.0, "{}: modulus", d.tag);
+        let mut rng = Rng(7);
+        let x: Vec<DVec3> = reference
+            .nodes
+            .iter()
+            .map(|p| {
+                DVec3::new(1.2 * p.x + 0.2 * p.y, 0.85 * p.y, p.z + 0.1 * p.x * p.z)
+                    + 0.05 * rng.vec()
+            })
+            .collect();
+        let mut f = vec![DVec3::ZERO; n];
+        model.add_forces(&x, &mut f);
+        let fmax = f.iter().map(|v| v.length()).fold(0.0, f64::max);
+        assert!(fmax > 0.0, "{}: a deformed shape has bending forces", d.tag);
+        let total: DVec3 = f.iter().sum();
+        let torque: DVec3 = f.iter().zip(&x).map(|(f, x)| x.cross(*f)).sum();
+        assert!(
+            total.length() < 1e-12 * fmax * n as f64,
+            "{}: total force {total}",
+            d.tag
+        );
+        assert!(
+            torque.length() < 1e-12 * fmax * n as f64,
+            "{}: total torque {torque}",
+            d.tag
+        );
+        // the same bits on one thread and on four
+        let mut f1 = vec![DVec3::ZERO; n];
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        one.install(|| model.add_forces(&x, &mut f1));
+        let mut f4 = vec![DVec3::ZERO; n];
+        let four = rayon::ThreadPoolBuilder::new()
+            .num_threads(4)
+            .build()
+            .unwrap();
+        four.install(|| model.add_forces(&x, &mut f4));
+        assert!(
+            f1.iter()
+                .zip(&f4)
+                .all(|(a, b)| a.to_array().map(f64::to_bits) == b.to_array().map(f64::to_bits)),
+            "{}: forces depend on the thread count",
+            d.tag
+        );
+        // add_forces adds: a second call doubles
+        let mut f2 = f.clone();
+        model.add_forces(&x, &mut f2);
+        for (a, b) in f.iter().zip(&f2) {
+            assert!(
+                (2.0 * *a - *b).length() <= 1e-12 * fmax,
+                "{}: add_forces adds",
+                d.tag
+            );
+        }
+        let h = 1e-6;
+        for k in [0usize, 5, n / 3, n / 2, n - 1] {
+            for c in 0..3 {
+                let mut xp = x.clone();
+                xp[k][c] += h;
+                let mut xm = x.clone();
+                xm[k][c] -= h;
+                let fd = -(model.energy(&xp) - model.energy(&xm)) / (2.0 * h);
+                assert!(
+                    (fd - f[k][c]).abs() < 1e-6 * fmax,
+                    "{}: node {k} axis {c}: {} vs {fd}",
+                    d.tag,
+                    f[k][c]
+                );
+            }
+        }
+        let rot = DMat3::from_axis_angle(DVec3::new(1.0, 2.0, -0.5).normalize(), 0.9);
+        let shift = DVec3::new(3.0, -1.0, 2.0);
+        let moved: Vec<DVec3> = x.iter().map(|p| rot * *p + shift).collect();
+        let (e, em) = (model.energy(&x), model.energy(&moved));
+        assert!(
+            (e - em).abs() <= 1e-12 * e.abs().max(model.modulus()),
+            "{}: energy {e} changes to {em} under a rigid motion",
+            d.tag
+        );
+    }
+    assert!(count > 0, "at least one bending model is registered");
+}
+
+/// The dihedral model against the continuum limit of its energy and its minimiser
+/// (plugins/laws/src/dihedral.rs; docs/capsule.md, "Bending"):
+/// - with flat spontaneous angles a sphere has E_b = 4 pi k_b (Helfrich's 8 pi k_b and
+///   the Gaussian term -4 pi k_b) on icospheres of 1,280 to 20,480 elements, within
+///   2 % (the icosphere's triangles are not all equilateral; measured 0.75 %);
+/// - the energy is scale-invariant (angles do not change under a dilation), so
+///   sum_i x_i . f_i = 0 exactly (1e-12);
+/// - with the reference's angles the reference shape has no force (round-off);
+/// - a sphere with a 10 % ellipsoidal perturbation relaxes under overdamped bending
+///   forces (x' = f, 162 nodes, explicit steps at two thirds of the stability limit):
+///   the energy falls at every step, to within 1 % of 4 pi k_b, and the asphericity (rms
+///   radius deviation) by over 10x (measured: 4.9e-2 to 2.1e-3, energy 0.9997).
+#[test]
+fn dihedral_bending_against_helfrich() {
+    use capflow::core::BendingModel;
+    use capflow::laws::{Dihedral, Spontaneous};
+    use capflow::membrane::Mesh;
+    let kb = 0.37;
+    let mut excess = Vec::new();
+    for n in [3, 4, 5] {
+        let m = Mesh::icosahedron_sphere(n);
+        let mut d = Dihedral::new(&m.nodes, &m.triangles, kb, Spontaneous::Flat).unwrap();
+        let e = d.energy(&m.nodes);
+        excess.push(e / (4.0 * std::f64::consts::PI * kb) - 1.0);
+        let mut f = vec![DVec3::ZERO; m.nodes.len()];
+        d.add_forces(&m.nodes, &mut f);
+        let fmax = f.iter().map(|v| v.length()).fold(0.0, f64::max);
+        let virial: f64 = f.iter().zip(&m.nodes).map(|(f, x)| f.dot(*x)).sum();
+        assert!(
+            virial.abs() < 1e-12 * fmax * m.nodes.len() as f64,
+            "n = {n}: sum x.f = {virial} (scale invariance)"
+        );
+        let mut r = Dihedral::new(&m.nodes, &m.triangles, kb, Spontaneous::Reference).unwrap();
+        let mut f = vec![DVec3::ZERO; m.nodes.len()];
+        r.add_forces(&m.nodes, &mut f);
+        let worst = f.iter().map(|v| v.length()).fold(0.0, f64::max);
+        assert!(worst < 1e-12 * kb, "reference shape: force {worst}");
+        assert!(r.energy(&m.nodes).abs() < 1e-12 * kb);
+    }
+    eprintln!("sphere E_b / (4 pi k_b) - 1 at 1280, 5120, 20480 elements: {excess:?}");
+    assert!(
+        excess.iter().all(|e| e.abs() < 0.02),
+        "sphere energy excess {excess:?}"
+    );
+
+    // relaxation of a perturbed sphere
+    let m = Mesh::icosahedron_sphere(2);
+    let mut d = Dihedral::new(&m.nodes, &m.triangles, kb, Spontaneous::Flat).unwrap();
+    let asphericity = |x: &[DVec3]| {
+        let c: DVec3 = x.iter().sum::<DVec3>() / x.len() as f64;
+        let r: Vec<f64> = x.iter().map(|p| (*p - c).length()).collect();
+        let mean = r.iter().sum::<f64>() / r.len() as f64;
+        (r.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / r.len() as f64).sqrt() / mean
+    };
+    let mut x: Vec<DVec3> = m
+        .nodes
+        .iter()
+        .map(|p| DVec3::new(1.1 * p.x, p.y, p.z / 1.1))
+        .collect();
+    let a0 = asphericity(&x);
+    // node spacing h ~ 0.3 (162 nodes): the explicit step is stable for dt k_b well
+    // below the area per node times h^2 (~1e-2)
+    // (3e-3 is unstable: the energy rises at the first step)
+    let dt = 2e-3 / kb;
+    let mut e_prev = d.energy(&x);
+    let mut f = vec![DVec3::ZERO; x.len()];
+    for step in 0..30_000 {
+        f.iter_mut().for_each(|v| *v = DVec3::ZERO);
+        d.add_forces(&x, &mut f);
+        for (p, g) in x.iter_mut().zip(&f) {
+            *p += dt * *g;
+        }
+        let e = d.energy(&x);
+        assert!(
+            e <= e_prev + 1e-12 * e_prev,
+            "step {step}: energy rose {e_prev} -> {e}"
+        );
+        e_prev = e;
+    }
+    let a1 = asphericity(&x);
+    eprintln!(
+        "perturbed sphere: asphericity {a0:.3e} -> {a1:.3e}, E_b / (4 pi k_b) = {}",
+        e_prev / (4.0 * std::f64::consts::PI * kb)
+    );
+    assert!(a1 < a0 / 10.0, "asphericity {a0} -> {a1}");
+    let ratio = e_prev / (4.0 * std::f64::consts::PI * kb);
+    assert!(
+        (ratio - 1.0).abs() < 0.01,
+        "relaxed energy {ratio} (4 pi k_b)"
+    );
 }
 
 /// Kernels: over 1001 positions within a cell, the weights at the 2 * half_width nodes

@@ -62,3 +62,31 @@ pub trait DeltaKernel: std::fmt::Debug + Send + Sync {
         }
     }
 }
+
+/// The largest first moment |sum_k r_k phi(r_k)| of `kernel` over the positions within a
+/// cell (1,001 samples; r_k the signed distances from the point to the support's grid
+/// nodes), in grid spacings. Zero (to round-off) for a kernel with the first-moment
+/// condition; the seed's cosine kernel has 0.0211 (at frac 0.2 and 0.8).
+///
+/// What it costs: interpolating a linear velocity field u = G x gives G (X + m(X)),
+/// the velocity at a point displaced by the moment m(X), a periodic function of the
+/// position in the cell. Where the membrane moves slowly through the grid (near the
+/// vorticity axis of a rotating capsule) m(X) does not average out, and the membrane
+/// there drifts at up to |G| |m| (docs/capsule.md, "The kernel's first moment").
+pub fn first_moment_error(kernel: &dyn DeltaKernel) -> f64 {
+    let n = 2 * kernel.half_width();
+    let h = kernel.half_width() as f64;
+    let mut w = vec![0.0; n];
+    let mut worst = 0.0_f64;
+    for j in 0..=1000 {
+        let frac = (j as f64 / 1000.0).min(1.0 - 1e-12);
+        kernel.weights(frac, &mut w);
+        let m: f64 = w
+            .iter()
+            .enumerate()
+            .map(|(k, wk)| (h - 1.0 + frac - k as f64) * wk)
+            .sum();
+        worst = worst.max(m.abs());
+    }
+    worst
+}

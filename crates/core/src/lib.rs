@@ -1,11 +1,12 @@
 //! # capflow-core
 //!
-//! The four plugin families of capflow and the machinery that lists them.
+//! The five plugin families of capflow and the machinery that lists them.
 //!
 //! | family | spec trait (scenario files) | compute trait (hot loops) |
 //! |---|---|---|
 //! | imposed flow | [`FlowSpec`] | [`FlowField`] |
 //! | membrane law | [`LawSpec`] | [`ConstitutiveLaw`] |
+//! | bending resistance | [`BendingSpec`] | [`BendingModel`] |
 //! | delta kernel | [`KernelSpec`] | [`DeltaKernel`] |
 //! | fluid solver | [`FluidSpec`] | [`FluidSolver`] |
 //!
@@ -35,6 +36,7 @@
 #![warn(missing_docs)]
 
 pub mod advection;
+pub mod bending;
 pub mod error;
 pub mod flow;
 pub mod fluid;
@@ -44,13 +46,14 @@ pub mod plugin;
 pub mod stencil;
 
 pub use advection::Advection;
+pub use bending::{BendingContext, BendingModel, BendingSpec};
 pub use error::CoreError;
 pub use flow::{BuildContext, FlowField, FlowSpec, PlanarRates};
 pub use fluid::{
     BlockLayout, FluidDiagnostics, FluidLayout, FluidSolver, FluidSpec, GridGeometry, GridSetup,
     Stencils,
 };
-pub use kernel::{DeltaKernel, KernelProperties, KernelSpec, MAX_HALF_WIDTH};
+pub use kernel::{first_moment_error, DeltaKernel, KernelProperties, KernelSpec, MAX_HALF_WIDTH};
 pub use law::{ConstitutiveLaw, LawSpec};
 pub use plugin::{registry, Family, PluginDescriptor};
 pub use stencil::UniformGrid;

@@ -7,13 +7,15 @@
 
 use std::fmt;
 
-/// The four plugin families.
+/// The five plugin families.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Family {
     /// Imposed flows: [`crate::FlowSpec`] / [`crate::FlowField`].
     Flow,
     /// Membrane constitutive laws: [`crate::LawSpec`] / [`crate::ConstitutiveLaw`].
     Law,
+    /// Bending resistance of the membrane: [`crate::BendingSpec`] / [`crate::BendingModel`].
+    Bending,
     /// Immersed-boundary delta kernels: [`crate::KernelSpec`] / [`crate::DeltaKernel`].
     Kernel,
     /// Fluid solvers: [`crate::FluidSpec`] / [`crate::FluidSolver`].
@@ -26,6 +28,7 @@ impl Family {
         match self {
             Family::Flow => "flow",
             Family::Law => "law",
+            Family::Bending => "bending",
             Family::Kernel => "kernel",
             Family::Fluid => "fluid",
         }

@@ -3,7 +3,8 @@
 //! The time loop that couples a fluid solver, a membrane and a delta kernel by the
 //! immersed-boundary method (seed section 2.2.3; docs/capsule.md, "One time step"):
 //!
-//! 1. membrane forces from the node positions (finite elements + law, Eq. 13-15), and
+//! 1. membrane forces from the node positions (finite elements + law, Eq. 13-15, plus
+//!    the bending model's if the capsule has one), and
 //!    each node's kernel stencil (computed once, used by stages 2 and 4);
 //! 2. spread them to the fluid's grid with the kernel (body-force density, Eq. 22);
 //! 3. fluid step with forcing (Eq. 26);
@@ -27,7 +28,9 @@ pub mod regime;
 pub use observe::{Observer, Sample};
 
 use capflow_core::glam::DVec3;
-use capflow_core::{Advection, ConstitutiveLaw, CoreError, DeltaKernel, FluidSolver, Stencils};
+use capflow_core::{
+    Advection, BendingModel, ConstitutiveLaw, CoreError, DeltaKernel, FluidSolver, Stencils,
+};
 use capflow_membrane::{Membrane, Mesh, Parallelism, ShapeMeasures};
 
 /// A capsule: its reference mesh, the membrane mechanics and the current node state.
@@ -36,6 +39,8 @@ pub struct Capsule {
     reference: Mesh,
     membrane: Membrane,
     law: Box<dyn ConstitutiveLaw>,
+    /// Bending resistance added to the law's forces, if any ([`Capsule::with_bending`]).
+    bending: Option<Box<dyn BendingModel>>,
     /// Node positions (the fluid's coordinates).
     pub positions: Vec<DVec3>,
     forces: Vec<DVec3>,
@@ -67,10 +72,38 @@ impl Capsule {
             reference,
             membrane,
             law,
+            bending: None,
             forces: vec![DVec3::ZERO; n],
             velocities: vec![DVec3::ZERO; n],
             marker,
         }
+    }
+
+    /// The capsule with a bending resistance added to its in-plane law (built on this
+    /// capsule's reference mesh).
+    pub fn with_bending(mut self, bending: Box<dyn BendingModel>) -> Self {
+        self.bending = Some(bending);
+        self
+    }
+
+    /// The bending model, if the capsule has one.
+    pub fn bending(&self) -> Option<&dyn BendingModel> {
+        self.bending.as_deref()
+    }
+
+    /// The reference (stress-free) mesh.
+    pub fn reference(&self) -> &Mesh {
+        &self.reference
+    }
+
+    /// Elastic energy at the current positions: (in-plane, bending).
+    pub fn energies(&self) -> (f64, f64) {
+        let e = self.membrane.energy(&*self.law, &self.positions);
+        let b = self
+            .bending
+            .as_ref()
+            .map_or(0.0, |b| b.energy(&self.positions));
+        (e, b)
     }
 
     /// Shape measures of the current shape (Eq. 28 and the inclination).
@@ -185,6 +218,9 @@ impl Simulation {
         c.start_positions.clone_from(&c.positions);
         c.membrane
             .forces(&*c.law, &c.positions, &mut c.forces, self.parallelism);
+        if let Some(b) = &mut c.bending {
+            b.add_forces(&c.positions, &mut c.forces);
+        }
         // One stencil per node per step, shared by spreading and interpolation.
         self.fluid
             .stencils(&*self.kernel, &c.positions, &mut self.stencils);

@@ -14,6 +14,7 @@
 //! Lambda = 0.1          # Eq. (12), >= 0; or capillary = mu 2s R0 / E, > 0: exactly one
 //! viscosity_ratio = 1.0 # mu'/mu, > 0, default 1
 //! law = { type = "neo_hookean" }   # default neo_hookean
+//! # bending = { type = "dihedral", kb = 0.005 }  # k_b / (E R0^2); default none (the seed's)
 //! [flow]
 //! type = "planar"
 //! xi = 5.0              # w/s (Eq. 2), >= 0
@@ -39,8 +40,8 @@ mod theory_case;
 
 pub use error::ScenarioError;
 pub use simulation::{
-    fluid, kernel, law, GuardSpec, MeshKind, MeshSpec, OutputSpec, SimulationCase, SimulationSpec,
-    MACH_LIMIT, ROOM_FACTOR, TAU_RANGE,
+    bending, fluid, kernel, law, GuardSpec, MeshKind, MeshSpec, OutputSpec, SimulationCase,
+    SimulationSpec, KERNEL_DRIFT_WARN, MACH_LIMIT, ROOM_FACTOR, TAU_RANGE,
 };
 pub use spec::{CapsuleSpec, Integrator, PlotSpec, RunSpec, Scenario, TheorySpec};
 pub use sweep::{Case, Sweep, SweepAxis};

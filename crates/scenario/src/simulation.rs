@@ -298,6 +298,13 @@ pub struct SimulationCase {
     /// the imposed flow alone, (det(I + dt G) - 1) / (2 s dt) with G the flow's
     /// gradient at the centre: (Xi^2 - 1) s dt / 2 for Eq. (3) ([`capflow_core::advection`]).
     pub euler_leak_per_t: f64,
+    /// The kernel's largest first moment in grid spacings
+    /// ([`capflow_core::first_moment_error`]; 0 for kernels with the condition).
+    pub kernel_first_moment: f64,
+    /// The drift bound that moment allows over the run, in units of R0: the membrane
+    /// near the vorticity axis may move by up to sqrt(2) (s + |w|) m steps / R0
+    /// (docs/capsule.md, "The kernel's first moment").
+    pub kernel_drift: f64,
     /// Drift bounds.
     pub guard: GuardSpec,
     /// Output options.
@@ -417,6 +424,14 @@ impl SimulationCase {
             );
         }
         let steps = (sc.run.t_end / two_s).ceil() as u64;
+        let kernel_first_moment = capflow_core::first_moment_error(&*kernel);
+        // the gradient's largest entry: s + |w| for the planar flow of Eq. (3)
+        let g_max = g
+            .to_cols_array()
+            .iter()
+            .fold(0.0_f64, |m, v| m.max(v.abs()));
+        let kernel_drift =
+            std::f64::consts::SQRT_2 * g_max * kernel_first_moment * steps as f64 / r0;
         let every = |dt: f64| ((dt / two_s).round() as u64).max(1);
         Ok(Self {
             r0,
@@ -443,6 +458,8 @@ impl SimulationCase {
             mesh: sim.mesh,
             advection: sim.advection,
             euler_leak_per_t,
+            kernel_first_moment,
+            kernel_drift,
             guard: sim.guard,
             output: sim.output,
         })
@@ -454,6 +471,20 @@ impl SimulationCase {
             strain_rate: self.strain_rate,
             modulus: self.modulus,
         }
+    }
+
+    /// Warnings about the set-up itself (not errors: the run is possible but a part of
+    /// its result is known to be off). One for now: the kernel's first-moment drift
+    /// above [`KERNEL_DRIFT_WARN`] R0.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        if self.kernel_drift > KERNEL_DRIFT_WARN {
+            w.push(format!(
+                "simulation.kernel: the kernel has no first moment (error {:.4} spacings): near the vorticity axis the membrane may drift by up to {:.2} R0 over this run and pile up at the poles; a kernel with the first-moment condition (peskin4, roma3) removes it (docs/capsule.md)",
+                self.kernel_first_moment, self.kernel_drift
+            ));
+        }
+        w
     }
 
     /// The time step in the seed's unit 1/(2s).
@@ -514,6 +545,11 @@ pub fn kernel(
     )
 }
 
+/// The kernel first-moment drift bound (units of R0) above which a set-up is warned
+/// about ([`SimulationCase::warnings`]): a tenth of the radius, where the pole tethers
+/// measured at Xi = 5 and 10 were already a few lattice spacings long.
+pub const KERNEL_DRIFT_WARN: f64 = 0.1;
+
 /// The membrane law of a scenario (the default `neo_hookean` when none is given).
 pub fn law(
     file: &Path,
@@ -526,6 +562,30 @@ pub fn law(
     };
     spec.build(ctx)
         .map_err(|e| core_error(file, "capsule.law", e))
+}
+
+/// The bending model of a scenario on the reference surface (`nodes`, `triangles`) of
+/// a capsule of radius `r0` (lattice units), or `None` when the scenario has none.
+pub fn bending(
+    file: &Path,
+    sc: &Scenario,
+    ctx: &BuildContext,
+    r0: f64,
+    nodes: &[capflow_core::glam::DVec3],
+    triangles: &[[u32; 3]],
+) -> Result<Option<Box<dyn capflow_core::BendingModel>>, ScenarioError> {
+    let Some(spec) = &sc.capsule.bending else {
+        return Ok(None);
+    };
+    let bctx = capflow_core::BendingContext {
+        modulus: ctx.modulus,
+        length: r0,
+        nodes,
+        triangles,
+    };
+    spec.build(&bctx)
+        .map(Some)
+        .map_err(|e| core_error(file, "capsule.bending", e))
 }
 
 fn build_kernel(

@@ -2,7 +2,7 @@
 
 use crate::simulation::SimulationSpec;
 use crate::ScenarioError;
-use capflow_core::{FlowSpec, LawSpec};
+use capflow_core::{BendingSpec, FlowSpec, LawSpec};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -61,6 +61,11 @@ pub struct CapsuleSpec {
     /// Membrane law, any registered law plugin. Default `{ type = "neo_hookean" }`.
     #[serde(default)]
     pub law: Option<Box<dyn LawSpec>>,
+    /// Bending resistance added to the law, any registered bending plugin, e.g.
+    /// `{ type = "dihedral", kb = 0.005 }` (k_b in units of E R0^2). Default none: the
+    /// seed's capsule has no bending stiffness (seed section 1). Full simulation only.
+    #[serde(default)]
+    pub bending: Option<Box<dyn BendingSpec>>,
 }
 
 impl CapsuleSpec {

@@ -34,6 +34,13 @@ impl TheoryCase {
                 format!("the reduced-order model is derived for the neo-Hookean energy of Eq. (8); `{}` has no fixed-shape form here", c.law_tag()),
             ));
         }
+        if let Some(b) = &c.bending {
+            return Err(ScenarioError::at(
+                file,
+                "capsule.bending",
+                format!("the reduced-order model (Eq. 8) has no bending energy; `{}` applies to `capflow run` only", b.typetag_name()),
+            ));
+        }
         // The model's units: time 1/(2s), so s = 1/2.
         let ctx = BuildContext::default();
         let flow = sc
