@@ -56,7 +56,13 @@ pub fn plugins(tag: Option<&str>) -> Result<String, CommandError> {
             for d in &all {
                 let _ = writeln!(out, "{:<8} {:<14} {}", d.family.name(), d.tag, d.summary);
             }
-            for fam in [Family::Flow, Family::Law, Family::Kernel, Family::Fluid] {
+            for fam in [
+                Family::Flow,
+                Family::Law,
+                Family::Bending,
+                Family::Kernel,
+                Family::Fluid,
+            ] {
                 if !all.iter().any(|d| d.family == fam) {
                     let _ = writeln!(out, "{:<8} {:<14} (none registered yet)", fam.name(), "-");
                 }
