@@ -332,14 +332,52 @@ pub fn memory(mib: usize, threads: Option<usize>, repeat: usize) -> Result<Strin
     Ok(out)
 }
 
+/// A plugin spec from a command-line argument: an inline TOML table
+/// (`{ type = "skalak", C = 2.0 }`), or a bare tag, read as `example` when given (a
+/// plugin's documented example) and as `{ type = "<tag>" }` otherwise.
+fn inline_spec<T: ?Sized>(
+    option: &str,
+    arg: &str,
+    example: Option<&str>,
+) -> Result<Box<T>, CommandError>
+where
+    Box<T>: serde::de::DeserializeOwned,
+{
+    let table = if arg.trim_start().starts_with('{') {
+        arg.to_string()
+    } else {
+        example.map_or_else(|| format!("{{ type = \"{arg}\" }}"), str::to_string)
+    };
+    let doc: toml::Table = format!("spec = {table}")
+        .parse()
+        .map_err(|e: toml::de::Error| {
+            CommandError::Input(format!(
+                "{option} {arg}: not an inline TOML table: {}",
+                one_line(&e.to_string())
+            ))
+        })?;
+    doc["spec"]
+        .clone()
+        .try_into()
+        .map_err(|e: toml::de::Error| {
+            CommandError::Input(format!("{option} {arg}: {}", one_line(&e.to_string())))
+        })
+}
+
+/// The message of a multi-line parser error on one line.
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
 /// Options of `capflow bench membrane`.
 #[derive(Clone, Debug)]
 pub struct MembraneBench {
     /// Subdivision level (8 * 4^n elements).
     pub n: u32,
-    /// Law tag.
+    /// Law: a tag or an inline spec (`{ type = "skalak", C = 2.0 }`).
     pub law: String,
-    /// A bending plugin's tag, timed beside the law (built from its documented example).
+    /// A bending plugin timed beside the law: an inline spec, or a tag (built from the
+    /// plugin's documented example).
     pub bending: Option<String>,
     /// Worker threads (None: all cores).
     pub threads: Option<usize>,
@@ -360,9 +398,7 @@ pub fn membrane(o: &MembraneBench) -> Result<String, CommandError> {
             "--n must be <= 8, --evaluations and --repeat >= 1".into(),
         ));
     }
-    let spec: Box<dyn LawSpec> = toml::Value::Table(toml::toml! { type = (o.law.clone()) })
-        .try_into()
-        .map_err(|e| CommandError::Input(format!("--law {}: {e}", o.law)))?;
+    let spec: Box<dyn LawSpec> = inline_spec("--law", &o.law, None)?;
     let law = spec
         .build(&BuildContext {
             strain_rate: 0.5,
@@ -402,17 +438,13 @@ pub fn membrane(o: &MembraneBench) -> Result<String, CommandError> {
         "per element: {:.2} ns",
         t / m.element_count() as f64 * 1e9
     );
-    if let Some(tag) = &o.bending {
-        let d = capflow_core::plugin::find(tag)
+    if let Some(arg) = &o.bending {
+        // a bare tag is built from the plugin's documented example (k_b is required)
+        let example = capflow_core::plugin::find(arg)
             .filter(|d| d.family == capflow_core::Family::Bending)
-            .ok_or_else(|| CommandError::Input(format!("--bending {tag}: not a registered bending plugin (`capflow plugins` lists them)")))?;
-        let doc: toml::Table = format!("spec = {}", d.example)
-            .parse()
-            .map_err(|e| CommandError::Input(format!("--bending {tag}: {e}")))?;
-        let spec: Box<dyn capflow_core::BendingSpec> = doc["spec"]
-            .clone()
-            .try_into()
-            .map_err(|e| CommandError::Input(format!("--bending {tag}: {e}")))?;
+            .map(|d| d.example);
+        let spec: Box<dyn capflow_core::BendingSpec> = inline_spec("--bending", arg, example)?;
+        let tag = spec.typetag_name();
         let mut model = spec
             .build(&capflow_core::BendingContext {
                 modulus: 1.0,
@@ -420,7 +452,7 @@ pub fn membrane(o: &MembraneBench) -> Result<String, CommandError> {
                 nodes: &reference.nodes,
                 triangles: &reference.triangles,
             })
-            .map_err(|e| CommandError::Input(format!("--bending {tag}: {e}")))?;
+            .map_err(|e| CommandError::Input(format!("--bending {arg}: {e}")))?;
         let mut times = Vec::with_capacity(o.repeat);
         for _ in 0..o.repeat {
             let t = Instant::now();
@@ -436,7 +468,7 @@ pub fn membrane(o: &MembraneBench) -> Result<String, CommandError> {
             out,
             "bending {} ({}): per element {:.2} ns, {:.4} ms per evaluation ({:.2}x the law's forces)",
             tag,
-            d.example,
+            example.unwrap_or(arg),
             tb / m.element_count() as f64 * 1e9,
             tb * 1e3,
             tb / t

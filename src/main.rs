@@ -160,11 +160,12 @@ enum BenchTarget {
         /// Subdivision level.
         #[arg(long, default_value_t = 5)]
         n: u32,
-        /// Law plugin tag.
+        /// Law plugin: a tag, or an inline spec such as '{ type = "skalak", C = 2.0 }'.
         #[arg(long, default_value = "neo_hookean")]
         law: String,
-        /// Also time a bending plugin (its tag, built from its documented example, e.g.
-        /// `dihedral`) and print its cost per element beside the law's.
+        /// Also time a bending plugin and print its cost per element beside the law's: a
+        /// tag (built from the plugin's documented example, e.g. `dihedral`) or an inline
+        /// spec such as '{ type = "dihedral", kb = 0.01 }'.
         #[arg(long)]
         bending: Option<String>,
         /// Worker threads (default: all cores).

@@ -372,4 +372,57 @@ fn bench_commands_report_and_refuse() {
             .code(),
         Some(2)
     );
+    // inline specs with parameters, and a bending model beside the law
+    let small = [
+        "bench",
+        "membrane",
+        "--n",
+        "2",
+        "--evaluations",
+        "2",
+        "--repeat",
+        "1",
+    ];
+    let mut args = small.to_vec();
+    args.extend([
+        "--fluid-n",
+        "0",
+        "--law",
+        "{ type = \"skalak\", C = 3.0 }",
+        "--bending",
+        "{ type = \"dihedral\", kb = 0.01 }",
+    ]);
+    let out = capflow(&args);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("bending dihedral") && text.contains("bending_ms"),
+        "{text}"
+    );
+    for (option, bad, says) in [
+        (
+            "--law",
+            "{ type = \"skalak\", D = 3.0 }",
+            "unknown field `D`",
+        ),
+        ("--bending", "{ type = \"dihedral\" }", "missing field `kb`"),
+        (
+            "--bending",
+            "skalak",
+            "unknown variant `skalak`, expected `dihedral`",
+        ),
+        ("--law", "{ type = skalak", "not an inline TOML table"),
+    ] {
+        let mut args = small.to_vec();
+        args.extend(["--fluid-n", "0", option, bad]);
+        let out = capflow(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{option} {bad}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err:?}");
+        assert!(err.contains(says), "{option} {bad}: {err}");
+    }
 }
