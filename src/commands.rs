@@ -13,38 +13,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Why a command failed, and its exit code.
-#[derive(Debug, thiserror::Error)]
-pub enum CommandError {
-    /// Bad input or usage: exit code 2.
-    #[error("{0}")]
-    Input(String),
-    /// A failure during the computation or while writing results: exit code 1.
-    #[error("{0}")]
-    Failed(String),
-}
-
-impl CommandError {
-    /// The process exit code for this error.
-    pub fn exit_code(&self) -> i32 {
-        match self {
-            CommandError::Input(_) => 2,
-            CommandError::Failed(_) => 1,
-        }
-    }
-}
-
-impl From<ScenarioError> for CommandError {
-    fn from(e: ScenarioError) -> Self {
-        CommandError::Input(e.to_string())
-    }
-}
-
-impl From<crate::output::WriteError> for CommandError {
-    fn from(e: crate::output::WriteError) -> Self {
-        CommandError::Failed(e.to_string())
-    }
-}
+/// Why a command failed, and its exit code: the driver's error type.
+pub use capflow_driver::Error as CommandError;
 
 /// `capflow plugins [TAG]`: the registry, or one plugin's documentation.
 pub fn plugins(tag: Option<&str>) -> Result<String, CommandError> {

@@ -13,7 +13,10 @@
 //! - [`engine`]: the immersed-boundary time loop coupling fluid, membrane and kernel;
 //! - [`membrane`]: surface meshes, geometry and shape measures, finite-element forces;
 //! - [`flows`], [`laws`], [`kernels`]: built-in plugins;
-//! - [`commands`], [`run`], [`output`], [`plot`], [`vtk`]: what the `capflow` binary does.
+//! - [`driver`]: runs, checkpoints and sweeps as a library ([`output`] and [`vtk`] are
+//!   its writers);
+//! - [`commands`], [`run`], [`plot`]: what the `capflow` binary adds (CLI, progress,
+//!   plots, `compare`).
 #![warn(missing_docs)]
 
 pub use capflow_core as core;
@@ -28,10 +31,11 @@ pub use capflow_theory as theory;
 
 pub mod bench;
 pub mod commands;
-pub mod output;
 pub mod plot;
 pub mod run;
-pub mod vtk;
+
+pub use capflow_driver as driver;
+pub use capflow_driver::{output, vtk};
 
 /// Names of the built-in plugin crates' types, referenced so that the linker keeps
 /// those crates (and their `inventory` registrations) in every binary using the facade.

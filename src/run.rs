@@ -1,45 +1,24 @@
-//! `capflow run`, `capflow run --resume` and `capflow compare`: a scenario turned into a
-//! full capsule simulation (fluid + membrane + kernel + imposed flow, crates/engine),
-//! with the outputs a user of this field opens directly.
-//!
-//! ## Output directory
-//!
-//! | file | content |
-//! |---|---|
-//! | `scenario.toml` | the scenario as run (a resume reads it back) |
-//! | `timeseries.csv` | `step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach,roughness,volume_flux` every `output.timeseries_dt` (lengths in R0, theta and phi unwrapped; roughness: a wrinkle indicator; volume_flux: (dV/dT)/V0 of the interpolated velocity through the membrane; capflow-engine's `Sample`) |
-//! | `summary.json` | regime, tumbling rate, steps, wall time, MLUPS, final and late-time shape, volume drift (largest, rate per unit T, mean flux), the advection scheme, warnings, the lattice numbers |
-//! | `timeseries.png` | D_xy(T) and theta(T) |
-//! | `membrane_NNNNNN.vtp`, `membrane.pvd` | the membrane every `output.vtk_dt`: node force and velocity, element stretches and Cauchy tensions; open the `.pvd` in ParaView for the time series |
-//! | `fluid_NNNNNN.vti`, `fluid.pvd` | with `output.fluid_slices`: the velocity in the mid-plane x3 = 0 |
-//! | `checkpoint.bin` | the complete state, written atomically every `output.checkpoint_wall_s` and at the end |
-//!
-//! ## Restart
-//!
-//! A checkpoint holds the scenario text, the observer (every row so far and the
-//! unwrapping state) and the simulation state bit for bit (node positions and the
-//! fluid's populations). `capflow run --resume DIR` rebuilds the run from
-//! `DIR/scenario.toml`, restores the checkpoint and continues: the rows, the VTK files
-//! and the final state are identical, bit for bit, to those of a run never
-//! interrupted (tested). A run killed between checkpoints loses only the steps since
-//! the last one.
+//! `capflow run`, `capflow run --resume` and `capflow compare` for the command line: the
+//! runs themselves are capflow-driver's ([`capflow_driver::run`]; its module docs list
+//! the output directory and the restart); this module adds what a terminal user sees
+//! (a progress bar or a line every 10 %, warnings on stderr), the timeseries.png plot,
+//! and `compare`, which sets a run beside the reduced-order theory.
 
 use crate::commands::CommandError;
-use crate::output::{num, write_atomic, Csv};
+use crate::output::write_atomic;
 use crate::plot::{self, Line};
-use crate::vtk;
-use capflow_core::glam::DVec3;
-use capflow_core::GridSetup;
-use capflow_engine::observe::{COLUMNS, NCOL};
-use capflow_engine::{regime, Capsule, Observer, Sample, Simulation};
-use capflow_membrane::Mesh;
-use capflow_scenario::{MeshKind, ScenarioFile, SimulationCase, TheoryCase};
+use capflow_driver::{Options, Run, RunObserver};
+use capflow_engine::{regime, Sample};
+use capflow_scenario::{ScenarioFile, TheoryCase};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::fmt::Write as _;
-use std::io::Read as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+pub use capflow_driver::{
+    capsule_mesh, checked_cases, LatticeSummary, Printed, RunReport, RunSummary, SweepReport,
+};
 
 /// Options of `capflow run`.
 #[derive(Clone, Copy, Debug, Default)]
@@ -55,579 +34,12 @@ pub struct RunOptions {
     pub stop_after: Option<u64>,
 }
 
-/// What a run did.
-#[derive(Debug)]
-pub struct RunReport {
-    /// Human-readable summary.
-    pub text: String,
-    /// Files written.
-    pub files: Vec<PathBuf>,
-    /// Whether the run reached `run.t_end` (false: stopped by `stop_after`).
-    pub finished: bool,
-    /// The summary written to summary.json.
-    pub summary: RunSummary,
-    /// The rows of timeseries.csv.
-    pub samples: Vec<Sample>,
-}
-
-/// Lattice numbers of a run, in summary.json.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct LatticeSummary {
-    /// Sites per axis.
-    pub dims: [usize; 3],
-    /// R0 in lattice spacings.
-    #[serde(deserialize_with = "null_as_nan")]
-    pub r0: f64,
-    /// Relaxation time.
-    #[serde(deserialize_with = "null_as_nan")]
-    pub tau: f64,
-    /// Viscosity (lattice units).
-    #[serde(deserialize_with = "null_as_nan")]
-    pub nu: f64,
-    /// Strain rate s per step.
-    #[serde(deserialize_with = "null_as_nan")]
-    pub strain_rate: f64,
-    /// Modulus E (lattice units).
-    #[serde(deserialize_with = "null_as_nan")]
-    pub modulus: f64,
-    /// Capillary number mu 2s R0 / E.
-    #[serde(deserialize_with = "null_as_nan")]
-    pub capillary: f64,
-    /// E dt / (mu dx).
-    #[serde(deserialize_with = "null_as_nan")]
-    pub membrane_number: f64,
-    /// Mach number of the imposed flow at the box corners.
-    #[serde(deserialize_with = "null_as_nan")]
-    pub corner_mach: f64,
-    /// Membrane elements.
-    pub elements: usize,
-    /// Membrane nodes.
-    pub nodes: usize,
-}
-
-/// summary.json of a run; it reads back with [`RunSummary::read`] (fields a
-/// summary written by an older build lacks take their defaults).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct RunSummary {
-    /// Scenario name.
-    pub scenario: String,
-    /// Regime from the unwrapped theta(T) (capflow-engine's `regime` rule).
-    pub regime: String,
-    /// Flips (half turns of the major axis) seen.
-    pub flips: usize,
-    /// <theta'>/(<theta'> + <phi'>) over the second half of the run (Eq. 36).
-    #[serde(deserialize_with = "null_as_nan")]
-    pub tumbling_rate: f64,
-    /// Steps of the whole run.
-    pub steps: u64,
-    /// Steps done so far.
-    pub steps_done: u64,
-    /// Time reached, in 1/(2s).
-    #[serde(deserialize_with = "null_as_nan")]
-    pub t: f64,
-    /// Wall-clock seconds over all sessions of the run.
-    #[serde(deserialize_with = "null_as_nan")]
-    pub wall_s: f64,
-    /// Lattice updates per second (millions), whole coupled steps.
-    #[serde(deserialize_with = "null_as_nan")]
-    pub mlups: f64,
-    /// How many times the run was resumed.
-    pub resumed: u64,
-    /// The last row.
-    #[serde(deserialize_with = "null_as_nan")]
-    pub final_d_xy: f64,
-    /// The last row's theta.
-    #[serde(deserialize_with = "null_as_nan")]
-    pub final_theta: f64,
-    /// Mean D_xy over the last quarter of the time reached.
-    #[serde(deserialize_with = "null_as_nan")]
-    pub late_mean_d_xy: f64,
-    /// Smallest and largest D_xy over the last quarter.
-    pub late_range_d_xy: [f64; 2],
-    /// Mean theta over the last quarter.
-    #[serde(deserialize_with = "null_as_nan")]
-    pub late_mean_theta: f64,
-    /// Largest |volume / initial volume - 1| over the run.
-    #[serde(deserialize_with = "null_as_nan")]
-    pub max_volume_drift: f64,
-    /// Least-squares slope of volume / initial volume against T over the run: the
-    /// drift per unit of the seed's time.
-    #[serde(deserialize_with = "null_as_nan")]
-    pub volume_drift_rate: f64,
-    /// Mean over the rows of the interpolated velocity's flux through the membrane,
-    /// (dV/dT)/V0 (the `volume_flux` column): the part of the drift that exact time
-    /// integration would keep.
-    #[serde(deserialize_with = "null_as_nan")]
-    pub mean_volume_flux: f64,
-    /// The node advection scheme (`heun` or `euler`).
-    pub advection: String,
-    /// What the run found suspect (volume drift past `simulation.guard.volume_warn`);
-    /// empty when nothing was.
-    pub warnings: Vec<String>,
-    /// Largest Mach number seen in the fluid.
-    #[serde(deserialize_with = "null_as_nan")]
-    pub max_mach: f64,
-    /// The lattice numbers.
-    pub lattice: LatticeSummary,
-}
-
-/// An f64 of summary.json, where serde_json writes a NaN as null.
-fn null_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
-}
-
-impl RunSummary {
-    /// The summary.json in `dir`, if there is a readable one.
-    pub fn read(dir: &Path) -> Option<Self> {
-        let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
-        serde_json::from_str(&text).ok()
-    }
-
-    /// Whether the run reached its end time.
-    pub fn finished(&self) -> bool {
-        self.steps_done == self.steps
-    }
-}
-
-/// A run in memory: the scenario, its derived numbers, the coupled state and the
-/// observer.
-struct RunState {
-    name: String,
-    text: String,
-    t_end: f64,
-    case: SimulationCase,
-    sim: Simulation,
-    observer: Observer,
-    wall_s: f64,
-    resumed: u64,
-}
-
-/// Least-squares slope of y against x (0 for fewer than two distinct x).
-fn slope(points: impl Iterator<Item = (f64, f64)> + Clone) -> f64 {
-    let n = points.clone().count() as f64;
-    if n < 2.0 {
-        return 0.0;
-    }
-    let (mx, my) = points
-        .clone()
-        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / n, b + y / n));
-    let (sxy, sxx) = points.fold((0.0, 0.0), |(a, b), (x, y)| {
-        (a + (x - mx) * (y - my), b + (x - mx) * (x - mx))
-    });
-    if sxx > 0.0 {
-        sxy / sxx
-    } else {
-        0.0
-    }
-}
-
-fn input(e: capflow_scenario::ScenarioError) -> CommandError {
-    CommandError::Input(e.to_string())
-}
-
-/// The capsule's reference mesh of a case: the scenario's sphere mesh shaped to the
-/// capsule's axes and inclination, in lattice units.
-pub(crate) fn capsule_mesh(case: &SimulationCase, c: &capflow_scenario::CapsuleSpec) -> Mesh {
-    let n = case.mesh.subdivision;
-    let sphere = match case.mesh.kind {
-        MeshKind::Octahedron => Mesh::octahedron_sphere(n),
-        MeshKind::Icosahedron => Mesh::icosahedron_sphere(n),
-    };
-    sphere.shaped(case.r0, c.r2, c.r3, c.theta0)
-}
-
-/// Parse `text` (from `path`) and build the coupled simulation at its initial state.
-fn build(path: &Path, text: &str) -> Result<RunState, CommandError> {
-    let file = ScenarioFile::parse(path, text).map_err(input)?;
-    if let Some(s) = &file.sweep {
-        return Err(CommandError::Input(format!(
-            "{}: sweep: this is one run and the file sweeps {} cases (`capflow run` runs them one by one; `compare` takes one case)",
-            path.display(),
-            s.len()
-        )));
-    }
-    let sc = &file.base;
-    let case = SimulationCase::new(path, sc).map_err(input)?;
-    let ctx = case.context();
-    let flow = sc
-        .flow
-        .build(&ctx)
-        .map_err(|e| CommandError::Input(format!("{}: flow: {e}", path.display())))?;
-    let grid = GridSetup {
-        dims: case.dims,
-        tau: case.tau,
-        r0_cells: case.r0,
-    };
-    let fluid = capflow_scenario::fluid(path, sc, &ctx, &grid, flow).map_err(input)?;
-    let kernel = capflow_scenario::kernel(path, sc, &ctx).map_err(input)?;
-    let law = capflow_scenario::law(path, sc, &ctx).map_err(input)?;
-    let c = &sc.capsule;
-    let mesh = capsule_mesh(&case, c);
-    let bending = capflow_scenario::bending(path, sc, &ctx, case.r0, &mesh.nodes, &mesh.triangles)
-        .map_err(input)?;
-    let mut capsule = Capsule::new(mesh, law);
-    if let Some(b) = bending {
-        capsule = capsule.with_bending(b);
-    }
-    let observer = Observer::new(&capsule, case.r0, c.theta0);
-    let mut sim = Simulation::new(fluid, kernel, capsule);
-    sim.advection = case.advection;
-    Ok(RunState {
-        name: sc.name.clone(),
-        text: text.to_string(),
-        t_end: sc.run.t_end,
-        case,
-        sim,
-        observer,
-        wall_s: 0.0,
-        resumed: 0,
-    })
-}
-
-const RUN_MAGIC: &[u8; 8] = b"CFRUN05\n";
-
-fn put_u64(b: &mut Vec<u8>, v: u64) {
-    b.extend_from_slice(&v.to_le_bytes());
-}
-
-fn put_f64(b: &mut Vec<u8>, v: f64) {
-    put_u64(b, v.to_bits());
-}
-
-/// A byte reader over a checkpoint with messages that name the file.
-struct Reader<'a> {
-    bytes: &'a [u8],
-    at: usize,
-    path: &'a Path,
-}
-
-impl Reader<'_> {
-    fn take(&mut self, n: usize) -> Result<&[u8], CommandError> {
-        if self.at + n > self.bytes.len() {
-            return Err(CommandError::Failed(format!(
-                "{}: the checkpoint is truncated",
-                self.path.display()
-            )));
+impl RunOptions {
+    fn driver(&self) -> Options {
+        Options {
+            threads: self.threads,
+            stop_after: self.stop_after,
         }
-        let s = &self.bytes[self.at..self.at + n];
-        self.at += n;
-        Ok(s)
-    }
-    fn u64(&mut self) -> Result<u64, CommandError> {
-        Ok(u64::from_le_bytes(
-            self.take(8)?.try_into().unwrap_or([0; 8]),
-        ))
-    }
-    fn f64(&mut self) -> Result<f64, CommandError> {
-        Ok(f64::from_bits(self.u64()?))
-    }
-}
-
-impl RunState {
-    fn checkpoint_bytes(&self) -> Result<Vec<u8>, CommandError> {
-        let mut b = Vec::with_capacity(self.case.sites() * 19 * 8 + (1 << 20));
-        b.extend_from_slice(RUN_MAGIC);
-        put_u64(&mut b, self.text.len() as u64);
-        b.extend_from_slice(self.text.as_bytes());
-        put_f64(&mut b, self.wall_s);
-        put_u64(&mut b, self.resumed);
-        let o = &self.observer;
-        for v in [o.volume0, o.area0, o.theta, o.phi] {
-            put_f64(&mut b, v);
-        }
-        put_u64(&mut b, o.samples.len() as u64);
-        for s in &o.samples {
-            for v in s.values() {
-                put_f64(&mut b, v);
-            }
-        }
-        self.sim
-            .checkpoint(&mut b)
-            .map_err(|e| CommandError::Failed(format!("checkpoint: {e}")))?;
-        Ok(b)
-    }
-
-    fn restore(&mut self, path: &Path, bytes: &[u8]) -> Result<(), CommandError> {
-        let mut r = Reader { bytes, at: 0, path };
-        let magic = r.take(8)?;
-        if magic != RUN_MAGIC {
-            let why = if magic.starts_with(b"CFRUN") {
-                "written by another version of capflow (its rows have other columns); start the run again"
-            } else {
-                "not a capflow run checkpoint"
-            };
-            return Err(CommandError::Failed(format!("{}: {why}", path.display())));
-        }
-        let n = r.u64()? as usize;
-        let text = r.take(n)?;
-        if text != self.text.as_bytes() {
-            return Err(CommandError::Input(format!(
-                "{}: the checkpoint belongs to a different scenario text than scenario.toml beside it (edited since?); start a new run instead",
-                path.display()
-            )));
-        }
-        self.wall_s = r.f64()?;
-        self.resumed = r.u64()? + 1;
-        let o = &mut self.observer;
-        o.volume0 = r.f64()?;
-        o.area0 = r.f64()?;
-        o.theta = r.f64()?;
-        o.phi = r.f64()?;
-        let ns = r.u64()? as usize;
-        o.samples.clear();
-        for _ in 0..ns {
-            let mut v = [0.0; NCOL];
-            for x in &mut v {
-                *x = r.f64()?;
-            }
-            o.samples.push(Sample::from_values(v));
-        }
-        let mut rest = &bytes[r.at..];
-        self.sim.restore(&mut rest).map_err(|e| {
-            CommandError::Failed(format!(
-                "{}: the checkpoint is damaged or cut short ({e}); start the run again",
-                path.display()
-            ))
-        })?;
-        Ok(())
-    }
-
-    fn sample(&mut self) -> Sample {
-        let mach = self.sim.fluid.max_mach();
-        let k = self.sim.steps;
-        let t = k as f64 * self.case.dt_seed();
-        let t_per_time = self.case.dt_seed() / self.sim.fluid.dt();
-        self.observer
-            .sample(&self.sim.capsule, k, t, mach, t_per_time)
-    }
-
-    /// The warnings of the rows so far (from the rows alone, so a resumed run reports
-    /// the same).
-    fn warnings(&self) -> Vec<String> {
-        let warn = self.case.guard.volume_warn;
-        self.observer
-            .samples
-            .iter()
-            .find(|x| (x.volume_rel - 1.0).abs() > warn)
-            .map(|x| {
-                vec![format!(
-                    "volume drift {:.2e} passed simulation.guard.volume_warn = {warn} at T = {:.3} (step {}); see the volume_rel and volume_flux columns",
-                    x.volume_rel - 1.0,
-                    x.t,
-                    x.step
-                )]
-            })
-            .unwrap_or_default()
-    }
-
-    fn frame_name(&self, prefix: &str, ext: &str) -> String {
-        format!("{prefix}_{:08}.{ext}", self.sim.steps)
-    }
-
-    fn write_vtk(&self, out: &Path) -> Result<(), CommandError> {
-        let c = &self.sim.capsule;
-        let stretches = c.element_stretches();
-        let tensions = c.element_tensions(&stretches);
-        let frame = vtk::MembraneFrame {
-            positions: &c.positions,
-            triangles: c.triangles(),
-            node_vectors: vec![("force", c.forces()), ("velocity", c.velocities())],
-            cell_scalars: vec![
-                ("stretch_1", stretches.iter().map(|s| s.0).collect()),
-                ("stretch_2", stretches.iter().map(|s| s.1).collect()),
-                (
-                    "area_dilation",
-                    stretches.iter().map(|s| s.0 * s.1).collect(),
-                ),
-                ("tension_1", tensions.iter().map(|t| t.0).collect()),
-                ("tension_2", tensions.iter().map(|t| t.1).collect()),
-            ],
-        };
-        write_atomic(
-            &out.join(self.frame_name("membrane", "vtp")),
-            vtk::membrane_vtp(&frame).as_bytes(),
-        )?;
-        if self.case.output.fluid_slices {
-            let g = self.sim.fluid.geometry();
-            let (nx, ny, kz) = (g.dims[0], g.dims[1], g.dims[2] / 2);
-            let z = g.origin.z + kz as f64 * g.spacing;
-            let points: Vec<DVec3> = (0..ny)
-                .flat_map(|j| {
-                    (0..nx).map(move |i| {
-                        DVec3::new(
-                            g.origin.x + i as f64 * g.spacing,
-                            g.origin.y + j as f64 * g.spacing,
-                            z,
-                        )
-                    })
-                })
-                .collect();
-            let mut u = vec![DVec3::ZERO; points.len()];
-            // The linear kernel at grid nodes returns the node values exactly.
-            let linear = capflow_kernels::linear2::Linear2;
-            self.sim.fluid.interpolate(&linear, &points, &mut u);
-            let origin = DVec3::new(g.origin.x, g.origin.y, z);
-            write_atomic(
-                &out.join(self.frame_name("fluid", "vti")),
-                vtk::plane_vti(origin, g.spacing, nx, ny, &u).as_bytes(),
-            )?;
-        }
-        self.write_collections(out)
-    }
-
-    fn write_collections(&self, out: &Path) -> Result<(), CommandError> {
-        let every = self.case.vtk_every;
-        if every == 0 {
-            return Ok(());
-        }
-        let entries = |prefix: &str, ext: &str| {
-            (0..=self.sim.steps / every)
-                .map(|k| {
-                    let step = k * every;
-                    (
-                        step as f64 * self.case.dt_seed(),
-                        format!("{prefix}_{step:08}.{ext}"),
-                    )
-                })
-                .collect::<Vec<_>>()
-        };
-        write_atomic(
-            &out.join("membrane.pvd"),
-            vtk::pvd(&entries("membrane", "vtp")).as_bytes(),
-        )?;
-        if self.case.output.fluid_slices {
-            write_atomic(
-                &out.join("fluid.pvd"),
-                vtk::pvd(&entries("fluid", "vti")).as_bytes(),
-            )?;
-        }
-        Ok(())
-    }
-
-    fn write_timeseries(&self, out: &Path) -> Result<(), CommandError> {
-        let mut csv = Csv::new(&COLUMNS);
-        for s in &self.observer.samples {
-            let v = s.values();
-            let mut cells: Vec<String> = v.iter().map(|&x| num(x)).collect();
-            cells[0] = s.step.to_string();
-            csv.row(&cells);
-        }
-        write_atomic(&out.join("timeseries.csv"), csv.as_str().as_bytes())?;
-        Ok(())
-    }
-
-    fn write_checkpoint(&self, out: &Path) -> Result<(), CommandError> {
-        self.write_timeseries(out)?;
-        write_atomic(&out.join("checkpoint.bin"), &self.checkpoint_bytes()?)?;
-        Ok(())
-    }
-
-    fn summary(&self) -> RunSummary {
-        let s = &self.observer.samples;
-        let t: Vec<f64> = s.iter().map(|x| x.t).collect();
-        let th: Vec<f64> = s.iter().map(|x| x.theta).collect();
-        let (label, flips) = regime::classify(&t, &th);
-        let last = s
-            .last()
-            .copied()
-            .unwrap_or(Sample::from_values([0.0; NCOL]));
-        let half = s.iter().position(|x| x.t >= 0.5 * last.t).unwrap_or(0);
-        let (dth, dph) = (last.theta - s[half].theta, last.phi - s[half].phi);
-        let late: Vec<&Sample> = s.iter().filter(|x| x.t >= 0.75 * last.t).collect();
-        let nl = late.len().max(1) as f64;
-        let c = &self.case;
-        let m = self.sim.capsule.positions.len();
-        RunSummary {
-            scenario: self.name.clone(),
-            regime: label,
-            flips,
-            tumbling_rate: dth / (dth + dph),
-            steps: c.steps,
-            steps_done: self.sim.steps,
-            t: last.t,
-            wall_s: self.wall_s,
-            mlups: (self.sim.steps as f64 * c.updates_per_step()) / self.wall_s.max(1e-9) * 1e-6,
-            resumed: self.resumed,
-            final_d_xy: last.d_xy,
-            final_theta: last.theta,
-            late_mean_d_xy: late.iter().map(|x| x.d_xy).sum::<f64>() / nl,
-            late_range_d_xy: late
-                .iter()
-                .fold([f64::INFINITY, f64::NEG_INFINITY], |a, x| {
-                    [a[0].min(x.d_xy), a[1].max(x.d_xy)]
-                }),
-            late_mean_theta: late.iter().map(|x| x.theta).sum::<f64>() / nl,
-            max_volume_drift: s
-                .iter()
-                .map(|x| (x.volume_rel - 1.0).abs())
-                .fold(0.0, f64::max),
-            volume_drift_rate: slope(s.iter().map(|x| (x.t, x.volume_rel))),
-            mean_volume_flux: s.iter().map(|x| x.volume_flux).sum::<f64>() / s.len().max(1) as f64,
-            advection: c.advection.name().to_string(),
-            warnings: c.warnings().into_iter().chain(self.warnings()).collect(),
-            max_mach: s.iter().map(|x| x.max_mach).fold(0.0, f64::max),
-            lattice: LatticeSummary {
-                dims: c.dims,
-                r0: c.r0,
-                tau: c.tau,
-                nu: c.nu,
-                strain_rate: c.strain_rate,
-                modulus: c.modulus,
-                capillary: c.capillary,
-                membrane_number: c.membrane_number,
-                corner_mach: c.corner_mach,
-                elements: self.sim.capsule.triangles().len(),
-                nodes: m,
-            },
-        }
-    }
-
-    /// Write the final (or interrupted) outputs: rows, summary, plot.
-    fn write_results(&self, out: &Path) -> Result<(RunSummary, Vec<PathBuf>), CommandError> {
-        self.write_timeseries(out)?;
-        let summary = self.summary();
-        let json = serde_json::to_string_pretty(&summary)
-            .map_err(|e| CommandError::Failed(format!("summary.json: {e}")))?;
-        let mut files = vec![
-            out.join("scenario.toml"),
-            out.join("timeseries.csv"),
-            out.join("summary.json"),
-        ];
-        write_atomic(&files[2], json.as_bytes())?;
-        let s = &self.observer.samples;
-        let pts = |f: fn(&Sample) -> f64| s.iter().map(|x| (x.t, f(x))).collect::<Vec<_>>();
-        let png = out.join("timeseries.png");
-        let title = format!("{}: regime {}", self.name, summary.regime);
-        plot::stacked(
-            &png,
-            &title,
-            "T = 2 s t",
-            &[
-                (
-                    "D_xy",
-                    vec![Line {
-                        label: "simulation".into(),
-                        points: pts(|x| x.d_xy),
-                    }],
-                ),
-                (
-                    "theta (rad)",
-                    vec![Line {
-                        label: "simulation".into(),
-                        points: pts(|x| x.theta),
-                    }],
-                ),
-            ],
-        )
-        .map_err(|e| CommandError::Failed(format!("{}: {e}", png.display())))?;
-        files.push(png);
-        if self.case.vtk_every > 0 {
-            files.push(out.join("membrane.pvd"));
-        }
-        files.push(out.join("checkpoint.bin"));
-        Ok((summary, files))
     }
 }
 
@@ -647,8 +59,8 @@ struct Progress {
 }
 
 impl Progress {
-    fn new(opts: &RunOptions, st: &RunState) -> Self {
-        let total = st.case.steps;
+    fn new(opts: &RunOptions, st: &Run) -> Self {
+        let total = st.case().steps;
         let bar = (opts.progress && !opts.quiet).then(|| {
             let b = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
             b.set_style(
@@ -657,20 +69,20 @@ impl Progress {
                 )
                 .unwrap_or_else(|_| ProgressStyle::default_bar()),
             );
-            b.set_position(st.sim.steps);
+            b.set_position(st.steps());
             b
         });
         Self {
             bar,
             quiet: opts.quiet,
             start: Instant::now(),
-            start_step: st.sim.steps,
+            start_step: st.steps(),
             total,
-            next_line: st.sim.steps + total.div_ceil(10),
-            sites: st.case.updates_per_step(),
-            dt_seed: st.case.dt_seed(),
-            t_end: st.t_end,
-            flag: if st.warnings().is_empty() {
+            next_line: st.steps() + total.div_ceil(10),
+            sites: st.case().updates_per_step(),
+            dt_seed: st.case().dt_seed(),
+            t_end: st.t_end(),
+            flag: if st.volume_warnings().is_empty() {
                 String::new()
             } else {
                 " | VOLUME DRIFT (see summary.json)".into()
@@ -721,390 +133,122 @@ impl Progress {
     }
 }
 
-fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool, CommandError> {
-    if threads == Some(0) {
-        return Err(CommandError::Input("--threads: must be at least 1".into()));
-    }
-    let mut b = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = threads {
-        b = b.num_threads(n);
-    }
-    b.build()
-        .map_err(|e| CommandError::Failed(format!("thread pool: {e}")))
+/// The command line's observer: progress and warnings on stderr, the plot in the
+/// results.
+struct Terminal {
+    opts: RunOptions,
+    progress: Option<Progress>,
 }
 
-/// Advance `st` to its end (or to `opts.stop_after`), writing outputs into `out`.
-fn drive(st: &mut RunState, out: &Path, opts: &RunOptions) -> Result<RunReport, CommandError> {
-    let pool = pool(opts.threads)?;
-    let wall0 = st.wall_s;
-    let start = Instant::now();
-    let mut last_ckpt = Instant::now();
-    if !opts.quiet {
-        for w in st.case.warnings() {
-            eprintln!("warning: {w}");
+impl Terminal {
+    fn new(opts: RunOptions) -> Self {
+        Self {
+            opts,
+            progress: None,
         }
     }
-    let mut progress = Progress::new(opts, st);
-    let total = st.case.steps;
-    let (ts_every, vtk_every) = (st.case.timeseries_every, st.case.vtk_every);
-    if st.sim.steps == 0 && st.observer.samples.is_empty() {
-        st.sample();
-        if vtk_every > 0 {
-            st.write_vtk(out)?;
-        }
-    }
-    let mut finished = true;
-    let result: Result<(), CommandError> = pool.install(|| {
-        while st.sim.steps < total {
-            if let Err(e) = st.sim.step() {
-                return Err(CommandError::Failed(format!(
-                    "{}: {e} (T = {:.3}; the rows so far are in timeseries.csv)",
-                    st.name,
-                    st.sim.steps as f64 * st.case.dt_seed()
-                )));
-            }
-            let k = st.sim.steps;
-            if k % ts_every == 0 || k == total {
-                let row = st.sample();
-                let drift = row.volume_rel - 1.0;
-                let g = st.case.guard;
-                if drift.abs() > g.volume_stop || !drift.is_finite() {
-                    st.wall_s = wall0 + start.elapsed().as_secs_f64();
-                    st.write_checkpoint(out)?;
-                    return Err(CommandError::Failed(format!(
-                        "{}: the capsule's volume drifted by {drift:.2e} at T = {:.3} (step {k}), past simulation.guard.volume_stop = {}; stopped with the rows, summary and a checkpoint in {}",
-                        st.name,
-                        row.t,
-                        g.volume_stop,
-                        out.display()
-                    )));
-                }
-                if drift.abs() > g.volume_warn && progress.flag.is_empty() {
-                    let msg = st.warnings().join("; ");
-                    progress.warn(
-                        &format!("{}: {msg}", st.name),
-                        format!(" | VOLUME DRIFT {drift:+.1e}"),
-                    );
-                }
-            }
-            if vtk_every > 0 && k % vtk_every == 0 {
-                st.write_vtk(out)?;
-                st.write_timeseries(out)?;
-            }
-            progress.update(k);
-            if last_ckpt.elapsed().as_secs_f64() >= st.case.output.checkpoint_wall_s {
-                st.wall_s = wall0 + start.elapsed().as_secs_f64();
-                st.write_checkpoint(out)?;
-                last_ckpt = Instant::now();
-            }
-            if opts.stop_after == Some(k) && k < total {
-                finished = false;
-                break;
-            }
-        }
-        Ok(())
-    });
-    progress.finish();
-    st.wall_s = wall0 + start.elapsed().as_secs_f64();
-    if let Err(e) = result {
-        // keep what was computed: rows and summary, then report the failure
-        let _ = st.write_results(out);
-        return Err(e);
-    }
-    st.write_checkpoint(out)?;
-    let (summary, files) = st.write_results(out)?;
-    let mut text = String::new();
-    let _ = writeln!(
-        text,
-        "{}: {} of {} steps, T = {:.3}, {:.1} s wall, {:.1} MLUPS",
-        st.name, summary.steps_done, summary.steps, summary.t, summary.wall_s, summary.mlups
-    );
-    let _ = writeln!(
-        text,
-        "regime {} ({} flips), tumbling rate {:.4}; final D_xy = {:.4}, theta = {:.4}; late mean D_xy = {:.4} (range {:.4} .. {:.4}); max volume drift {:.2e}",
-        summary.regime,
-        summary.flips,
-        summary.tumbling_rate,
-        summary.final_d_xy,
-        summary.final_theta,
-        summary.late_mean_d_xy,
-        summary.late_range_d_xy[0],
-        summary.late_range_d_xy[1],
-        summary.max_volume_drift
-    );
-    for w in &summary.warnings {
-        let _ = writeln!(text, "warning: {w}");
-    }
-    if !finished {
-        let _ = writeln!(
-            text,
-            "stopped early with a checkpoint; continue with `capflow run --resume {}`",
-            out.display()
-        );
-    }
-    Ok(RunReport {
-        text,
-        files,
-        finished,
-        summary,
-        samples: st.observer.samples.clone(),
-    })
 }
 
-fn read_text(path: &Path) -> Result<String, CommandError> {
-    std::fs::read_to_string(path)
-        .map_err(|e| CommandError::Input(format!("{}: cannot read the file: {e}", path.display())))
+impl RunObserver for Terminal {
+    fn started(&mut self, run: &Run) {
+        if !self.opts.quiet {
+            for w in run.case().warnings() {
+                eprintln!("warning: {w}");
+            }
+        }
+        self.progress = Some(Progress::new(&self.opts, run));
+    }
+
+    fn stepped(&mut self, run: &Run) {
+        if let Some(p) = &mut self.progress {
+            p.update(run.steps());
+        }
+    }
+
+    fn warned(&mut self, _run: &Run, message: &str, flag: &str) {
+        if let Some(p) = &mut self.progress {
+            p.warn(message, flag.to_string());
+        }
+    }
+
+    fn stopped(&mut self) {
+        if let Some(p) = self.progress.take() {
+            p.finish();
+        }
+    }
+
+    fn results(
+        &mut self,
+        run: &Run,
+        out: &Path,
+        summary: &RunSummary,
+    ) -> Result<Vec<PathBuf>, CommandError> {
+        let s = run.samples();
+        let pts = |f: fn(&Sample) -> f64| s.iter().map(|x| (x.t, f(x))).collect::<Vec<_>>();
+        let png = out.join("timeseries.png");
+        let title = format!("{}: regime {}", run.name(), summary.regime);
+        plot::stacked(
+            &png,
+            &title,
+            "T = 2 s t",
+            &[
+                (
+                    "D_xy",
+                    vec![Line {
+                        label: "simulation".into(),
+                        points: pts(|x| x.d_xy),
+                    }],
+                ),
+                (
+                    "theta (rad)",
+                    vec![Line {
+                        label: "simulation".into(),
+                        points: pts(|x| x.theta),
+                    }],
+                ),
+            ],
+        )
+        .map_err(|e| CommandError::Failed(format!("{}: {e}", png.display())))?;
+        Ok(vec![png])
+    }
+
+    fn case_started(&mut self, name: &str, index: usize, count: usize, label: &str) {
+        if !self.opts.quiet {
+            eprintln!("{name} ({}/{count}): {label}", index + 1);
+        }
+    }
 }
 
 /// `capflow run FILE --out DIR` for a file of one case (a sweep is refused here: see
 /// [`run_any`]).
 pub fn run(path: &Path, out: &Path, opts: RunOptions) -> Result<RunReport, CommandError> {
-    run_text(path, &read_text(path)?, out, opts)
-}
-
-/// Run the scenario `text` (read from `path`) into `out`.
-fn run_text(
-    path: &Path,
-    text: &str,
-    out: &Path,
-    opts: RunOptions,
-) -> Result<RunReport, CommandError> {
-    let mut st = build(path, text)?;
-    write_atomic(&out.join("scenario.toml"), text.as_bytes())?;
-    drive(&mut st, out, &opts)
-}
-
-/// What the CLI prints for a run or a sweep of runs.
-#[derive(Debug)]
-pub struct Printed {
-    /// Human-readable summary.
-    pub text: String,
-    /// Files written.
-    pub files: Vec<PathBuf>,
+    capflow_driver::run(path, out, &opts.driver(), &mut Terminal::new(opts))
 }
 
 /// `capflow run FILE --out DIR`: one case, or every case of a sweep ([`run_sweep`]).
 pub fn run_any(path: &Path, out: &Path, opts: RunOptions) -> Result<Printed, CommandError> {
-    let text = read_text(path)?;
-    let file = ScenarioFile::parse(path, &text).map_err(input)?;
-    if file.sweep.is_some() {
-        return sweep_printed(run_sweep(path, out, opts)?, out);
-    }
-    let r = run_text(path, &text, out, opts)?;
-    Ok(Printed {
-        text: r.text,
-        files: r.files,
-    })
+    capflow_driver::run_any(path, out, &opts.driver(), &mut Terminal::new(opts))
 }
 
 /// `capflow run --resume DIR`: a run, or a sweep of runs, continued.
 pub fn resume_any(dir: &Path, opts: RunOptions) -> Result<Printed, CommandError> {
-    let scen = dir.join("scenario.toml");
-    let is_sweep = std::fs::read_to_string(&scen)
-        .ok()
-        .and_then(|t| t.parse::<toml::Table>().ok())
-        .is_some_and(|t| t.contains_key("sweep"));
-    if is_sweep {
-        let text = read_text(&scen)?;
-        return sweep_printed(sweep_cases(&scen, &text, dir, opts, true)?, dir);
-    }
-    let r = resume(dir, opts)?;
-    Ok(Printed {
-        text: r.text,
-        files: r.files,
-    })
-}
-
-/// A sweep's report, or the error (exit code 1) if a case failed.
-fn sweep_printed(r: SweepReport, out: &Path) -> Result<Printed, CommandError> {
-    if r.failed > 0 {
-        return Err(CommandError::Failed(format!(
-            "{} case(s) failed during the computation; their rows in {} say why",
-            r.failed,
-            out.join("runs.csv").display()
-        )));
-    }
-    Ok(Printed {
-        text: r.text,
-        files: r.files,
-    })
-}
-
-/// What a sweep of runs did.
-#[derive(Debug)]
-pub struct SweepReport {
-    /// Human-readable summary.
-    pub text: String,
-    /// Files written (the sweep's own; each case has its directory).
-    pub files: Vec<PathBuf>,
-    /// Cases finished.
-    pub done: usize,
-    /// Cases that failed during the computation (their rows say why).
-    pub failed: usize,
-}
-
-/// Columns of runs.csv after the case name and the sweep axes.
-const RUN_COLUMNS: [&str; 10] = [
-    "status",
-    "regime",
-    "flips",
-    "tumbling_rate",
-    "late_mean_D_xy",
-    "final_D_xy",
-    "final_theta",
-    "max_volume_drift",
-    "steps_done",
-    "wall_s",
-];
-
-/// `capflow run FILE --out DIR` for a file with a `[sweep]`: every case is a complete
-/// run in `DIR/case_NNN/` (with its own scenario.toml, so a case can also be resumed
-/// alone), one after the other; `DIR/runs.csv` gets a row per case as it ends (the
-/// swept values, status, regime, tumbling rate, late-time D_xy, volume drift): the
-/// simulated phase diagram. Every case is checked before the first one starts. A case
-/// that fails during the computation is recorded as failed and the others still run.
-/// `--resume DIR` keeps the finished cases and continues or starts the others.
-pub fn run_sweep(path: &Path, out: &Path, opts: RunOptions) -> Result<SweepReport, CommandError> {
-    let text = read_text(path)?;
-    // every case is checked before anything is written
-    let file = ScenarioFile::parse(path, &text).map_err(input)?;
-    checked_cases(path, &file)?;
-    write_atomic(&out.join("scenario.toml"), text.as_bytes())?;
-    sweep_cases(path, &text, out, opts, false)
-}
-
-/// "path = value, ..." of a sweep case.
-fn label(c: &capflow_scenario::Case) -> String {
-    let at: Vec<String> = c.values.iter().map(|(p, v)| format!("{p} = {v}")).collect();
-    at.join(", ")
-}
-
-/// The cases of `file`, each checked for `capflow run` (the first impossible one is the
-/// error, naming the case).
-pub fn checked_cases(
-    path: &Path,
-    file: &ScenarioFile,
-) -> Result<Vec<capflow_scenario::Case>, CommandError> {
-    let cases = file.cases().map_err(input)?;
-    for c in &cases {
-        SimulationCase::new(path, &c.scenario)
-            .map_err(|e| CommandError::Input(format!("{e} (in the sweep case {})", label(c))))?;
-    }
-    Ok(cases)
-}
-
-/// The summary of a finished case in `dir`, if there is one.
-fn finished_case(dir: &Path) -> Option<RunSummary> {
-    RunSummary::read(dir).filter(RunSummary::finished)
-}
-
-fn sweep_cases(
-    path: &Path,
-    text: &str,
-    out: &Path,
-    opts: RunOptions,
-    resume_cases: bool,
-) -> Result<SweepReport, CommandError> {
-    let file = ScenarioFile::parse(path, text).map_err(input)?;
-    let cases = checked_cases(path, &file)?;
-    let width = cases.len().to_string().len().max(3);
-    let mut header: Vec<String> = vec!["case".into()];
-    if let Some(c) = cases.first() {
-        header.extend(c.values.iter().map(|(p, _)| p.clone()));
-    }
-    header.extend(RUN_COLUMNS.iter().map(|s| s.to_string()));
-    let header: Vec<&str> = header.iter().map(String::as_str).collect();
-    let mut csv = Csv::new(&header);
-    let (mut failed, mut done) = (0, 0);
-    let summary = |r: RunReport| Ok(r.summary);
-    for (k, c) in cases.iter().enumerate() {
-        let name = format!("case_{k:0width$}");
-        let dir = out.join(&name);
-        if !opts.quiet {
-            eprintln!("{name} ({}/{}): {}", k + 1, cases.len(), label(c));
-        }
-        let result = match (resume_cases, finished_case(&dir)) {
-            (true, Some(v)) => Ok(v),
-            (true, None) if dir.join("checkpoint.bin").exists() => {
-                resume(&dir, opts).and_then(summary)
-            }
-            _ => run_text(&dir.join("scenario.toml"), &c.text, &dir, opts).and_then(summary),
-        };
-        let mut row: Vec<String> = vec![name.clone()];
-        row.extend(c.values.iter().map(|(_, v)| num(*v)));
-        match result {
-            Ok(v) => {
-                let status = if v.finished() {
-                    done += 1;
-                    "done"
-                } else {
-                    "stopped"
-                };
-                row.push(status.into());
-                row.push(v.regime.clone());
-                for x in [
-                    v.flips as f64,
-                    v.tumbling_rate,
-                    v.late_mean_d_xy,
-                    v.final_d_xy,
-                    v.final_theta,
-                    v.max_volume_drift,
-                    v.steps_done as f64,
-                    v.wall_s,
-                ] {
-                    row.push(num(x));
-                }
-            }
-            Err(e) if e.exit_code() == 1 => {
-                failed += 1;
-                row.push(format!("\"failed: {}\"", e.to_string().replace('"', "'")));
-                row.extend((1..RUN_COLUMNS.len()).map(|_| String::new()));
-            }
-            Err(e) => return Err(e),
-        }
-        csv.row(&row);
-        write_atomic(&out.join("runs.csv"), csv.as_str().as_bytes())?;
-    }
-    let text = format!(
-        "{}: {} cases: {} done, {} failed, {} stopped (continue those with `capflow run --resume {}`)\n",
-        file.base.name,
-        cases.len(),
-        done,
-        failed,
-        cases.len() - done - failed,
-        out.display()
-    );
-    Ok(SweepReport {
-        text,
-        files: vec![out.join("scenario.toml"), out.join("runs.csv")],
-        done,
-        failed,
-    })
+    capflow_driver::resume_any(dir, &opts.driver(), &mut Terminal::new(opts))
 }
 
 /// `capflow run --resume DIR`: continue the run whose checkpoint is in `dir`.
 pub fn resume(dir: &Path, opts: RunOptions) -> Result<RunReport, CommandError> {
-    let scen = dir.join("scenario.toml");
-    let ckpt = dir.join("checkpoint.bin");
-    let text = std::fs::read_to_string(&scen).map_err(|e| {
-        CommandError::Input(format!(
-            "{}: cannot read the run's scenario ({e}); is {} a `capflow run` output directory?",
-            scen.display(),
-            dir.display()
-        ))
-    })?;
-    let mut bytes = Vec::new();
-    std::fs::File::open(&ckpt)
-        .and_then(|mut f| f.read_to_end(&mut bytes))
-        .map_err(|e| {
-            CommandError::Input(format!(
-                "{}: cannot read the checkpoint ({e}); a run writes one every output.checkpoint_wall_s and at the end",
-                ckpt.display()
-            ))
-        })?;
-    let mut st = build(&scen, &text)?;
-    st.restore(&ckpt, &bytes)?;
-    drive(&mut st, dir, &opts)
+    capflow_driver::resume(dir, &opts.driver(), &mut Terminal::new(opts))
+}
+
+/// `capflow run FILE --out DIR` for a file with a `[sweep]`: every case a complete run
+/// in `DIR/case_NNN/`, `DIR/runs.csv` the simulated phase diagram
+/// ([`capflow_driver::run_sweep`]).
+pub fn run_sweep(path: &Path, out: &Path, opts: RunOptions) -> Result<SweepReport, CommandError> {
+    capflow_driver::run_sweep(path, out, &opts.driver(), &mut Terminal::new(opts))
+}
+
+fn input(e: capflow_scenario::ScenarioError) -> CommandError {
+    CommandError::Input(e.to_string())
 }
 
 /// What `capflow compare` adds to a run.
@@ -1225,54 +369,4 @@ pub fn compare(
         cmp.theory_regime, cmp.theory_tumbling_rate, cmp.rms_d_xy, cmp.rms_theta
     );
     Ok((report, cmp))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A summary reads back as it was written, a NaN (null in JSON) included, and one
-    /// from an older build (fields missing) takes the defaults instead of failing.
-    #[test]
-    fn summary_reads_back() {
-        let dir = std::env::temp_dir().join(format!("capflow-summary-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let s = RunSummary {
-            scenario: "x".into(),
-            regime: "TU".into(),
-            flips: 3,
-            tumbling_rate: f64::NAN,
-            steps: 10,
-            steps_done: 10,
-            late_range_d_xy: [0.1, 0.2],
-            warnings: vec!["w".into()],
-            lattice: LatticeSummary {
-                dims: [4, 5, 6],
-                r0: 4.0,
-                ..LatticeSummary::default()
-            },
-            ..RunSummary::default()
-        };
-        std::fs::write(dir.join("summary.json"), serde_json::to_string(&s).unwrap()).unwrap();
-        let back = RunSummary::read(&dir).unwrap();
-        assert!(back.tumbling_rate.is_nan() && back.finished());
-        assert_eq!(
-            RunSummary {
-                tumbling_rate: 0.0,
-                ..back
-            },
-            RunSummary {
-                tumbling_rate: 0.0,
-                ..s
-            }
-        );
-        std::fs::write(
-            dir.join("summary.json"),
-            r#"{"scenario": "old", "steps": 5}"#,
-        )
-        .unwrap();
-        let old = RunSummary::read(&dir).unwrap();
-        assert!(old.scenario == "old" && !old.finished());
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
 }

@@ -3,5 +3,6 @@
 mod capsule_runs;
 mod cli;
 mod conformance;
+mod driver;
 mod scenarios;
 mod theory_physics;

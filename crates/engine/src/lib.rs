@@ -18,8 +18,8 @@
 //! plane-parallel fluid update), so a run does not depend on the thread count.
 //! [`Simulation::checkpoint`] and [`Simulation::restore`] save and restore the state
 //! bit for bit. [`observe`] samples the seed's shape measures in time and [`regime`]
-//! labels the run from theta(T); `capflow run` (src/run.rs) adds the scenario mapping,
-//! the output files and the checkpoint schedule.
+//! labels the run from theta(T); capflow-driver (`capflow run`) adds the scenario
+//! mapping, the output files and the checkpoint schedule.
 #![warn(missing_docs)]
 
 pub mod observe;
