@@ -131,7 +131,9 @@ fn run_writes_its_outputs_and_the_capsule_deforms_along_the_extensional_axis() {
 
 /// A run stopped part-way (as a killed run leaves its last checkpoint) and resumed
 /// gives the same rows and the same final membrane, bit for bit, as a run never
-/// interrupted. The stop is at step 130, between output intervals.
+/// interrupted. The stop is at step 130, between output intervals. A run killed before
+/// its first checkpoint (its directory holds scenario.toml alone) is started again by
+/// `--resume`, which says so, to the same rows.
 #[test]
 fn resume_continues_bit_for_bit() {
     let dir = tmp("resume");
@@ -159,6 +161,21 @@ fn resume_continues_bit_for_bit() {
             "{f} differs after resume"
         );
     }
+    // killed before its first checkpoint: only scenario.toml is there; --resume starts
+    // it again from that and says so, to the same rows
+    let c = dir.join("c");
+    std::fs::create_dir_all(&c).unwrap();
+    std::fs::copy(a.join("scenario.toml"), c.join("scenario.toml")).unwrap();
+    let again = run::resume(&c, quiet()).unwrap();
+    assert!(again.finished && again.summary.resumed == 0);
+    assert!(
+        again
+            .text
+            .starts_with(&format!("{}: no checkpoint yet", c.display())),
+        "{}",
+        again.text
+    );
+    assert!(read(&a.join("timeseries.csv")) == read(&c.join("timeseries.csv")));
 }
 
 /// The rows do not depend on the number of threads.
@@ -229,7 +246,7 @@ fn capflow(args: &[&str]) -> std::process::Output {
 /// block too small, a
 /// membrane too stiff for the explicit coupling, a viscosity ratio other than 1, a
 /// sweep with one impossible case (before any case runs), a damaged checkpoint, and a
-/// resume without one.
+/// resume of a directory that is not a run's (no scenario.toml).
 #[test]
 fn impossible_simulations_are_refused_with_one_line() {
     let dir = tmp("refuse");

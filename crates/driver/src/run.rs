@@ -1119,7 +1119,9 @@ fn sweep_cases(
     })
 }
 
-/// `capflow run --resume DIR`: continue the run whose checkpoint is in `dir`.
+/// `capflow run --resume DIR`: continue the run whose checkpoint is in `dir`; a run
+/// killed before its first checkpoint (only its scenario.toml there) starts again from
+/// its scenario, and the report's first line says so.
 pub fn resume(dir: &Path, opts: &Options, obs: &mut dyn RunObserver) -> Result<RunReport, Error> {
     let scen = dir.join("scenario.toml");
     let ckpt = dir.join("checkpoint.bin");
@@ -1130,6 +1132,21 @@ pub fn resume(dir: &Path, opts: &Options, obs: &mut dyn RunObserver) -> Result<R
             dir.display()
         ))
     })?;
+    let mut st = Run::from_text(&scen, &text)?;
+    if !ckpt.exists() {
+        // killed before its first checkpoint: nothing computed survives but the
+        // scenario, so the run starts again from it (and says so)
+        let mut report = drive(&mut st, dir, opts, obs)?;
+        report.text.insert_str(
+            0,
+            &format!(
+                "{}: no checkpoint yet (the run stopped before its first one): started again from {}\n",
+                dir.display(),
+                scen.display()
+            ),
+        );
+        return Ok(report);
+    }
     let mut bytes = Vec::new();
     std::fs::File::open(&ckpt)
         .and_then(|mut f| f.read_to_end(&mut bytes))
@@ -1139,7 +1156,6 @@ pub fn resume(dir: &Path, opts: &Options, obs: &mut dyn RunObserver) -> Result<R
                 ckpt.display()
             ))
         })?;
-    let mut st = Run::from_text(&scen, &text)?;
     st.restore(&ckpt, &bytes)?;
     drive(&mut st, dir, opts, obs)
 }
