@@ -22,7 +22,8 @@
 //! `DIR/scenario.toml`, restores the checkpoint and continues: the rows, the VTK files
 //! and the final state are identical, bit for bit, to those of a run never
 //! interrupted (tested). A run killed between checkpoints loses only the steps since
-//! the last one.
+//! the last one; one killed before its first checkpoint is started again from its
+//! scenario.toml by `--resume` (which says so).
 
 use crate::output::{num, write_atomic, Csv};
 use crate::vtk;
