@@ -313,6 +313,11 @@ fn simulation_report(
                 c.guard.volume_warn,
                 c.guard.volume_stop
             );
+            let _ = writeln!(
+                out,
+                "  runaway   stops at a lattice Mach number above {}, or an element area outside [{}, {}] of its reference",
+                c.guard.mach_stop, c.guard.min_area_ratio, c.guard.max_area_ratio
+            );
             Ok(())
         }
         Err(e) if sc.simulation.is_some() && file.sweep.is_none() => Err(e.into()),

@@ -570,3 +570,76 @@ fn a_kernel_without_the_first_moment_leaks_in_strong_rotation() {
     assert!(drift[0] > 1.5e-3, "cosine: volume drift {}", drift[0]);
     assert!(drift[1] < 5e-4, "peskin4: volume drift {}", drift[1]);
 }
+
+/// Runaway detection (`[simulation.guard]`): a lattice Mach number past `mach_stop`,
+/// or an element's area outside [`min_area_ratio`, `max_area_ratio`] of its reference,
+/// stops the run at the next row with exit code 1 and one line naming the step, the
+/// quantity and (for the membrane) the element; the rows so far and the summary are
+/// kept, and no row holds a NaN. The thresholds are set so that the small shear run
+/// trips them (its Mach number is about 0.01, its elements' areas move by a few per
+/// cent); out-of-range thresholds are refused by `check` with exit code 2.
+#[test]
+fn a_runaway_stops_the_run_with_one_line() {
+    let dir = tmp("runaway");
+    for (name, guard, says) in [
+        (
+            "mach",
+            "mach_stop = 0.001",
+            "simulation.guard.mach_stop = 0.001",
+        ),
+        (
+            "shrink",
+            "min_area_ratio = 0.9999",
+            "simulation.guard.min_area_ratio",
+        ),
+        (
+            "grow",
+            "max_area_ratio = 1.0001",
+            "simulation.guard.max_area_ratio",
+        ),
+    ] {
+        let text = SMALL.replace(
+            "tau = 1.0\n",
+            &format!("tau = 1.0\nguard = {{ {guard} }}\n"),
+        );
+        let file = dir.join(format!("{name}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let out = dir.join(name);
+        let o = capflow(&[
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{name}: {err}");
+        let last = err.trim_end().lines().last().unwrap_or("");
+        assert!(
+            last.contains(says) && last.contains("(step "),
+            "{name}: {err}"
+        );
+        if name != "mach" {
+            assert!(
+                last.contains("element "),
+                "{name}: names the element: {last}"
+            );
+        }
+        let rows = read(&out.join("timeseries.csv"));
+        assert!(rows.lines().count() >= 2, "{name}: rows kept");
+        assert!(!rows.contains("NaN") && !rows.contains("inf"), "{name}");
+        assert!(out.join("summary.json").exists(), "{name}: summary kept");
+    }
+    for bad in [
+        "mach_stop = 0.0",
+        "min_area_ratio = 1.5",
+        "max_area_ratio = 0.5",
+    ] {
+        let text = SMALL.replace("tau = 1.0\n", &format!("tau = 1.0\nguard = {{ {bad} }}\n"));
+        let file = dir.join("bad.toml");
+        std::fs::write(&file, text).unwrap();
+        let o = capflow(&["check", file.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains("simulation.guard."), "{bad}: {err}");
+    }
+}

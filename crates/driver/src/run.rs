@@ -530,6 +530,53 @@ impl Run {
             .sample(&self.sim.capsule, k, t, mach, t_per_time)
     }
 
+    /// Why the run is running away at the row just taken, if it is: the lattice's Mach
+    /// number past `guard.mach_stop`, or an element's area outside
+    /// [`guard.min_area_ratio`, `guard.max_area_ratio`] of its reference (naming the
+    /// element and its nodes).
+    fn runaway(&self, row: &Sample) -> Option<String> {
+        let g = self.case.guard;
+        let m = row.max_mach;
+        if !(m <= g.mach_stop) {
+            return Some(format!(
+                "the lattice's largest Mach number is {m:.3}, past simulation.guard.mach_stop = {}: the fluid is running away (lower the Reynolds number or the membrane's stiffness per step)",
+                g.mach_stop
+            ));
+        }
+        let c = &self.sim.capsule;
+        let (mut lo, mut hi) = ((f64::INFINITY, 0), (0.0_f64, 0));
+        for (e, (l1, l2)) in c.element_stretches().into_iter().enumerate() {
+            let a = l1 * l2;
+            if !(a >= lo.0) {
+                lo = (a, e);
+            }
+            if !(a <= hi.0) {
+                hi = (a, e);
+            }
+        }
+        let name = |e: usize| {
+            let t = c.triangles()[e];
+            format!("element {e} (nodes {}, {}, {})", t[0], t[1], t[2])
+        };
+        if !(lo.0 >= g.min_area_ratio) {
+            return Some(format!(
+                "{} has shrunk to {:.3e} of its reference area, below simulation.guard.min_area_ratio = {}: the membrane is collapsing there",
+                name(lo.1),
+                lo.0,
+                g.min_area_ratio
+            ));
+        }
+        if !(hi.0 <= g.max_area_ratio) {
+            return Some(format!(
+                "{} has grown to {:.3e} times its reference area, above simulation.guard.max_area_ratio = {}: the membrane is tearing apart there",
+                name(hi.1),
+                hi.0,
+                g.max_area_ratio
+            ));
+        }
+        None
+    }
+
     /// The volume-drift warnings of the rows so far (from the rows alone, so a resumed
     /// run reports the same).
     pub fn volume_warnings(&self) -> Vec<String> {
@@ -797,6 +844,18 @@ fn drive(
                         st.name,
                         row.t,
                         g.volume_stop,
+                        out.display()
+                    )));
+                }
+                if let Some(why) = st.runaway(&row) {
+                    // the state is not saved: the last periodic checkpoint stays
+                    if row.values().iter().any(|v| !v.is_finite()) {
+                        st.observer.samples.pop();
+                    }
+                    return Err(Error::Failed(format!(
+                        "{}: at T = {:.3} (step {k}) {why}; stopped with the rows and summary in {} and the last periodic checkpoint",
+                        st.name,
+                        row.t,
                         out.display()
                     )));
                 }

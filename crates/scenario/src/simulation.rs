@@ -110,6 +110,19 @@ pub struct GuardSpec {
     /// summary and a checkpoint of the last sampled state. Default 0.05, at least
     /// `volume_warn`.
     pub volume_stop: f64,
+    /// A runaway fluid: past this largest Mach number of the lattice (sampled with the
+    /// rows) the run stops with exit code 1 and one line, keeping its rows and summary
+    /// and the last periodic checkpoint (the state past it is not saved). Default 0.3
+    /// (three times the set-up's corner limit; the lattice Boltzmann method is no
+    /// longer an incompressible fluid there), > 0.
+    pub mach_stop: f64,
+    /// A collapsing membrane: when an element's area falls below this fraction of its
+    /// reference area the run stops as for `mach_stop`, naming the element. Default
+    /// 0.05, in (0, 1).
+    pub min_area_ratio: f64,
+    /// The largest element area over its reference area before the run stops as for
+    /// `mach_stop`. Default 20, > 1.
+    pub max_area_ratio: f64,
 }
 
 impl Default for GuardSpec {
@@ -117,6 +130,9 @@ impl Default for GuardSpec {
         Self {
             volume_warn: 0.01,
             volume_stop: 0.05,
+            mach_stop: 0.3,
+            min_area_ratio: 0.05,
+            max_area_ratio: 20.0,
         }
     }
 }
@@ -227,6 +243,24 @@ impl SimulationSpec {
                     "must be finite and at least volume_warn = {} (got {})",
                     g.volume_warn, g.volume_stop
                 ),
+            );
+        }
+        if !(g.mach_stop.is_finite() && g.mach_stop > 0.0) {
+            return err(
+                "simulation.guard.mach_stop",
+                format!("must be > 0 (got {})", g.mach_stop),
+            );
+        }
+        if !(g.min_area_ratio > 0.0 && g.min_area_ratio < 1.0) {
+            return err(
+                "simulation.guard.min_area_ratio",
+                format!("must be in (0, 1) (got {})", g.min_area_ratio),
+            );
+        }
+        if !(g.max_area_ratio.is_finite() && g.max_area_ratio > 1.0) {
+            return err(
+                "simulation.guard.max_area_ratio",
+                format!("must be finite and > 1 (got {})", g.max_area_ratio),
             );
         }
         let o = &self.output;
