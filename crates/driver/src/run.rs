@@ -537,7 +537,7 @@ impl Run {
     fn runaway(&self, row: &Sample) -> Option<String> {
         let g = self.case.guard;
         let m = row.max_mach;
-        if !(m <= g.mach_stop) {
+        if m.is_nan() || m > g.mach_stop {
             return Some(format!(
                 "the lattice's largest Mach number is {m:.3}, past simulation.guard.mach_stop = {}: the fluid is running away (lower the Reynolds number or the membrane's stiffness per step)",
                 g.mach_stop
@@ -547,10 +547,11 @@ impl Run {
         let (mut lo, mut hi) = ((f64::INFINITY, 0), (0.0_f64, 0));
         for (e, (l1, l2)) in c.element_stretches().into_iter().enumerate() {
             let a = l1 * l2;
-            if !(a >= lo.0) {
+            // a NaN area is the worst of both
+            if a.is_nan() || a < lo.0 {
                 lo = (a, e);
             }
-            if !(a <= hi.0) {
+            if a.is_nan() || a > hi.0 {
                 hi = (a, e);
             }
         }
@@ -558,7 +559,7 @@ impl Run {
             let t = c.triangles()[e];
             format!("element {e} (nodes {}, {}, {})", t[0], t[1], t[2])
         };
-        if !(lo.0 >= g.min_area_ratio) {
+        if lo.0.is_nan() || lo.0 < g.min_area_ratio {
             return Some(format!(
                 "{} has shrunk to {:.3e} of its reference area, below simulation.guard.min_area_ratio = {}: the membrane is collapsing there",
                 name(lo.1),
@@ -566,7 +567,7 @@ impl Run {
                 g.min_area_ratio
             ));
         }
-        if !(hi.0 <= g.max_area_ratio) {
+        if hi.0.is_nan() || hi.0 > g.max_area_ratio {
             return Some(format!(
                 "{} has grown to {:.3e} times its reference area, above simulation.guard.max_area_ratio = {}: the membrane is tearing apart there",
                 name(hi.1),
