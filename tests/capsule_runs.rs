@@ -533,7 +533,7 @@ fn volume_is_kept_in_a_rotation_dominated_flow_and_a_drift_is_guarded() {
 /// lattice) to T = 8. The cosine kernel interpolates the rotation with an error of up
 /// to 0.021 spacings times the velocity gradient, which does not average out near the
 /// vorticity axis: the membrane piles up at the poles and the volume falls (measured
-/// 3.2e-3 by T = 8), and the set-up is warned about (drift bound 0.33 R0 > 0.1). The
+/// 3.2e-3 by T = 8), and the set-up is warned about (drift bound 0.33 R0 > 0.25). The
 /// Peskin 4-point kernel (first-moment condition) keeps the volume to 2e-5 with
 /// everything else the same. Asserted: cosine above 1.5e-3 and warned, Peskin below
 /// 5e-4 (16 times the measured) and not warned.

@@ -580,9 +580,10 @@ pub fn kernel(
 }
 
 /// The kernel first-moment drift bound (units of R0) above which a set-up is warned
-/// about ([`SimulationCase::warnings`]): a tenth of the radius, where the pole tethers
-/// measured at Xi = 5 and 10 were already a few lattice spacings long.
-pub const KERNEL_DRIFT_WARN: f64 = 0.1;
+/// about ([`SimulationCase::warnings`]). Measured (docs/capsule.md): below it no pole
+/// tether was seen (Xi = 1 to T = 40, bounds 0.15 and 0.20 R0); above it, at Xi = 5 and
+/// 10 (bounds 0.45 to 1.1 R0), tethers of 0.25 to 0.5 R0 formed.
+pub const KERNEL_DRIFT_WARN: f64 = 0.25;
 
 /// The membrane law of a scenario (the default `neo_hookean` when none is given).
 pub fn law(
