@@ -87,7 +87,9 @@ fn every_registered_tag_deserialises_and_builds() {
 }
 
 /// Flows: divergence free, and the gradient is the derivative of the velocity
-/// (central differences; exact for linear fields up to round-off, 1e-9 relative).
+/// (central differences; exact for linear fields up to round-off, 1e-9 relative); a
+/// flow that says it is steady gives the same field at another time; one that says it
+/// is planar has Eq. (3)'s gradient with the strain rate it was built with.
 #[test]
 fn flow_conformance() {
     let ctx = BuildContext {
@@ -127,12 +129,32 @@ fn flow_conformance() {
                 assert!(div.abs() < 1e-12 * scale, "{}: divergence {div}", d.tag);
             }
         }
-        let r = flow.planar_rates(0.0).unwrap();
-        assert!(
-            (r.s - 0.37).abs() < 1e-12,
-            "{}: the flow has the strain rate it was built with",
-            d.tag
-        );
+        // steady: the same field at another time
+        if flow.steady() {
+            for x in points {
+                assert_eq!(
+                    flow.velocity(x, 0.0),
+                    flow.velocity(x, 123.4),
+                    "{}: steady",
+                    d.tag
+                );
+                assert_eq!(
+                    flow.gradient(x, 0.0),
+                    flow.gradient(x, 123.4),
+                    "{}: steady",
+                    d.tag
+                );
+            }
+        }
+        // planar: the gradient of Eq. (3), with the strain rate it was built with
+        if flow.planar() {
+            let r = flow.planar_rates(0.0).unwrap();
+            assert!(
+                (r.s - 0.37).abs() < 1e-12,
+                "{}: the flow has the strain rate it was built with",
+                d.tag
+            );
+        }
     }
 }
 

@@ -125,3 +125,98 @@ fn a_kernel_wider_than_the_solvers_take_is_refused() {
         "{e}"
     );
 }
+
+/// A pulsating planar flow, u = a(t) ((s + w) x2, (s - w) x1, 0) with
+/// a(t) = 1 + 0.5 sin(2 s t) (t in the run's steps, s per step, so one period is pi
+/// units of T), registered by this test binary only: unsteady, planar.
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+struct PulsatingSpec {
+    xi: f64,
+}
+
+#[typetag::serde(name = "test_pulsating")]
+impl capflow::core::FlowSpec for PulsatingSpec {
+    fn build(
+        &self,
+        ctx: &capflow::core::BuildContext,
+    ) -> Result<Box<dyn capflow::core::FlowField>, capflow::core::CoreError> {
+        Ok(Box::new(Pulsating {
+            s: ctx.strain_rate,
+            w: self.xi * ctx.strain_rate,
+        }))
+    }
+}
+
+#[derive(Debug)]
+struct Pulsating {
+    s: f64,
+    w: f64,
+}
+
+impl capflow::core::FlowField for Pulsating {
+    fn velocity(&self, x: capflow::core::glam::DVec3, t: f64) -> capflow::core::glam::DVec3 {
+        let a = 1.0 + 0.5 * (2.0 * self.s * t).sin();
+        capflow::core::glam::DVec3::new(
+            a * (self.s + self.w) * x.y,
+            a * (self.s - self.w) * x.x,
+            0.0,
+        )
+    }
+    fn gradient(&self, _: capflow::core::glam::DVec3, t: f64) -> capflow::core::glam::DMat3 {
+        use capflow::core::glam::{DMat3, DVec3};
+        let a = 1.0 + 0.5 * (2.0 * self.s * t).sin();
+        DMat3::from_cols(
+            DVec3::new(0.0, a * (self.s - self.w), 0.0),
+            DVec3::new(a * (self.s + self.w), 0.0, 0.0),
+            DVec3::ZERO,
+        )
+    }
+    fn steady(&self) -> bool {
+        false
+    }
+    fn planar(&self) -> bool {
+        true
+    }
+}
+
+/// An unsteady flow: the theory refuses it with one line naming `flow` (it would have
+/// read the rates at t = 0), and the corner-Mach check covers the whole run: a set-up
+/// whose Mach number at t = 0 is 0.08, within the limit, but 1 + 0.5 sin(1) = 1.42 times
+/// that by the run's end (T = 1: the pulsation's phase is T) is refused at Mach 0.114,
+/// and the same set-up with the steady flow passes.
+#[test]
+fn an_unsteady_flow_is_refused_by_the_theory_and_checked_over_the_run() {
+    let text = crate::capsule_runs::SMALL.replace(
+        "type = \"planar\"\nxi = 1.0",
+        "type = \"test_pulsating\"\nxi = 1.0",
+    );
+    let path = Path::new("pulsating.toml");
+    let file = ScenarioFile::parse(path, &text).unwrap();
+    let case = &file.cases().unwrap()[0].scenario;
+    let e = TheoryCase::new(path, case).unwrap_err().to_string();
+    assert!(
+        e.contains("flow") && e.contains("unsteady") && !e.contains('\n'),
+        "{e}"
+    );
+    // corner Mach: Re chosen so that the steady flow is at about 0.08 < 0.1
+    let steady = SimulationCase::new(
+        path,
+        &ScenarioFile::parse(path, crate::capsule_runs::SMALL)
+            .unwrap()
+            .base,
+    )
+    .unwrap();
+    let re = 0.2 * 0.08 / steady.corner_mach;
+    let at = |t: &str| t.replace("reynolds = 0.2", &format!("reynolds = {re}"));
+    let ok = ScenarioFile::parse(path, &at(crate::capsule_runs::SMALL)).unwrap();
+    let m = SimulationCase::new(path, &ok.base).unwrap().corner_mach;
+    assert!((m - 0.08).abs() < 1e-9, "steady corner Mach {m}");
+    let pulsing = ScenarioFile::parse(path, &at(&text)).unwrap();
+    let e = SimulationCase::new(path, &pulsing.base)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("simulation.reynolds") && e.contains("Mach 0.114"),
+        "{e}"
+    );
+}

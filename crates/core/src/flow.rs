@@ -93,17 +93,34 @@ pub trait FlowSpec: std::fmt::Debug + Send + Sync {
 
 /// An imposed (undisturbed) velocity field u^0(x, t).
 ///
+/// Units: the run's (the fluid's lattice units of the coupling grid: lengths in its
+/// spacings, time in its steps, velocities per step; `BuildContext::strain_rate` is s
+/// per step, so a time-dependent flow converts its clock with it: T = 2 s t). A fluid
+/// block of another spacing sees the field through a wrapper that rescales lengths,
+/// times and velocities.
+///
 /// Contract, checked for every registered flow by the conformance tests:
-/// the field is divergence free, and [`FlowField::gradient`] is the derivative of
-/// [`FlowField::velocity`]. Boundary conditions of fluid solvers and the initial
-/// state of a run are taken from this field; the reduced-order model takes
-/// (s, w) from [`FlowField::planar_rates`].
+/// the field is divergence free, [`FlowField::gradient`] is the derivative of
+/// [`FlowField::velocity`], a flow that says it is steady does not change in time, and
+/// one that says it is planar has the gradient of Eq. (3) at the origin. Boundary
+/// conditions of fluid solvers and the initial state of a run are taken from this
+/// field; the reduced-order model takes (s, w) from [`FlowField::planar_rates`], and
+/// only from a flow that is steady and planar (an unsteady or non-planar flow is
+/// refused by `capflow theory` with one line).
 pub trait FlowField: std::fmt::Debug + Send + Sync {
     /// Velocity at position `x` and time `t`.
     fn velocity(&self, x: DVec3, t: f64) -> DVec3;
 
     /// Velocity gradient at `x` and `t`, with `col(j)[i] = d u_i / d x_j`.
     fn gradient(&self, x: DVec3, t: f64) -> DMat3;
+
+    /// Whether the field is the same at every time. Required (no default), so that an
+    /// unsteady flow cannot pass for a steady one by omission.
+    fn steady(&self) -> bool;
+
+    /// Whether the field is a planar linear flow in the (x1, x2) plane of the form of
+    /// Eq. (3) at every time (the reduced-order model's assumption). Required.
+    fn planar(&self) -> bool;
 
     /// Strain rate and vorticity at the origin at time `t` (Eq. 1-2).
     fn planar_rates(&self, t: f64) -> Result<PlanarRates, CoreError> {

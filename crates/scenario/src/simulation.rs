@@ -392,7 +392,8 @@ impl SimulationCase {
             .flow
             .build(&ctx)
             .map_err(|e| core_error(file, "flow", e))?;
-        let corner_mach = corner_mach(&*flow, n);
+        let steps = (sc.run.t_end / two_s).ceil() as u64;
+        let corner_mach = corner_mach(&*flow, n, steps);
         // Euler's volume factor per step for the imposed flow, det(I + dt G) (dt = 1)
         let g = flow.gradient(capflow_core::glam::DVec3::ZERO, 0.0);
         let euler_leak_per_t =
@@ -457,7 +458,6 @@ impl SimulationCase {
                 format!("membrane number E dt/(mu dx) = {membrane_number:.3} exceeds {limit}, the explicit coupling's limit with this kernel: the membrane is too stiff for this time step; lower the Reynolds number (smaller steps), raise r0_cells or use a wider kernel"),
             );
         }
-        let steps = (sc.run.t_end / two_s).ceil() as u64;
         let kernel_first_moment = capflow_core::first_moment_error(&*kernel);
         // the gradient's largest entry: s + |w| for the planar flow of Eq. (3)
         let g_max = g
@@ -658,14 +658,22 @@ where
 }
 
 /// Largest Mach number of `flow` over the corners of an n^3 box centred on its origin.
-fn corner_mach(flow: &dyn FlowField, n: usize) -> f64 {
+fn corner_mach(flow: &dyn FlowField, n: usize, steps: u64) -> f64 {
     let h = (n as f64 - 1.0) / 2.0;
+    // a steady flow once; an unsteady one at 257 times over the run (its steps)
+    let times: Vec<f64> = if flow.steady() {
+        vec![0.0]
+    } else {
+        (0..=256).map(|k| k as f64 * steps as f64 / 256.0).collect()
+    };
     let mut m: f64 = 0.0;
-    for sx in [-h, h] {
-        for sy in [-h, h] {
-            for sz in [-h, h] {
-                let u = flow.velocity(capflow_core::glam::DVec3::new(sx, sy, sz), 0.0);
-                m = m.max(u.length() * 3f64.sqrt());
+    for &t in &times {
+        for sx in [-h, h] {
+            for sy in [-h, h] {
+                for sz in [-h, h] {
+                    let u = flow.velocity(capflow_core::glam::DVec3::new(sx, sy, sz), t);
+                    m = m.max(u.length() * 3f64.sqrt());
+                }
             }
         }
     }

@@ -47,6 +47,18 @@ impl TheoryCase {
             .flow
             .build(&ctx)
             .map_err(|e| core_error(file, "flow", e))?;
+        if !flow.steady() || !flow.planar() {
+            let what = if flow.steady() {
+                "not planar"
+            } else {
+                "unsteady"
+            };
+            return Err(ScenarioError::at(
+                file,
+                "flow",
+                format!("`{}` is {what}: the reduced-order model (Eq. 4, 11) needs a steady planar flow of the form of Eq. (3); `capflow run` takes it", sc.flow.typetag_name()),
+            ));
+        }
         let rates = flow
             .planar_rates(0.0)
             .map_err(|e| core_error(file, "flow", e))?;

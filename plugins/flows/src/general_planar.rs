@@ -86,6 +86,14 @@ impl FlowField for GeneralPlanarFlow {
         )
     }
 
+    fn steady(&self) -> bool {
+        true
+    }
+
+    fn planar(&self) -> bool {
+        true
+    }
+
     fn planar_rates(&self, _t: f64) -> Result<PlanarRates, CoreError> {
         Ok(self.rates)
     }

@@ -90,6 +90,12 @@ impl FlowField for Scaled {
     fn gradient(&self, x: DVec3, t: f64) -> DMat3 {
         self.flow.gradient(x * self.scale, t * self.scale) * self.scale
     }
+    fn steady(&self) -> bool {
+        self.flow.steady()
+    }
+    fn planar(&self) -> bool {
+        self.flow.planar()
+    }
 }
 
 /// The state exchanged at the interface: density, velocity and the pre-collision
