@@ -2,6 +2,12 @@
 //! phi(r) = (3 - 2|r| + sqrt(1 + 4|r| - 4 r^2)) / 8 for |r| <= 1,
 //! phi(r) = (5 - 2|r| - sqrt(-7 + 12|r| - 4 r^2)) / 8 for 1 <= |r| <= 2.
 //! Partition of unity, even/odd sums 1/2, exact first moment, sum of squares 3/8.
+//!
+//! The four weights of a point share one square root: at the offsets 1 + f, f, 1 - f
+//! and 2 - f (f the point's fraction of a cell) both radicands are 1 + 4 f - 4 f^2, so
+//! with q its root the weights are (3 - 2f - q, 3 - 2f + q, 1 + 2f + q, 1 + 2f - q) / 8
+//! (summing to one by construction); `weights` computes them so, one sqrt a point
+//! and axis instead of four.
 
 use capflow_core::KernelProperties;
 
@@ -21,5 +27,38 @@ crate::kernel_plugin!(
         } else {
             0.0
         }
+    },
+    |_k: &Peskin4, frac: f64, out: &mut [f64]| {
+        let q = (1.0 + 4.0 * frac - 4.0 * frac * frac).sqrt();
+        let (a, b) = (3.0 - 2.0 * frac, 1.0 + 2.0 * frac);
+        out[0] = (a - q) / 8.0;
+        out[1] = (a + q) / 8.0;
+        out[2] = (b + q) / 8.0;
+        out[3] = (b - q) / 8.0;
     }
 );
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use capflow_core::DeltaKernel;
+
+    /// The four weights from one square root are phi at the four offsets, to round-off
+    /// (4e-16: the two forms round differently), over the whole cell.
+    #[test]
+    fn weights_from_one_sqrt_are_phi() {
+        let k = Peskin4;
+        let mut w = [0.0; 4];
+        for j in 0..=1000 {
+            let frac = (j as f64 / 1000.0).min(1.0 - 1e-12);
+            k.weights(frac, &mut w);
+            for (i, wi) in w.iter().enumerate() {
+                let want = k.weight(1.0 + frac - i as f64);
+                assert!(
+                    (wi - want).abs() < 4e-16,
+                    "frac {frac}, node {i}: {wi} vs {want}"
+                );
+            }
+        }
+    }
+}
