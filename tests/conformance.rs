@@ -258,6 +258,52 @@ impl Rng {
     }
 }
 
+/// Node forces `f` at positions `x` that add to no net force and no torque (relative
+/// 1e-12 of the largest force times the node count: round-off); returns the largest.
+fn assert_free_of_net_force_and_torque(tag: &str, x: &[DVec3], f: &[DVec3]) -> f64 {
+    let n = f.len() as f64;
+    let fmax = f.iter().map(|v| v.length()).fold(0.0, f64::max);
+    assert!(fmax > 0.0, "{tag}: a deformed shape has forces");
+    let total: DVec3 = f.iter().sum();
+    let torque: DVec3 = f.iter().zip(x).map(|(f, x)| x.cross(*f)).sum();
+    assert!(
+        total.length() < 1e-12 * fmax * n,
+        "{tag}: total force {total}"
+    );
+    assert!(
+        torque.length() < 1e-12 * fmax * n,
+        "{tag}: total torque {torque}"
+    );
+    fmax
+}
+
+/// Forces `f` at `x` are minus the gradient of `energy`: central differences with
+/// h = 1e-6 at the nodes `nodes`, every component, within 1e-6 of the largest force.
+fn assert_forces_are_minus_gradient(
+    tag: &str,
+    x: &[DVec3],
+    f: &[DVec3],
+    nodes: &[usize],
+    energy: impl Fn(&[DVec3]) -> f64,
+) {
+    let fmax = f.iter().map(|v| v.length()).fold(0.0, f64::max);
+    let h = 1e-6;
+    for &k in nodes {
+        for c in 0..3 {
+            let mut xp = x.to_vec();
+            xp[k][c] += h;
+            let mut xm = x.to_vec();
+            xm[k][c] -= h;
+            let fd = -(energy(&xp) - energy(&xm)) / (2.0 * h);
+            assert!(
+                (fd - f[k][c]).abs() < 1e-6 * fmax,
+                "{tag}: node {k} axis {c}: {} vs {fd}",
+                f[k][c]
+            );
+        }
+    }
+}
+
 /// Laws through the finite-element membrane: for any deformation the nodal forces add
 /// to zero and exert no torque; a rigid motion of the reference shape gives zero force;
 /// the forces are minus the gradient of the discrete energy (central differences with
@@ -286,38 +332,11 @@ fn law_conformance_through_the_membrane() {
             .collect();
         let mut f = vec![DVec3::ZERO; n];
         membrane.forces(&*law, &x, &mut f, Parallelism::Rayon);
-        let fmax = f.iter().map(|v| v.length()).fold(0.0, f64::max);
-        assert!(fmax > 0.0);
-        let total: DVec3 = f.iter().sum();
-        let torque: DVec3 = f.iter().zip(&x).map(|(f, x)| x.cross(*f)).sum();
-        assert!(
-            total.length() < 1e-12 * fmax * n as f64,
-            "{}: total force {total}",
-            d.tag
-        );
-        assert!(
-            torque.length() < 1e-12 * fmax * n as f64,
-            "{}: total torque {torque}",
-            d.tag
-        );
-
+        assert_free_of_net_force_and_torque(d.tag, &x, &f);
         // -grad E by central differences at a few nodes and all components
-        let h = 1e-6;
-        for k in [0usize, 7, n / 2, n - 1] {
-            for c in 0..3 {
-                let mut xp = x.clone();
-                xp[k][c] += h;
-                let mut xm = x.clone();
-                xm[k][c] -= h;
-                let fd = -(membrane.energy(&*law, &xp) - membrane.energy(&*law, &xm)) / (2.0 * h);
-                assert!(
-                    (fd - f[k][c]).abs() < 1e-6 * fmax,
-                    "{}: node {k} axis {c}: {} vs {fd}",
-                    d.tag,
-                    f[k][c]
-                );
-            }
-        }
+        assert_forces_are_minus_gradient(d.tag, &x, &f, &[0, 7, n / 2, n - 1], |p| {
+            membrane.energy(&*law, p)
+        });
 
         // rigid motion of the reference shape: no force
         let rot = DMat3::from_axis_angle(DVec3::new(1.0, 2.0, -0.5).normalize(), 0.9);
@@ -373,20 +392,7 @@ fn bending_conformance() {
             .collect();
         let mut f = vec![DVec3::ZERO; n];
         model.add_forces(&x, &mut f);
-        let fmax = f.iter().map(|v| v.length()).fold(0.0, f64::max);
-        assert!(fmax > 0.0, "{}: a deformed shape has bending forces", d.tag);
-        let total: DVec3 = f.iter().sum();
-        let torque: DVec3 = f.iter().zip(&x).map(|(f, x)| x.cross(*f)).sum();
-        assert!(
-            total.length() < 1e-12 * fmax * n as f64,
-            "{}: total force {total}",
-            d.tag
-        );
-        assert!(
-            torque.length() < 1e-12 * fmax * n as f64,
-            "{}: total torque {torque}",
-            d.tag
-        );
+        let fmax = assert_free_of_net_force_and_torque(d.tag, &x, &f);
         // the same bits on one thread and on four
         let mut f1 = vec![DVec3::ZERO; n];
         let one = rayon::ThreadPoolBuilder::new()
@@ -417,22 +423,9 @@ fn bending_conformance() {
                 d.tag
             );
         }
-        let h = 1e-6;
-        for k in [0usize, 5, n / 3, n / 2, n - 1] {
-            for c in 0..3 {
-                let mut xp = x.clone();
-                xp[k][c] += h;
-                let mut xm = x.clone();
-                xm[k][c] -= h;
-                let fd = -(model.energy(&xp) - model.energy(&xm)) / (2.0 * h);
-                assert!(
-                    (fd - f[k][c]).abs() < 1e-6 * fmax,
-                    "{}: node {k} axis {c}: {} vs {fd}",
-                    d.tag,
-                    f[k][c]
-                );
-            }
-        }
+        assert_forces_are_minus_gradient(d.tag, &x, &f, &[0, 5, n / 3, n / 2, n - 1], |p| {
+            model.energy(p)
+        });
         let rot = DMat3::from_axis_angle(DVec3::new(1.0, 2.0, -0.5).normalize(), 0.9);
         let shift = DVec3::new(3.0, -1.0, 2.0);
         let moved: Vec<DVec3> = x.iter().map(|p| rot * *p + shift).collect();

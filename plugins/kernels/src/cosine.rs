@@ -36,18 +36,8 @@ mod tests {
     #[test]
     fn weights_from_one_sin_cos_are_phi() {
         let k = Cosine;
+        crate::assert_weights_are_phi(&k, 2e-16);
         let mut w = [0.0; 4];
-        for j in 0..=1000 {
-            let frac = (j as f64 / 1000.0).min(1.0 - 1e-12);
-            k.weights(frac, &mut w);
-            for (i, wi) in w.iter().enumerate() {
-                let want = k.weight(1.0 + frac - i as f64);
-                assert!(
-                    (wi - want).abs() < 2e-16,
-                    "frac {frac}, node {i}: {wi} vs {want}"
-                );
-            }
-        }
         k.weights(0.0, &mut w);
         assert_eq!(w[3], 0.0);
     }

@@ -87,3 +87,23 @@ macro_rules! kernel_plugin {
 }
 
 pub(crate) use kernel_plugin;
+
+/// A kernel's own `weights` (a fast form) against `weight` (phi) at the offsets of
+/// 1,001 points across a cell, to within `tol` (round-off: the two forms round
+/// differently).
+#[cfg(test)]
+pub(crate) fn assert_weights_are_phi(k: &dyn capflow_core::DeltaKernel, tol: f64) {
+    let h = k.half_width();
+    let mut w = vec![0.0; 2 * h];
+    for j in 0..=1000 {
+        let frac = (j as f64 / 1000.0).min(1.0 - 1e-12);
+        k.weights(frac, &mut w);
+        for (i, wi) in w.iter().enumerate() {
+            let want = k.weight(h as f64 - 1.0 + frac - i as f64);
+            assert!(
+                (wi - want).abs() < tol,
+                "frac {frac}, node {i}: {wi} vs {want}"
+            );
+        }
+    }
+}

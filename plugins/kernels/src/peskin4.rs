@@ -41,24 +41,11 @@ crate::kernel_plugin!(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use capflow_core::DeltaKernel;
 
     /// The four weights from one square root are phi at the four offsets, to round-off
     /// (4e-16: the two forms round differently), over the whole cell.
     #[test]
     fn weights_from_one_sqrt_are_phi() {
-        let k = Peskin4;
-        let mut w = [0.0; 4];
-        for j in 0..=1000 {
-            let frac = (j as f64 / 1000.0).min(1.0 - 1e-12);
-            k.weights(frac, &mut w);
-            for (i, wi) in w.iter().enumerate() {
-                let want = k.weight(1.0 + frac - i as f64);
-                assert!(
-                    (wi - want).abs() < 4e-16,
-                    "frac {frac}, node {i}: {wi} vs {want}"
-                );
-            }
-        }
+        crate::assert_weights_are_phi(&Peskin4, 4e-16);
     }
 }
