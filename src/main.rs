@@ -56,6 +56,20 @@ enum Command {
         /// Worker threads (default: all cores). Results do not depend on it.
         #[arg(long)]
         threads: Option<usize>,
+        /// For a sweep: run only the cases k with k mod N = I - 1 (I/N, 1 <= I <= N),
+        /// into DIR/case_NNN and DIR/runs.shard-I-of-N.csv; `capflow merge` joins the
+        /// shards. With --resume: continue that shard.
+        #[arg(long, value_parser = parse_shard)]
+        shard: Option<capflow::driver::Shard>,
+    },
+    /// Join the shards of a sweep (`run --shard I/N`) into one runs.csv.
+    Merge {
+        /// The shards' directories (one directory may hold several shards).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output directory for runs.csv and scenario.toml (may be one of the shards').
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Run the simulation and the reduced-order theory on one scenario; plot both.
     Compare {
@@ -184,6 +198,10 @@ enum BenchTarget {
     },
 }
 
+fn parse_shard(s: &str) -> Result<capflow::driver::Shard, String> {
+    s.parse()
+}
+
 fn main() -> ExitCode {
     // Keep the built-in plugin crates linked (their registrations live there).
     let _ = capflow::builtin_plugin_types();
@@ -233,10 +251,12 @@ fn run(cli: Cli) -> Result<(), CommandError> {
             out,
             resume,
             threads,
+            shard,
         } => {
             let opts = RunOptions {
                 threads,
                 progress: std::io::stderr().is_terminal(),
+                shard,
                 ..RunOptions::default()
             };
             let printed = match (resume, file, out) {
@@ -251,6 +271,14 @@ fn run(cli: Cli) -> Result<(), CommandError> {
             print!("{}", printed.text);
             println!("wrote:");
             for f in &printed.files {
+                println!("  {}", f.display());
+            }
+        }
+        Command::Merge { dirs, out } => {
+            let r = run::merge(&dirs, &out)?;
+            print!("{}", r.text);
+            println!("wrote:");
+            for f in &r.files {
                 println!("  {}", f.display());
             }
         }

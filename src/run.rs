@@ -32,6 +32,8 @@ pub struct RunOptions {
     /// Stop after this many steps with a checkpoint, as a killed run would have left
     /// it (for tests of `--resume`).
     pub stop_after: Option<u64>,
+    /// Run only this shard of a sweep (`--shard I/N`).
+    pub shard: Option<capflow_driver::Shard>,
 }
 
 impl RunOptions {
@@ -39,6 +41,7 @@ impl RunOptions {
         Options {
             threads: self.threads,
             stop_after: self.stop_after,
+            shard: self.shard,
         }
     }
 }
@@ -245,6 +248,12 @@ pub fn resume(dir: &Path, opts: RunOptions) -> Result<RunReport, CommandError> {
 /// ([`capflow_driver::run_sweep`]).
 pub fn run_sweep(path: &Path, out: &Path, opts: RunOptions) -> Result<SweepReport, CommandError> {
     capflow_driver::run_sweep(path, out, &opts.driver(), &mut Terminal::new(opts))
+}
+
+/// `capflow merge DIR... --out DIR`: a sweep's shards joined into one runs.csv
+/// ([`capflow_driver::merge`]).
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<SweepReport, CommandError> {
+    capflow_driver::merge(dirs, out)
 }
 
 fn input(e: capflow_scenario::ScenarioError) -> CommandError {

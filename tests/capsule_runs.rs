@@ -385,6 +385,91 @@ fn a_sweep_runs_every_case_and_resumes() {
     );
 }
 
+/// A sweep run as shards (`--shard 1/2` and `2/2`: the cases k with k mod 2 = 0 and 1),
+/// in two directories or in one, then merged: the same runs.csv as the sweep run whole
+/// (wall time aside). Merging shards of different scenarios is refused with one line;
+/// `--shard` on a single run is refused; a bad shard is a usage error.
+#[test]
+fn a_sharded_sweep_merges_to_the_whole_sweep() {
+    let dir = tmp("shards");
+    let text = format!(
+        "{}[sweep]\n\"capsule.capillary\" = [0.05, 0.1, 0.2]\n",
+        SMALL.replace("t_end = 1.0", "t_end = 0.2")
+    );
+    let file = scenario(&dir, &text);
+    let whole = dir.join("whole");
+    run::run_sweep(&file, &whole, quiet()).unwrap();
+    let strip_wall = |t: String| -> Vec<String> {
+        t.lines()
+            .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string())
+            .collect()
+    };
+    let want = strip_wall(read(&whole.join("runs.csv")));
+    assert_eq!(want.len(), 4);
+    let shard = |i: usize| RunOptions {
+        shard: Some(capflow::driver::Shard { index: i, count: 2 }),
+        ..quiet()
+    };
+    // two directories
+    let (s1, s2) = (dir.join("s1"), dir.join("s2"));
+    let r1 = run::run_sweep(&file, &s1, shard(1)).unwrap();
+    let r2 = run::run_sweep(&file, &s2, shard(2)).unwrap();
+    assert_eq!((r1.done, r2.done), (2, 1), "cases 0, 2 and 1");
+    assert!(s1.join("case_000").exists() && !s1.join("case_001").exists());
+    let m = dir.join("merged");
+    let r = run::merge(&[s1.clone(), s2.clone()], &m).unwrap();
+    assert_eq!((r.done, r.failed), (3, 0), "{}", r.text);
+    assert_eq!(strip_wall(read(&m.join("runs.csv"))), want);
+    // one directory for both shards, merged in place
+    let one = dir.join("one");
+    run::run_sweep(&file, &one, shard(2)).unwrap();
+    run::run_sweep(&file, &one, shard(1)).unwrap();
+    run::merge(std::slice::from_ref(&one), &one).unwrap();
+    assert_eq!(strip_wall(read(&one.join("runs.csv"))), want);
+    // only one shard: the report lists the missing case
+    let part = run::merge(std::slice::from_ref(&s2), &dir.join("part")).unwrap();
+    assert!(
+        part.text
+            .contains("not run by any shard: case_000, case_002"),
+        "{}",
+        part.text
+    );
+    // shards of another scenario
+    let other = dir.join("other.toml");
+    std::fs::write(&other, text.replace("0.2]", "0.3]")).unwrap();
+    let o = dir.join("other");
+    run::run_sweep(&other, &o, shard(1)).unwrap();
+    let e = run::merge(&[s1, o.clone()], &dir.join("bad"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("another scenario") && !e.contains('\n'), "{e}");
+    let e = run::run_sweep(&file, &o, shard(2)).unwrap_err().to_string();
+    assert!(e.contains("another sweep"), "{e}");
+    // --shard on one run, and a malformed shard
+    let single = dir.join("single.toml");
+    std::fs::write(&single, SMALL).unwrap();
+    let out = capflow(&[
+        "run",
+        single.to_str().unwrap(),
+        "--out",
+        dir.join("x").to_str().unwrap(),
+        "--shard",
+        "1/2",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a sweep"));
+    let out = capflow(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        dir.join("y").to_str().unwrap(),
+        "--shard",
+        "3/2",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("1 <= I <= N"));
+}
+
 /// The same capsule on the seed's two-level lattice and on the uniform fine lattice of
 /// the same box (R0 = 4, box 10 R0, fine block 5 R0: 21^3 fine nodes in 21^3 coarse
 /// ones against 40^3): after T = 1 the deformation agrees to 2 % and the inclination

@@ -18,6 +18,7 @@ pub mod vtk;
 
 pub use error::Error;
 pub use run::{
-    capsule_mesh, checked_cases, resume, resume_any, run, run_any, run_sweep, LatticeSummary,
-    Options, Printed, Quiet, Run, RunObserver, RunReport, RunSummary, SweepReport,
+    capsule_mesh, checked_cases, merge, resume, resume_any, run, run_any, run_sweep,
+    LatticeSummary, Options, Printed, Quiet, Run, RunObserver, RunReport, RunSummary, Shard,
+    SweepReport,
 };

@@ -40,7 +40,7 @@ use std::io::Read as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// How to run: threads and an early stop.
+/// How to run: threads, an early stop, and a sweep's shard.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Options {
     /// Worker threads (None: all cores).
@@ -48,6 +48,50 @@ pub struct Options {
     /// Stop after this many steps with a checkpoint, as a killed run would have left
     /// it (for tests of resuming).
     pub stop_after: Option<u64>,
+    /// Run only this shard of a sweep's cases ([`Shard`]); None: all of them.
+    pub shard: Option<Shard>,
+}
+
+/// One of `count` shards of a sweep: the cases k (0-based, in the sweep's order) with
+/// k mod count = index - 1. The assignment depends on nothing but the two numbers, so
+/// N machines (a job array, N terminals) given 1/N .. N/N run every case exactly once.
+/// A shard writes its cases' directories and its own table,
+/// `runs.shard-I-of-N.csv`; [`merge`] joins the tables into one runs.csv.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// 1 ..= count.
+    pub index: usize,
+    /// The number of shards, >= 1.
+    pub count: usize,
+}
+
+impl Shard {
+    /// Whether case `k` (0-based) is this shard's.
+    pub fn takes(&self, k: usize) -> bool {
+        k % self.count == self.index - 1
+    }
+
+    /// The shard's table in the sweep's directory.
+    pub fn table(&self) -> String {
+        format!("runs.shard-{}-of-{}.csv", self.index, self.count)
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    /// `I/N` with 1 <= I <= N.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("`{s}`: a shard is I/N with 1 <= I <= N, e.g. 2/8");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count) = (
+            i.trim().parse::<usize>().map_err(|_| bad())?,
+            n.trim().parse::<usize>().map_err(|_| bad())?,
+        );
+        if count == 0 || index == 0 || index > count {
+            return Err(bad());
+        }
+        Ok(Self { index, count })
+    }
 }
 
 /// What a caller sees of a run while it goes: progress, warnings, the cases of a
@@ -984,6 +1028,12 @@ pub fn run_any(
     if file.sweep.is_some() {
         return sweep_printed(run_sweep(path, out, opts, obs)?, out);
     }
+    if opts.shard.is_some() {
+        return Err(Error::Input(format!(
+            "{}: --shard: the file is one run, not a sweep (no [sweep] table)",
+            path.display()
+        )));
+    }
     let r = run_text(path, &text, out, opts, obs)?;
     Ok(Printed {
         text: r.text,
@@ -1001,6 +1051,12 @@ pub fn resume_any(dir: &Path, opts: &Options, obs: &mut dyn RunObserver) -> Resu
     if is_sweep {
         let text = read_text(&scen)?;
         return sweep_printed(sweep_cases(&scen, &text, dir, opts, obs, true)?, dir);
+    }
+    if opts.shard.is_some() {
+        return Err(Error::Input(format!(
+            "{}: --shard: the directory holds one run, not a sweep",
+            dir.display()
+        )));
     }
     let r = resume(dir, opts, obs)?;
     Ok(Printed {
@@ -1068,7 +1124,20 @@ pub fn run_sweep(
     // every case is checked before anything is written
     let file = ScenarioFile::parse(path, &text).map_err(input)?;
     checked_cases(path, &file)?;
-    write_atomic(&out.join("scenario.toml"), text.as_bytes())?;
+    let scen = out.join("scenario.toml");
+    if opts.shard.is_some() {
+        // shards may share a directory: only shards of the same sweep
+        if let Ok(there) = std::fs::read_to_string(&scen) {
+            if there != text {
+                return Err(Error::Input(format!(
+                    "{}: {} holds another sweep's scenario; give each sweep its own directory",
+                    path.display(),
+                    scen.display()
+                )));
+            }
+        }
+    }
+    write_atomic(&scen, text.as_bytes())?;
     sweep_cases(path, &text, out, opts, obs, false)
 }
 
@@ -1115,9 +1184,14 @@ fn sweep_cases(
     header.extend(RUN_COLUMNS.iter().map(|s| s.to_string()));
     let header: Vec<&str> = header.iter().map(String::as_str).collect();
     let mut csv = Csv::new(&header);
-    let (mut failed, mut done) = (0, 0);
+    let (mut failed, mut done, mut taken) = (0, 0, 0);
+    let table = opts.shard.map_or("runs.csv".to_string(), |s| s.table());
     let summary = |r: RunReport| Ok(r.summary);
     for (k, c) in cases.iter().enumerate() {
+        if opts.shard.is_some_and(|s| !s.takes(k)) {
+            continue;
+        }
+        taken += 1;
         let name = format!("case_{k:0width$}");
         let dir = out.join(&name);
         obs.case_started(&name, k, cases.len(), &label(c));
@@ -1161,19 +1235,139 @@ fn sweep_cases(
             Err(e) => return Err(e),
         }
         csv.row(&row);
-        write_atomic(&out.join("runs.csv"), csv.as_str().as_bytes())?;
+        write_atomic(&out.join(&table), csv.as_str().as_bytes())?;
     }
+    let (of, again) = match opts.shard {
+        Some(s) => (
+            format!(" (shard {}/{} of {})", s.index, s.count, cases.len()),
+            format!(" --shard {}/{}", s.index, s.count),
+        ),
+        None => (String::new(), String::new()),
+    };
     let text = format!(
-        "{}: {} cases: {} done, {} failed, {} stopped (continue those with `capflow run --resume {}`)\n",
+        "{}: {taken} cases{of}: {done} done, {failed} failed, {} stopped (continue those with `capflow run --resume {}{again}`)\n",
         file.base.name,
-        cases.len(),
-        done,
-        failed,
-        cases.len() - done - failed,
+        taken - done - failed,
         out.display()
     );
     Ok(SweepReport {
         text,
+        files: vec![out.join("scenario.toml"), out.join(table)],
+        done,
+        failed,
+    })
+}
+
+/// `capflow merge DIR... --out DIR`: the shards of one sweep (their tables
+/// `runs.shard-I-of-N.csv` or `runs.csv`, in one directory or several) joined into
+/// `out/runs.csv`, one row per case in the sweep's order, with the sweep's
+/// scenario.toml beside it. Directories of different scenarios are refused; a case
+/// found twice keeps its `done` row; cases that no shard has run are listed in the
+/// report (the table then has fewer rows than the sweep has cases).
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<SweepReport, Error> {
+    let first = dirs
+        .first()
+        .ok_or_else(|| Error::Input("merge: give at least one directory".into()))?;
+    let read_scen = |d: &Path| {
+        std::fs::read_to_string(d.join("scenario.toml")).map_err(|e| {
+            Error::Input(format!(
+                "{}: cannot read the sweep's scenario ({e}); is it a `capflow run` sweep directory?",
+                d.join("scenario.toml").display()
+            ))
+        })
+    };
+    let text = read_scen(first)?;
+    for d in &dirs[1..] {
+        if read_scen(d)? != text {
+            return Err(Error::Input(format!(
+                "{}: a shard of another scenario than {} (their scenario.toml differ)",
+                d.display(),
+                first.display()
+            )));
+        }
+    }
+    let scen = first.join("scenario.toml");
+    let file = ScenarioFile::parse(&scen, &text).map_err(input)?;
+    let cases = file.cases().map_err(input)?;
+    let axes = cases.first().map_or(0, |c| c.values.len());
+    let mut header: Option<String> = None;
+    let mut rows: std::collections::BTreeMap<String, String> = Default::default();
+    let mut tables = 0;
+    for d in dirs {
+        let mut names: Vec<PathBuf> = std::fs::read_dir(d)
+            .map_err(|e| Error::Input(format!("{}: {e}", d.display())))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
+                    n == "runs.csv" || (n.starts_with("runs.shard-") && n.ends_with(".csv"))
+                })
+            })
+            .collect();
+        names.sort();
+        for t in names {
+            if d.as_path() == out && t.file_name().is_some_and(|n| n == "runs.csv") {
+                continue; // an earlier merge's output
+            }
+            let body = std::fs::read_to_string(&t)
+                .map_err(|e| Error::Failed(format!("{}: {e}", t.display())))?;
+            let mut lines = body.lines();
+            let h = lines.next().unwrap_or("").to_string();
+            match &header {
+                None => header = Some(h),
+                Some(h0) if *h0 != h => {
+                    return Err(Error::Input(format!(
+                        "{}: its columns differ from the other tables'",
+                        t.display()
+                    )))
+                }
+                _ => {}
+            }
+            tables += 1;
+            for l in lines.filter(|l| !l.is_empty()) {
+                let name = l.split(',').next().unwrap_or("").to_string();
+                let done = |r: &str| r.split(',').nth(1 + axes) == Some("done");
+                let keep_old = rows.get(&name).is_some_and(|old| done(old) && !done(l));
+                if !keep_old {
+                    rows.insert(name, l.to_string());
+                }
+            }
+        }
+    }
+    let header = header.ok_or_else(|| {
+        Error::Input(format!(
+            "{}: no runs table (runs.csv or runs.shard-I-of-N.csv) in the directories given",
+            first.display()
+        ))
+    })?;
+    let mut csv = String::new();
+    let _ = writeln!(csv, "{header}");
+    let (mut done, mut failed) = (0, 0);
+    for r in rows.values() {
+        let _ = writeln!(csv, "{r}");
+        match r.split(',').nth(1 + axes) {
+            Some("done") => done += 1,
+            Some(s) if s.starts_with("\"failed") => failed += 1,
+            _ => {}
+        }
+    }
+    write_atomic(&out.join("scenario.toml"), text.as_bytes())?;
+    write_atomic(&out.join("runs.csv"), csv.as_bytes())?;
+    let width = cases.len().to_string().len().max(3);
+    let missing: Vec<String> = (0..cases.len())
+        .map(|k| format!("case_{k:0width$}"))
+        .filter(|n| !rows.contains_key(n))
+        .collect();
+    let mut report = format!(
+        "{}: merged {tables} table(s): {} of {} cases, {done} done, {failed} failed\n",
+        file.base.name,
+        rows.len(),
+        cases.len()
+    );
+    if !missing.is_empty() {
+        let _ = writeln!(report, "not run by any shard: {}", missing.join(", "));
+    }
+    Ok(SweepReport {
+        text: report,
         files: vec![out.join("scenario.toml"), out.join("runs.csv")],
         done,
         failed,
