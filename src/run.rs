@@ -209,6 +209,19 @@ impl RunObserver for Terminal {
                         points: pts(|x| x.theta),
                     }],
                 ),
+                (
+                    "V/V0, A/A0",
+                    vec![
+                        Line {
+                            label: "volume".into(),
+                            points: pts(|x| x.volume_rel),
+                        },
+                        Line {
+                            label: "area".into(),
+                            points: pts(|x| x.area_rel),
+                        },
+                    ],
+                ),
             ],
         )
         .map_err(|e| CommandError::Failed(format!("{}: {e}", png.display())))?;

@@ -9,7 +9,7 @@
 //! | `scenario.toml` | the scenario as run (a resume reads it back) |
 //! | `timeseries.csv` | `step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach,roughness,volume_flux` every `output.timeseries_dt` (lengths in R0, theta and phi unwrapped; roughness: a wrinkle indicator; volume_flux: (dV/dT)/V0 of the interpolated velocity through the membrane; capflow-engine's `Sample`) |
 //! | `summary.json` | regime, tumbling rate, steps, wall time, MLUPS, final and late-time shape, volume drift (largest, rate per unit T, mean flux), the advection scheme, warnings, the lattice numbers |
-//! | `timeseries.png` | D_xy(T) and theta(T) (written by the CLI's observer, [`RunObserver::results`]) |
+//! | `timeseries.png` | D_xy(T), theta(T) and the volume and area over their initial values (written by the CLI's observer, [`RunObserver::results`]) |
 //! | `membrane_NNNNNN.vtp`, `membrane.pvd` | the membrane every `output.vtk_dt`: node force and velocity, element stretches and Cauchy tensions; open the `.pvd` in ParaView for the time series |
 //! | `fluid_NNNNNN.vti`, `fluid.pvd` | with `output.fluid_slices`: the velocity in the mid-plane x3 = 0 |
 //! | `checkpoint.bin` | the complete state, written atomically every `output.checkpoint_wall_s` and at the end |
