@@ -728,3 +728,103 @@ fn a_runaway_stops_the_run_with_one_line() {
         assert!(err.contains("simulation.guard."), "{bad}: {err}");
     }
 }
+
+/// A run killed with SIGKILL at any moment loses nothing it had saved: for kills at
+/// several points of a short run (before its first checkpoint, between checkpoints,
+/// near the end while the final files are written), `--resume` (or a fresh start when
+/// the kill came before scenario.toml was written) ends with the same timeseries.csv as
+/// a run never interrupted, and no output file is truncated (summary.json parses, every
+/// row of timeseries.csv is whole, every VTK frame ends with its closing tag). The
+/// checkpoint interval is made tiny so that kills land between checkpoints; where a
+/// kill lands depends on the machine's speed, the outcome must not.
+#[test]
+fn a_killed_run_resumes_to_the_same_rows() {
+    let dir = tmp("kill");
+    let text = SMALL.replace(
+        "output = { timeseries_dt = 0.1, vtk_dt = 0.5, fluid_slices = true }",
+        "output = { timeseries_dt = 0.1, vtk_dt = 0.5, fluid_slices = true, checkpoint_wall_s = 0.05 }",
+    );
+    let file = dir.join("kill.toml");
+    std::fs::write(&file, &text).unwrap();
+    let whole = dir.join("whole");
+    let t0 = std::time::Instant::now();
+    let o = capflow(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        whole.to_str().unwrap(),
+        "--threads",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let wall = t0.elapsed().as_secs_f64();
+    let want = read(&whole.join("timeseries.csv"));
+    let bin = env!("CARGO_BIN_EXE_capflow");
+    for (k, frac) in [0.0, 0.15, 0.4, 0.7, 0.95].into_iter().enumerate() {
+        let out = dir.join(format!("killed{k}"));
+        let mut child = std::process::Command::new(bin)
+            .args([
+                "run",
+                file.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--threads",
+                "1",
+            ])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_secs_f64(frac * wall));
+        let _ = child.kill(); // SIGKILL; the run may have finished already
+        let status = child.wait().unwrap();
+        eprintln!(
+            "kill {k} at {:.2} s: {}, checkpoint {}",
+            frac * wall,
+            if status.success() {
+                "had finished"
+            } else {
+                "killed"
+            },
+            out.join("checkpoint.bin").exists()
+        );
+        let again = if out.join("scenario.toml").exists() {
+            capflow(&["run", "--resume", out.to_str().unwrap(), "--threads", "1"])
+        } else {
+            capflow(&[
+                "run",
+                file.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--threads",
+                "1",
+            ])
+        };
+        assert!(
+            again.status.success(),
+            "kill {k}: {}",
+            String::from_utf8_lossy(&again.stderr)
+        );
+        assert!(
+            read(&out.join("timeseries.csv")) == want,
+            "kill {k}: rows differ"
+        );
+        let summary: serde_json::Value =
+            serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+        assert_eq!(summary["steps_done"], summary["steps"], "kill {k}");
+        for e in std::fs::read_dir(&out).unwrap() {
+            let p = e.unwrap().path();
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            if name.ends_with(".vtp") || name.ends_with(".vti") || name.ends_with(".pvd") {
+                assert!(
+                    read(&p).trim_end().ends_with("</VTKFile>"),
+                    "kill {k}: {name} cut"
+                );
+            }
+        }
+        let cols = want.lines().next().unwrap().split(',').count();
+        assert!(read(&out.join("timeseries.csv"))
+            .lines()
+            .all(|l| l.split(',').count() == cols));
+    }
+}
