@@ -202,7 +202,24 @@ fn parse_shard(s: &str) -> Result<capflow::driver::Shard, String> {
     s.parse()
 }
 
+/// A file-size limit (`ulimit -f`, a quota) ends a process with SIGXFSZ by default, in
+/// the middle of a write. Ignored, the write fails with EFBIG instead, and the run stops
+/// with one line (exit code 1) and keeps its previous checkpoint (atomic writes).
+#[cfg(unix)]
+#[allow(unsafe_code)]
+fn write_errors_not_signals() {
+    // SAFETY: setting a signal's disposition to SIG_IGN at start-up, before any thread
+    // exists, has no memory-safety requirements.
+    unsafe {
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+    }
+}
+
+#[cfg(not(unix))]
+fn write_errors_not_signals() {}
+
 fn main() -> ExitCode {
+    write_errors_not_signals();
     // Keep the built-in plugin crates linked (their registrations live there).
     let _ = capflow::builtin_plugin_types();
     let cli = match Cli::try_parse() {

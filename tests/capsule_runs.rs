@@ -828,3 +828,54 @@ fn a_killed_run_resumes_to_the_same_rows() {
             .all(|l| l.split(',').count() == cols));
     }
 }
+
+/// A full disk, stood in for by a file-size limit (`ulimit -f`, 500 KiB: the rows and
+/// the first VTK frame fit, the 2 MB checkpoint does not), and an output directory that
+/// cannot be made (under a regular file) each end the run with exit code 1 and one
+/// line naming the file; the files already written are whole and no temporary file is
+/// left behind (writes go to a temporary name and are renamed when complete).
+#[cfg(unix)]
+#[test]
+fn a_full_disk_or_an_unwritable_directory_is_one_line() {
+    let dir = tmp("full");
+    let file = dir.join("small.toml");
+    std::fs::write(&file, SMALL).unwrap();
+    let out = dir.join("out");
+    let o = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "ulimit -f 500; exec '{}' run '{}' --out '{}' --threads 1",
+            env!("CARGO_BIN_EXE_capflow"),
+            file.display(),
+            out.display()
+        ))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let last = err.trim_end().lines().last().unwrap_or("");
+    assert!(
+        last.starts_with("error: cannot write") && last.contains("checkpoint.bin"),
+        "{err}"
+    );
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.iter().all(|n| !n.contains(".tmp")), "{names:?}");
+    assert!(!names.contains(&"checkpoint.bin".to_string()), "{names:?}");
+    let rows = read(&out.join("timeseries.csv"));
+    let cols = rows.lines().next().unwrap().split(',').count();
+    assert!(rows.lines().count() >= 2 && rows.lines().all(|l| l.split(',').count() == cols));
+
+    let o = capflow(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        file.join("x").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("cannot write"), "{err}");
+}
