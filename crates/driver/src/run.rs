@@ -23,7 +23,10 @@
 //! and the final state are identical, bit for bit, to those of a run never
 //! interrupted (tested). A run killed between checkpoints loses only the steps since
 //! the last one; one killed before its first checkpoint is started again from its
-//! scenario.toml by `--resume` (which says so).
+//! scenario.toml by `--resume` (which says so). Tested by SIGKILL at five points of a
+//! run (tests/capsule_runs.rs). Every file is written to a temporary name and renamed
+//! when whole; a write that fails (a full disk, a file-size limit, a directory that
+//! cannot be made) stops the run with one line, the files before it intact.
 
 use crate::output::{num, write_atomic, Csv};
 use crate::vtk;
