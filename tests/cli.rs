@@ -426,3 +426,64 @@ fn bench_commands_report_and_refuse() {
         assert!(err.contains(says), "{option} {bad}: {err}");
     }
 }
+
+/// The malformed-input corpus (tests/bad/, one file per mistake: syntax errors, wrong
+/// types, out-of-range and non-finite values, contradictory or missing keys, unknown
+/// keys and plugin tags, impossible set-ups, sweeps that expand to nothing or to too
+/// many cases, a deeply nested file, an empty file). Each file's first line says
+/// `# expect: KEY | REASON` and its second `# commands: ...`: every command named
+/// exits with code 2 and one stderr line naming the file; `check` and `run` name the
+/// key and the reason, `theory` the key's first part (it may refuse the file for its
+/// own reason, e.g. bending). No panic, no allocation abort.
+#[test]
+fn the_malformed_corpus_fails_with_one_line_each() {
+    let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad");
+    let out = tmp("corpus");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&corpus)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 40, "the corpus has {} files", files.len());
+    for f in &files {
+        let name = f.file_name().unwrap().to_string_lossy().into_owned();
+        let text = std::fs::read_to_string(f).unwrap();
+        let (key, reason, commands) = if text.is_empty() {
+            ("", "the file is empty", "check theory run")
+        } else {
+            let mut l = text.lines();
+            let expect = l
+                .next()
+                .and_then(|x| x.strip_prefix("# expect: "))
+                .expect("# expect line");
+            let commands = l
+                .next()
+                .and_then(|x| x.strip_prefix("# commands: "))
+                .expect("# commands line");
+            let (k, r) = expect.split_once(" | ").expect("KEY | REASON");
+            (k.trim(), r.trim(), commands)
+        };
+        for cmd in commands.split_whitespace() {
+            let o = out.join(format!("{name}.{cmd}"));
+            let args: Vec<&str> = match cmd {
+                "check" => vec!["check", f.to_str().unwrap()],
+                other => vec![other, f.to_str().unwrap(), "--out", o.to_str().unwrap()],
+            };
+            let r = capflow(&args);
+            let err = String::from_utf8_lossy(&r.stderr);
+            assert_eq!(r.status.code(), Some(2), "{name} ({cmd}): {err}");
+            assert_eq!(err.trim_end().lines().count(), 1, "{name} ({cmd}): {err:?}");
+            assert!(err.contains(&name), "{name} ({cmd}): names the file: {err}");
+            if cmd == "theory" {
+                let top = key.split('.').next().unwrap_or("");
+                assert!(err.contains(top), "{name} (theory): names {top}: {err}");
+            } else {
+                assert!(
+                    err.contains(key) && err.contains(reason),
+                    "{name} ({cmd}): {key} | {reason}: {err}"
+                );
+            }
+        }
+    }
+}

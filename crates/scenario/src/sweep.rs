@@ -13,6 +13,11 @@ pub struct SweepAxis {
     pub values: Vec<f64>,
 }
 
+/// The most cases a sweep may expand to: the theory's Fig. 5 grid has 1,813; a sweep of
+/// full simulations a few hundred. Beyond it a file is refused with one line instead of
+/// allocating the cases.
+pub const MAX_CASES: usize = 100_000;
+
 /// The sweep of a file: its axes in the order written (the first is outermost).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sweep {
@@ -68,10 +73,19 @@ impl Sweep {
             ));
         }
         let mut axes = Vec::new();
+        let mut count: usize = 1;
         for (path, spec) in t {
             let key = format!("sweep.\"{path}\"");
             let values = parse_values(file, &key, &spec)?;
             check_path(file, raw, &path, values[0])?;
+            count = count.saturating_mul(values.len());
+            if count > MAX_CASES {
+                return Err(ScenarioError::at(
+                    file,
+                    "sweep",
+                    format!("expands to more than {MAX_CASES} cases (the product of the axes' lengths); split it into several sweeps or use fewer steps"),
+                ));
+            }
             axes.push(SweepAxis { path, values });
         }
         Ok(Self { axes })
@@ -154,7 +168,14 @@ fn parse_values(file: &Path, key: &str, spec: &toml::Value) -> Result<Vec<f64>, 
             let (from, to) = (get("from")?, get("to")?);
             let steps =
                 match t.get("steps") {
-                    Some(toml::Value::Integer(s)) if *s >= 1 => *s as usize,
+                    Some(toml::Value::Integer(s)) if *s >= 1 && *s as u64 <= MAX_CASES as u64 => {
+                        *s as usize
+                    }
+                    Some(toml::Value::Integer(s)) if *s >= 1 => {
+                        return Err(bad(&format!(
+                            "steps = {s}: a sweep has at most {MAX_CASES} cases"
+                        )))
+                    }
                     _ => return Err(bad(
                         "needs `steps`, the number of values (an integer >= 1, both ends included)",
                     )),
