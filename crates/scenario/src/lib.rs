@@ -80,14 +80,24 @@ impl ScenarioFile {
             ));
         }
         let mut raw: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-            let line = e
-                .span()
-                .map(|s| text[..s.start.min(text.len())].lines().count().max(1))
-                .unwrap_or(0);
+            let at = match e.span() {
+                Some(s) => {
+                    // 1-based line and column (in characters) of the span's start
+                    let before = &text[..s.start.min(text.len())];
+                    let line = 1 + before.matches('\n').count();
+                    let col = 1 + before
+                        .rfind('\n')
+                        .map_or(before, |k| &before[k + 1..])
+                        .chars()
+                        .count();
+                    format!(" at line {line}, column {col}")
+                }
+                None => String::new(),
+            };
             ScenarioError::new(
                 path,
                 None,
-                format!("TOML syntax error at line {line}: {}", e.message().trim()),
+                format!("TOML syntax error{at}: {}", e.message().trim()),
             )
         })?;
         let sweep_table = raw.remove("sweep");
