@@ -37,6 +37,13 @@ fn scenario(dir: &Path, text: &str) -> PathBuf {
     p
 }
 
+/// The rows of a runs table without their last column (the wall time).
+fn strip_wall(t: String) -> Vec<String> {
+    t.lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string())
+        .collect()
+}
+
 fn quiet() -> RunOptions {
     RunOptions {
         quiet: true,
@@ -373,11 +380,6 @@ fn a_sweep_runs_every_case_and_resumes() {
     assert_eq!(part.done, 0);
     assert!(read(&b.join("runs.csv")).contains(",stopped,"));
     run::resume_any(&b, quiet()).unwrap();
-    let strip_wall = |t: String| -> Vec<String> {
-        t.lines()
-            .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string())
-            .collect()
-    };
     assert_eq!(
         strip_wall(read(&b.join("runs.csv"))),
         strip_wall(rows),
@@ -399,11 +401,6 @@ fn a_sharded_sweep_merges_to_the_whole_sweep() {
     let file = scenario(&dir, &text);
     let whole = dir.join("whole");
     run::run_sweep(&file, &whole, quiet()).unwrap();
-    let strip_wall = |t: String| -> Vec<String> {
-        t.lines()
-            .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string())
-            .collect()
-    };
     let want = strip_wall(read(&whole.join("runs.csv")));
     assert_eq!(want.len(), 4);
     let shard = |i: usize| RunOptions {
@@ -448,26 +445,25 @@ fn a_sharded_sweep_merges_to_the_whole_sweep() {
     // --shard on one run, and a malformed shard
     let single = dir.join("single.toml");
     std::fs::write(&single, SMALL).unwrap();
-    let out = capflow(&[
-        "run",
-        single.to_str().unwrap(),
-        "--out",
-        dir.join("x").to_str().unwrap(),
-        "--shard",
-        "1/2",
-    ]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("not a sweep"));
-    let out = capflow(&[
-        "run",
-        file.to_str().unwrap(),
-        "--out",
-        dir.join("y").to_str().unwrap(),
-        "--shard",
-        "3/2",
-    ]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("1 <= I <= N"));
+    for (f, shard, says) in [
+        (&single, "1/2", "not a sweep"),
+        (&file, "3/2", "1 <= I <= N"),
+    ] {
+        let o = dir.join("x");
+        let out = capflow(&[
+            "run",
+            f.to_str().unwrap(),
+            "--out",
+            o.to_str().unwrap(),
+            "--shard",
+            shard,
+        ]);
+        assert_eq!(out.status.code(), Some(2), "--shard {shard}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(says),
+            "--shard {shard}"
+        );
+    }
 }
 
 /// The same capsule on the seed's two-level lattice and on the uniform fine lattice of
