@@ -220,3 +220,151 @@ fn an_unsteady_flow_is_refused_by_the_theory_and_checked_over_the_run() {
         "{e}"
     );
 }
+
+/// A small deterministic generator (splitmix64) for the fuzzer.
+struct Mix(u64);
+
+impl Mix {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+/// One random edit of a scenario text: a character deleted, inserted or replaced, a
+/// line deleted or doubled, a number replaced by an extreme one, or a value by another
+/// type; edits keep to ASCII so that every byte offset is a character boundary.
+fn mutate(text: &str, rng: &mut Mix) -> String {
+    let mut s = text.to_string();
+    let pieces = [
+        "0",
+        "-1",
+        "1e308",
+        "-1e308",
+        "nan",
+        "inf",
+        "1e-300",
+        "\"x\"",
+        "[]",
+        "[1, [2]]",
+        "{}",
+        "true",
+        "=",
+        "[",
+        "]",
+        "{",
+        "}",
+        "\"",
+        "\n",
+        ",",
+        ".",
+        "#",
+        "9999999999999",
+        "[sweep]\n\"flow.xi\" = { from = 1.0, to = 2.0, steps = 3 }\n",
+        "type = \"planar\"",
+    ];
+    for _ in 0..1 + rng.below(3) {
+        let n = s.len().max(1);
+        match rng.below(6) {
+            0 if !s.is_empty() => {
+                s.remove(rng.below(n).min(s.len() - 1));
+            }
+            1 => {
+                let at = rng.below(n + 1).min(s.len());
+                s.insert_str(at, pieces[rng.below(pieces.len())]);
+            }
+            2 => {
+                let lines: Vec<&str> = s.lines().collect();
+                let k = rng.below(lines.len());
+                s = lines
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| *i != k)
+                    .map(|(_, l)| *l)
+                    .collect::<Vec<_>>()
+                    .join("\n");
+            }
+            3 => {
+                let lines: Vec<&str> = s.lines().collect();
+                let k = rng.below(lines.len());
+                let mut v: Vec<&str> = lines.clone();
+                if let Some(l) = lines.get(k) {
+                    v.insert(k, l);
+                }
+                s = v.join("\n");
+            }
+            _ => {
+                // replace the value after an `=` on a random line
+                let mut lines: Vec<String> = s.lines().map(str::to_string).collect();
+                let k = rng.below(lines.len());
+                if let Some(l) = lines.get_mut(k) {
+                    if let Some((key, _)) = l.split_once('=') {
+                        *l = format!("{key}= {}", pieces[rng.below(pieces.len())]);
+                    }
+                }
+                s = lines.join("\n");
+            }
+        }
+    }
+    s
+}
+
+/// The scenario reader under random edits of every shipped scenario (a mutation
+/// fuzzer: `CAPFLOW_FUZZ_CASES` edits per file, default 40 in the suite): parsing, the
+/// sweep's cases, the simulation's derived numbers and the theory's model either give
+/// a value or an error whose message is one line; nothing panics.
+#[test]
+fn the_reader_survives_random_edits() {
+    let _ = capflow::builtin_plugin_types();
+    let per_file: usize = std::env::var("CAPFLOW_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(40);
+    let mut files = Vec::new();
+    scenario_files(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios"),
+        &mut files,
+    );
+    files.sort();
+    let mut rng = Mix(2026);
+    let (mut ok, mut refused) = (0usize, 0usize);
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        for _ in 0..per_file {
+            let edited = mutate(&text, &mut rng);
+            let path = Path::new("fuzz.toml");
+            let outcome = std::panic::catch_unwind(|| -> Result<(), String> {
+                let file = ScenarioFile::parse(path, &edited).map_err(|e| e.to_string())?;
+                let cases = file.cases().map_err(|e| e.to_string())?;
+                for c in cases.iter().take(3) {
+                    if c.scenario.simulation.is_some() {
+                        SimulationCase::new(path, &c.scenario).map_err(|e| e.to_string())?;
+                    }
+                    TheoryCase::new(path, &c.scenario).map_err(|e| e.to_string())?;
+                }
+                Ok(())
+            });
+            match outcome {
+                Ok(Ok(())) => ok += 1,
+                Ok(Err(msg)) => {
+                    refused += 1;
+                    assert!(
+                        !msg.contains('\n'),
+                        "a two-line error for\n{edited}\n---\n{msg}"
+                    );
+                }
+                Err(_) => panic!("the reader panicked on\n{edited}"),
+            }
+        }
+    }
+    eprintln!(
+        "fuzz: {} edits, {ok} accepted, {refused} refused",
+        ok + refused
+    );
+}
