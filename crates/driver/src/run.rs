@@ -442,22 +442,6 @@ impl Run {
         }
         Ok(())
     }
-
-    /// The complete state as bytes (what checkpoint.bin holds).
-    pub fn checkpoint(&self) -> Result<Vec<u8>, Error> {
-        self.checkpoint_bytes()
-    }
-
-    /// Restore a state written by [`Run::checkpoint`] into this run, built from the
-    /// same scenario (`origin` names the bytes' file in messages).
-    pub fn restore_from(&mut self, origin: &Path, bytes: &[u8]) -> Result<(), Error> {
-        self.restore(origin, bytes)
-    }
-
-    /// The summary of the rows so far (what summary.json holds).
-    pub fn summary_now(&self) -> RunSummary {
-        self.summary()
-    }
 }
 
 const RUN_MAGIC: &[u8; 8] = b"CFRUN05\n";
@@ -500,7 +484,8 @@ impl Reader<'_> {
 }
 
 impl Run {
-    fn checkpoint_bytes(&self) -> Result<Vec<u8>, Error> {
+    /// The complete state as bytes (what checkpoint.bin holds).
+    pub fn checkpoint(&self) -> Result<Vec<u8>, Error> {
         let mut b = Vec::with_capacity(self.case.sites() * 19 * 8 + (1 << 20));
         b.extend_from_slice(RUN_MAGIC);
         put_u64(&mut b, self.text.len() as u64);
@@ -523,7 +508,9 @@ impl Run {
         Ok(b)
     }
 
-    fn restore(&mut self, path: &Path, bytes: &[u8]) -> Result<(), Error> {
+    /// Restore a state written by [`Run::checkpoint`] into this run, built from the
+    /// same scenario (`path` names the bytes' file in messages).
+    pub fn restore_from(&mut self, path: &Path, bytes: &[u8]) -> Result<(), Error> {
         let mut r = Reader { bytes, at: 0, path };
         let magic = r.take(8)?;
         if magic != RUN_MAGIC {
@@ -742,11 +729,12 @@ impl Run {
 
     fn write_checkpoint(&self, out: &Path) -> Result<(), Error> {
         self.write_timeseries(out)?;
-        write_atomic(&out.join("checkpoint.bin"), &self.checkpoint_bytes()?)?;
+        write_atomic(&out.join("checkpoint.bin"), &self.checkpoint()?)?;
         Ok(())
     }
 
-    fn summary(&self) -> RunSummary {
+    /// The summary of the rows so far (what summary.json holds).
+    pub fn summary_now(&self) -> RunSummary {
         let s = &self.observer.samples;
         let t: Vec<f64> = s.iter().map(|x| x.t).collect();
         let th: Vec<f64> = s.iter().map(|x| x.theta).collect();
@@ -818,7 +806,7 @@ impl Run {
         obs: &mut dyn RunObserver,
     ) -> Result<(RunSummary, Vec<PathBuf>), Error> {
         self.write_timeseries(out)?;
-        let summary = self.summary();
+        let summary = self.summary_now();
         let json = serde_json::to_string_pretty(&summary)
             .map_err(|e| Error::Failed(format!("summary.json: {e}")))?;
         let mut files = vec![
@@ -1414,7 +1402,7 @@ pub fn resume(dir: &Path, opts: &Options, obs: &mut dyn RunObserver) -> Result<R
                 ckpt.display()
             ))
         })?;
-    st.restore(&ckpt, &bytes)?;
+    st.restore_from(&ckpt, &bytes)?;
     drive(&mut st, dir, opts, obs)
 }
 

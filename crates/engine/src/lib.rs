@@ -86,26 +86,6 @@ impl Capsule {
         self
     }
 
-    /// The bending model, if the capsule has one.
-    pub fn bending(&self) -> Option<&dyn BendingModel> {
-        self.bending.as_deref()
-    }
-
-    /// The reference (stress-free) mesh.
-    pub fn reference(&self) -> &Mesh {
-        &self.reference
-    }
-
-    /// Elastic energy at the current positions: (in-plane, bending).
-    pub fn energies(&self) -> (f64, f64) {
-        let e = self.membrane.energy(&*self.law, &self.positions);
-        let b = self
-            .bending
-            .as_ref()
-            .map_or(0.0, |b| b.energy(&self.positions));
-        (e, b)
-    }
-
     /// Shape measures of the current shape (Eq. 28 and the inclination).
     pub fn measures(&self) -> ShapeMeasures {
         ShapeMeasures::of(&self.positions, &self.reference.triangles)

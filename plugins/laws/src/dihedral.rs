@@ -194,11 +194,11 @@ impl Dihedral {
         kb: f64,
         spontaneous: Spontaneous,
     ) -> Result<Self, CoreError> {
-        // directed edge (a, b) -> the third vertex of its triangle
-        let mut wing: HashMap<(u32, u32), u32> = HashMap::with_capacity(3 * triangles.len());
-        for t in triangles {
+        // directed edge (a, b) -> the third vertex of its triangle, and the triangle
+        let mut wing: HashMap<(u32, u32), (u32, u32)> = HashMap::with_capacity(3 * triangles.len());
+        for (k, t) in triangles.iter().enumerate() {
             for (a, b, c) in [(t[0], t[1], t[2]), (t[1], t[2], t[0]), (t[2], t[0], t[1])] {
-                if wing.insert((a, b), c).is_some() {
+                if wing.insert((a, b), (c, k as u32)).is_some() {
                     return Err(CoreError::Unsupported(format!(
                         "bending needs a consistently oriented manifold mesh: edge {a}-{b} is used twice in one direction"
                     )));
@@ -206,19 +206,13 @@ impl Dihedral {
             }
         }
         let mut hinges = Vec::with_capacity(wing.len() / 2);
-        let mut owner: HashMap<(u32, u32), u32> = HashMap::with_capacity(3 * triangles.len());
-        for (k, t) in triangles.iter().enumerate() {
-            for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
-                owner.insert((a, b), k as u32);
-            }
-        }
         // triangle order, then edge order within the triangle: deterministic
         for (k, t) in triangles.iter().enumerate() {
             for (a, b, c) in [(t[0], t[1], t[2]), (t[1], t[2], t[0]), (t[2], t[0], t[1])] {
                 if a > b {
                     continue; // each edge once, from the triangle that has it as (a < b)
                 }
-                let Some(&d) = wing.get(&(b, a)) else {
+                let Some(&(d, other)) = wing.get(&(b, a)) else {
                     return Err(CoreError::Unsupported(format!(
                         "bending needs a closed mesh: edge {a}-{b} has one triangle"
                     )));
@@ -237,7 +231,7 @@ impl Dihedral {
                 }
                 hinges.push(Hinge {
                     nodes: idx,
-                    tris: [k as u32, owner[&(b, a)]],
+                    tris: [k as u32, other],
                     cos0,
                     sin0,
                 });
