@@ -50,8 +50,10 @@ pub struct LbmBench {
     pub kernel: BenchSweep,
     /// The box faces.
     pub faces: BenchFaces,
-    /// Two arrays or one in place.
-    pub pattern: Pattern,
+    /// Two arrays or one in place (None: the faster for the faces on this CPU).
+    pub pattern: Option<Pattern>,
+    /// The widest instruction set the kernel may use (None: the widest detected).
+    pub isa: Option<BenchIsa>,
 }
 
 /// Names shared by the command line and the report.
@@ -91,7 +93,7 @@ bench_choice!(
 bench_choice!(
     /// `--kernel`.
     BenchSweep {
-        /// Fused, AVX2 where the CPU has it.
+        /// Fused, the widest vector build the CPU has.
         Simd => "simd",
         /// Fused, portable.
         Fused => "fused",
@@ -118,6 +120,18 @@ bench_choice!(
     }
 );
 
+bench_choice!(
+    /// `--isa`.
+    BenchIsa {
+        /// AVX-512F (eight f64, sixteen f32 lanes).
+        Avx512 => "avx512",
+        /// AVX2 and FMA (four f64, eight f32 lanes).
+        Avx2 => "avx2",
+        /// No vector build.
+        Portable => "portable",
+    }
+);
+
 /// An N^3 box at rest plus a small perturbation (periodic), or at the imposed planar
 /// flow (Zou-He faces), whole steps timed. The report's last line is `MLUPS <median>`
 /// (million lattice-site updates per second).
@@ -126,6 +140,22 @@ pub fn lbm(o: &LbmBench) -> Result<String, CommandError> {
         return Err(CommandError::Input(
             "--n must be >= 2, --steps and --repeat >= 1".into(),
         ));
+    }
+    if let Some(isa) = o.isa {
+        use capflow_lbm::kernel::{limit_isa, Isa};
+        let isa = match isa {
+            BenchIsa::Avx512 => Isa::Avx512,
+            BenchIsa::Avx2 => Isa::Avx2,
+            BenchIsa::Portable => Isa::Portable,
+        };
+        if Isa::detected() < isa {
+            return Err(CommandError::Input(format!(
+                "--isa {}: this CPU has only {}",
+                isa.name(),
+                Isa::detected().name()
+            )));
+        }
+        limit_isa(isa);
     }
     let collision = match o.collision {
         BenchCollision::Bgk => Collision::Bgk,
@@ -203,36 +233,44 @@ fn run_lbm<S: Storage>(
     kernel: Sweep,
     pool: &rayon::ThreadPool,
 ) -> String {
-    let mut lat: Box<dyn FnMut() + Send> =
-        if o.pattern == Pattern::Aa && o.faces == BenchFaces::ZouHe {
-            let mut b = zou_he_in_place::<S>(o.n, collision).with_sweep(kernel);
-            Box::new(move || b.step())
-        } else if o.pattern == Pattern::Aa {
-            let mut b = InPlaceBlock::<S>::new([o.n; 3], 0.8, collision).with_sweep(kernel);
-            b.initialise(benchmark_state(o.n));
-            Box::new(move || b.step())
-        } else if o.faces == BenchFaces::ZouHe {
-            let mut b = zou_he_block::<S>(o.n, collision).with_sweep(kernel);
-            Box::new(move || b.step())
-        } else {
-            let mut b = benchmark_block::<S>(o.n, collision).with_sweep(kernel);
-            Box::new(move || b.step())
-        };
+    // in place where the vector kernel runs (the portable kernel in place is slower than
+    // the two-array row passes)
+    let vector = kernel == Sweep::FusedSimd && capflow_lbm::kernel::has_avx2();
+    let pattern = o
+        .pattern
+        .unwrap_or(if vector { Pattern::Aa } else { Pattern::Ab });
+    let mut lat: Box<dyn FnMut() + Send> = if pattern == Pattern::Aa && o.faces == BenchFaces::ZouHe
+    {
+        let mut b = zou_he_in_place::<S>(o.n, collision).with_sweep(kernel);
+        Box::new(move || b.step())
+    } else if pattern == Pattern::Aa {
+        let mut b = InPlaceBlock::<S>::new([o.n; 3], 0.8, collision).with_sweep(kernel);
+        b.initialise(benchmark_state(o.n));
+        Box::new(move || b.step())
+    } else if o.faces == BenchFaces::ZouHe {
+        let mut b = zou_he_block::<S>(o.n, collision).with_sweep(kernel);
+        Box::new(move || b.step())
+    } else {
+        let mut b = benchmark_block::<S>(o.n, collision).with_sweep(kernel);
+        Box::new(move || b.step())
+    };
     let sites = (o.n * o.n * o.n) as f64;
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "lbm: {}^3, {} faces, D3Q19 {}, {}, {}, kernel {} ({}), {} thread(s), {} steps x {} repetitions",
+        "lbm: {}^3, {} faces, D3Q19 {}, {}, pattern {} ({}{}), kernel {} ({}), {} thread(s), {} steps x {} repetitions",
         o.n,
         o.faces,
         o.collision,
         S::NAME,
-        if o.pattern == Pattern::Aa { "one array in place (AA)" } else { "two arrays" },
+        pattern,
+        if pattern == Pattern::Aa { "one array in place" } else { "two arrays" },
+        if o.pattern.is_none() { ", the default here" } else { "" },
         o.kernel,
-        if kernel == Sweep::FusedSimd && !capflow_lbm::kernel::has_avx2() {
-            "no AVX2 here: portable"
-        } else {
-            "as asked"
+        match (kernel, capflow_lbm::kernel::isa()) {
+            (Sweep::FusedSimd, capflow_lbm::kernel::Isa::Portable) => "no vector build here: portable",
+            (Sweep::FusedSimd, isa) => isa.name(),
+            _ => "portable",
         },
         pool.current_num_threads(),
         o.steps,
@@ -253,12 +291,12 @@ fn run_lbm<S: Storage>(
     // two arrays: each update reads 19 populations, writes 19 (plus the read for
     // ownership of the written line); in place: reads and writes 19; both write the
     // site's velocity (3 f64, with its read for ownership)
-    let per = if o.pattern == Pattern::Aa { 2 } else { 3 };
+    let per = if pattern == Pattern::Aa { 2 } else { 3 };
     let bytes = (per * 19 * std::mem::size_of::<S>() + 2 * 24) as f64;
     let _ = writeln!(
         out,
         "memory traffic: {bytes:.0} B per update ({}, velocity field): {:.1} GB/s",
-        if o.pattern == Pattern::Aa {
+        if pattern == Pattern::Aa {
             "in place"
         } else {
             "two arrays with write-allocate"

@@ -779,6 +779,7 @@ fn sweep_plot(png: &Path, file: &ScenarioFile, rows: &[Row]) -> plot::PlotResult
                 .iter()
                 .map(|r| (r.xi, r.lambda, r.summary.regime.to_string()))
                 .collect(),
+            symbols: Vec::new(),
         })
         .collect::<Vec<_>>();
         return plot::phase_diagram(png, &title, &panels);

@@ -113,8 +113,8 @@ enum BenchTarget {
         /// Repetitions (the median is reported).
         #[arg(long, default_value_t = 5)]
         repeat: usize,
-        /// Kernel: simd (fused, AVX2 where the CPU has it), fused (portable), or passes
-        /// (one pass over a row per quantity, the reference).
+        /// Kernel: simd (fused, the widest vector build the CPU has: AVX-512 or AVX2),
+        /// fused (portable), or passes (one pass over a row per quantity, the reference).
         #[arg(long, value_enum, default_value_t = bench::BenchSweep::Simd)]
         kernel: bench::BenchSweep,
         /// Faces: periodic, or zou-he (Zou-He faces on all six, driven by the planar
@@ -122,9 +122,14 @@ enum BenchTarget {
         #[arg(long, value_enum, default_value_t = bench::BenchFaces::Periodic)]
         faces: bench::BenchFaces,
         /// Memory pattern: ab (two arrays, pull; every boundary) or aa (one array in
-        /// place, the AA pattern).
-        #[arg(long, value_enum, default_value_t = bench::Pattern::Ab)]
-        pattern: bench::Pattern,
+        /// place, the AA pattern). Default: the faster for these faces on this CPU
+        /// (aa where a vector build runs, ab otherwise); the report says which ran.
+        #[arg(long, value_enum)]
+        pattern: Option<bench::Pattern>,
+        /// The widest instruction set the vector kernel may use: avx512, avx2 or
+        /// portable (default: the widest this CPU has), to compare the builds.
+        #[arg(long, value_enum)]
+        isa: Option<bench::BenchIsa>,
     },
     /// This machine's memory bandwidth (a STREAM-like probe: copy and in-place update of
     /// large arrays) and the D3Q19 roofline it implies for two arrays and for one in
@@ -319,6 +324,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                 kernel,
                 faces,
                 pattern,
+                isa,
             } => {
                 print!(
                     "{}",
@@ -332,6 +338,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                         kernel,
                         faces,
                         pattern,
+                        isa,
                     })?
                 )
             }

@@ -42,6 +42,11 @@ pub struct RegimePanel {
     pub title: String,
     /// (xi, Lambda, label) of every case.
     pub cells: Vec<(f64, f64, String)>,
+    /// Symbols drawn over the cells: (xi, Lambda, label), each a circle in its
+    /// regime's colour (the first two letters of a compound label such as TU-SW)
+    /// with a black outline and the label beside it (simulated regimes over the
+    /// theory's, as in the seed's Fig. 5); none for a plain diagram.
+    pub symbols: Vec<(f64, f64, String)>,
 }
 
 /// Cell edges of a sorted grid: midpoints, with half-spacings at the ends.
@@ -123,6 +128,16 @@ pub fn phase_diagram(path: &Path, title: &str, panels: &[RegimePanel]) -> PlotRe
                 .legend(move |(x, y)| {
                     Rectangle::new([(x, y - 6), (x + 12, y + 6)], colour.filled())
                 });
+        }
+        for (x, y, label) in &panel.symbols {
+            let colour = regime_colour(label.get(..2).unwrap_or(label));
+            let font = ("sans-serif", 13).into_font().color(&BLACK);
+            chart
+                .draw_series([EmptyElement::at((*x, *y))
+                    + Circle::new((0, 0), 7, colour.filled())
+                    + Circle::new((0, 0), 7, BLACK.stroke_width(2))
+                    + Text::new(label.clone(), (10, -6), font)])
+                .map_err(err)?;
         }
         chart
             .configure_mesh()

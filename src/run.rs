@@ -109,7 +109,7 @@ impl Progress {
         let mlups = done * self.sites / el * 1e-6;
         let t = step as f64 * self.dt_seed;
         if let Some(b) = &self.bar {
-            if step % 20 == 0 || step == self.total {
+            if step.is_multiple_of(20) || step == self.total {
                 b.set_position(step);
                 b.set_message(format!(
                     "T = {t:.2}/{} | {mlups:.1} MLUPS{}",

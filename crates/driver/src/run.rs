@@ -436,7 +436,7 @@ impl Run {
                 Error::Failed(format!("{}: {e} (T = {:.3})", self.name, self.time()))
             })?;
             let k = self.sim.steps;
-            if k % every == 0 || k == self.case.steps {
+            if k.is_multiple_of(every) || k == self.case.steps {
                 self.sample();
             }
         }
@@ -868,7 +868,7 @@ fn drive(
                 )));
             }
             let k = st.sim.steps;
-            if k % ts_every == 0 || k == total {
+            if k.is_multiple_of(ts_every) || k == total {
                 let row = st.sample();
                 let drift = row.volume_rel - 1.0;
                 let g = st.case.guard;
@@ -905,7 +905,7 @@ fn drive(
                     );
                 }
             }
-            if vtk_every > 0 && k % vtk_every == 0 {
+            if vtk_every > 0 && k.is_multiple_of(vtk_every) {
                 st.write_vtk(out)?;
                 st.write_timeseries(out)?;
             }

@@ -139,7 +139,7 @@ pub trait Storage: Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static {
         false
     }
     /// The in-place (AA) vector kernel on a row, pattern `P` (1: even step, 2: odd
-    /// step; see `kernel::avx2`): returns the first site it left, 0 where there is no
+    /// step; see `crate::simd`): returns the first site it left, 0 where there is no
     /// such kernel. Internal.
     ///
     /// # Safety
@@ -167,42 +167,19 @@ pub trait Storage: Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static {
     }
 }
 
-/// The [`Storage`] methods that run the AVX2 kernels of `kernel::avx2` for one storage
-/// type: the two-array row (`$row`), the in-place rows (`$core`) and the row from pulled
-/// f64 populations (`$pulled`).
+/// The [`Storage`] methods that run the vector builds of the kernel (`crate::simd`) for
+/// one storage type: the two-array row (`$row`), the in-place rows (`$in_place`) and the
+/// row from pulled f64 populations (`$pulled`).
 macro_rules! vector_kernels {
-    ($row:ident, $pulled:ident, $wide:ident, $min:expr) => {
-        #[allow(unsafe_code)]
+    ($row:ident, $in_place:ident, $pulled:ident) => {
         fn row_simd(row: &mut kernel::Row<'_, Self>, omega: f64, omega_odd: f64) -> bool {
             #[cfg(target_arch = "x86_64")]
-            if kernel::has_avx2() {
-                // SAFETY: the CPU has AVX2 and FMA; the wide core's rows are checked
-                // as the narrow one checks them
-                unsafe {
-                    if row.nx >= $min {
-                        assert!(row.in_bounds(), "row outside its arrays");
-                        let (sp, op) = (row.src.as_ptr(), row.out.as_mut_ptr());
-                        let (from, to, nx, wrap, force) =
-                            (row.from, row.to, row.nx, row.wrap, row.force);
-                        if force.is_some() {
-                            kernel::avx2::$wide::<true, 0>(
-                                sp, &from, op, &to, row.vel, force, nx, wrap, omega, omega_odd,
-                            );
-                        } else {
-                            kernel::avx2::$wide::<false, 0>(
-                                sp, &from, op, &to, row.vel, force, nx, wrap, omega, omega_odd,
-                            );
-                        }
-                    } else if row.force.is_some() {
-                        kernel::avx2::$row::<true>(row, omega, omega_odd)
-                    } else {
-                        kernel::avx2::$row::<false>(row, omega, omega_odd)
-                    }
-                };
-                return true;
+            return crate::simd::$row(row, omega, omega_odd);
+            #[cfg(not(target_arch = "x86_64"))]
+            {
+                let _ = (row, omega, omega_odd);
+                false
             }
-            let _ = (row, omega, omega_odd);
-            false
         }
         #[allow(unsafe_code)]
         unsafe fn inplace_simd<const P: u8>(
@@ -215,38 +192,25 @@ macro_rules! vector_kernels {
             omega: f64,
             omega_odd: f64,
         ) -> usize {
+            // SAFETY: the caller's contract is the kernel's
             #[cfg(target_arch = "x86_64")]
-            if kernel::has_avx2() {
-                // SAFETY: the CPU has AVX2 and FMA; the rest is the caller's contract
-                return if force.is_some() {
-                    kernel::avx2::$wide::<true, P>(
-                        a, from, a, to, vel, force, nx, true, omega, omega_odd,
-                    )
-                } else {
-                    kernel::avx2::$wide::<false, P>(
-                        a, from, a, to, vel, force, nx, true, omega, omega_odd,
-                    )
-                };
+            return unsafe {
+                crate::simd::$in_place::<P>(a, from, to, vel, force, nx, omega, omega_odd)
+            };
+            #[cfg(not(target_arch = "x86_64"))]
+            {
+                let _ = (a, from, to, vel, force, nx, omega, omega_odd);
+                0
             }
-            let _ = (a, from, to, vel, force, nx, omega, omega_odd);
-            0
         }
-        #[allow(unsafe_code)]
         fn pulled_simd(row: &mut kernel::Row<'_, Self, f64>, omega: f64, omega_odd: f64) -> bool {
             #[cfg(target_arch = "x86_64")]
-            if kernel::has_avx2() {
-                // SAFETY: the CPU has AVX2 and FMA
-                unsafe {
-                    if row.force.is_some() {
-                        kernel::avx2::$pulled::<true>(row, omega, omega_odd)
-                    } else {
-                        kernel::avx2::$pulled::<false>(row, omega, omega_odd)
-                    }
-                };
-                return true;
+            return crate::simd::$pulled(row, omega, omega_odd);
+            #[cfg(not(target_arch = "x86_64"))]
+            {
+                let _ = (row, omega, omega_odd);
+                false
             }
-            let _ = (row, omega, omega_odd);
-            false
         }
     };
 }
@@ -264,7 +228,7 @@ impl Storage for f64 {
     fn bits(self) -> u64 {
         self.to_bits()
     }
-    vector_kernels!(row_f64, row_f64, core_f64, 4);
+    vector_kernels!(f64_row, f64_in_place, f64_row);
     fn from_bits(b: u64) -> Self {
         f64::from_bits(b)
     }
@@ -283,7 +247,7 @@ impl Storage for f32 {
     fn bits(self) -> u64 {
         self.to_bits() as u64
     }
-    vector_kernels!(row_f32, row_f32_pulled, core_f32x8, 8);
+    vector_kernels!(f32_row, f32_in_place, f32_pulled_row);
     fn from_bits(b: u64) -> Self {
         f32::from_bits(b as u32)
     }
@@ -1345,7 +1309,7 @@ pub(crate) fn row_force<'a>(
     y: usize,
     z: usize,
 ) -> Option<&'a [[f64; 3]]> {
-    let in_rows = rows.map_or(true, |(zr, yr)| zr.contains(&z) && yr.contains(&y));
+    let in_rows = rows.is_none_or(|(zr, yr)| zr.contains(&z) && yr.contains(&y));
     force
         .filter(|_| in_rows)
         .map(|f| &f[(z * ny + y) * nx..(z * ny + y + 1) * nx])

@@ -50,7 +50,7 @@ impl FaceMass {
     /// the step), measuring the total mass with `mass` every [`FaceMass::EVERY`] steps;
     /// `face_volume` is the mass one unit of density on every face site stands for.
     pub fn after_step(&mut self, steps: u64, face_volume: f64, mass: impl FnOnce() -> f64) -> f64 {
-        if steps % Self::EVERY == 0 && face_volume > 0.0 {
+        if steps.is_multiple_of(Self::EVERY) && face_volume > 0.0 {
             self.rate = (self.target - mass()) / (Self::EVERY as f64 * face_volume);
         }
         self.rate

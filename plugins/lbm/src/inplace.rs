@@ -51,7 +51,11 @@ pub struct InPlaceBlock<S: Storage = f64> {
     n: [usize; 3],
     tau: f64,
     collision: Collision,
+    /// The populations, plane by plane: population i of z-plane z from
+    /// `(z Q + i) plane`, row y from there at `y nx` (see [`plane_stride`]).
     a: Vec<S>,
+    /// Slots per population plane: nx ny and a padding ([`plane_stride`]).
+    plane: usize,
     force: Option<Vec<[f64; 3]>>,
     /// Rows (z range, y range) outside which the force is known to be zero.
     force_rows: Option<(std::ops::Range<usize>, std::ops::Range<usize>)>,
@@ -93,11 +97,13 @@ impl<S: Storage> InPlaceBlock<S> {
         assert!(tau > 0.5, "tau must exceed 1/2");
         assert!(n.iter().all(|&k| k >= 1));
         let sites = n[0] * n[1] * n[2];
+        let plane = plane_stride::<S>(n[0] * n[1]);
         let mut s = Self {
             n,
             tau,
             collision,
-            a: vec![S::store(0.0, 0.0); Q * sites],
+            a: vec![S::store(0.0, 0.0); Q * n[2] * plane],
+            plane,
             force: None,
             force_rows: None,
             velocity: vec![[0.0; 3]; sites],
@@ -194,7 +200,7 @@ impl<S: Storage> InPlaceBlock<S> {
     /// Where the post-collision population `i` of site `p` is held now.
     #[inline]
     fn slot(&self, i: usize, p: [usize; 3]) -> usize {
-        post_slot(self.n, self.steps, i, p)
+        post_slot(self.n, self.plane, self.steps, i, p)
     }
 
     /// Set every site from `state(x) = (rho, u, grad u)`, as
@@ -231,14 +237,14 @@ impl<S: Storage> InPlaceBlock<S> {
     pub fn population_row(&self, i: usize, y: usize, z: usize, out: &mut [f64]) {
         let n = self.n;
         let nx = n[0];
-        let (j, q, shift) = if self.steps % 2 == 0 {
+        let (j, q, shift) = if self.steps.is_multiple_of(2) {
             let yq = wrap(y as isize + E[i][1] as isize, n[1]);
             let zq = wrap(z as isize + E[i][2] as isize, n[2]);
             (i, [yq, zq], E[i][0] as isize)
         } else {
             (OPP[i], [y, z], 0)
         };
-        let start = ((q[1] * Q + j) * n[1] + q[0]) * nx;
+        let start = (q[1] * Q + j) * self.plane + q[0] * nx;
         let row = &self.a[start..start + nx];
         for (x, o) in out.iter_mut().enumerate().take(nx) {
             *o = row[wrap(x as isize + shift, nx)].load(W[i]);
@@ -308,15 +314,46 @@ impl<S: Storage> InPlaceBlock<S> {
     /// little-endian bytes; [`InPlaceBlock::restore`] reads it back bit for bit.
     pub fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
         let force = self.force.as_deref();
-        write_state(out, b"CFA1", self.steps, &self.a, force, &self.velocity)
+        write_state(
+            out,
+            b"CFA1",
+            self.steps,
+            &self.unpadded(),
+            force,
+            &self.velocity,
+        )
+    }
+
+    /// The populations without the planes' padding (the layout of the checkpoints,
+    /// whatever the padding).
+    fn unpadded(&self) -> Vec<S> {
+        let row = self.n[0] * self.n[1];
+        self.a
+            .chunks(self.plane)
+            .flat_map(|p| &p[..row])
+            .copied()
+            .collect()
+    }
+
+    /// The storage index of unpadded index `k` (plane by plane, `nx ny` slots each).
+    #[inline]
+    fn padded(&self, k: usize) -> usize {
+        let row = self.n[0] * self.n[1];
+        k / row * self.plane + k % row
     }
 
     /// Restore a state written by [`InPlaceBlock::checkpoint`] for a block of the same
     /// size and storage; a failed restore leaves the block as it was.
     pub fn restore(&mut self, input: &mut dyn std::io::Read) -> std::io::Result<()> {
         let what = "not a checkpoint of this in-place lattice block and storage";
-        let st = read_state::<S>(input, b"CFA1", what, self.a.len(), self.velocity.len())?;
-        (self.steps, self.a, self.force, self.velocity) = st;
+        let row = self.n[0] * self.n[1];
+        let unpadded = Q * self.n[2] * row;
+        let st = read_state::<S>(input, b"CFA1", what, unpadded, self.velocity.len())?;
+        let a;
+        (self.steps, a, self.force, self.velocity) = st;
+        for (plane, from) in self.a.chunks_mut(self.plane).zip(a.chunks(row)) {
+            plane[..row].copy_from_slice(from);
+        }
         self.force_rows = None;
         Ok(())
     }
@@ -326,6 +363,7 @@ impl<S: Storage> InPlaceBlock<S> {
     /// either kind of step): mass, no momentum.
     pub fn add_rest_density(&mut self, slots: &[usize], drho: f64) {
         for &k in slots {
+            let k = self.padded(k);
             self.a[k] = S::store(self.a[k].load(W[0]) + drho, W[0]);
         }
     }
@@ -334,9 +372,9 @@ impl<S: Storage> InPlaceBlock<S> {
     pub fn mass(&self) -> f64 {
         let row = self.n[0] * self.n[1];
         self.a
-            .iter()
+            .chunks(self.plane)
             .enumerate()
-            .map(|(k, v)| v.load(W[(k / row) % Q]))
+            .flat_map(|(p, plane)| plane[..row].iter().map(move |v| v.load(W[p % Q])))
             .sum()
     }
 
@@ -375,7 +413,7 @@ impl<S: Storage> InPlaceBlock<S> {
     /// two-array block reads it from its source array during the step; here the step
     /// overwrites it), summed in the order of the populations.
     fn edge_densities(&mut self) {
-        let (n, bounds, steps) = (self.n, self.bounds, self.steps);
+        let (n, bounds, steps, plane) = (self.n, self.bounds, self.steps, self.plane);
         let [nx, ny, _] = n;
         let (a, work) = (&self.a, &mut self.work);
         let per = work.len() / n[2];
@@ -396,7 +434,7 @@ impl<S: Storage> InPlaceBlock<S> {
                     let nb = [0, 1, 2].map(|k| ([x, y, z][k] as i64 + normals[k] as i64) as usize);
                     let mut rho = 0.0;
                     for i in 0..Q {
-                        rho += a[post_slot(n, steps, i, nb)].load(W[i]);
+                        rho += a[post_slot(n, plane, steps, i, nb)].load(W[i]);
                     }
                     w[Q * nx + Self::edge_slot(bounds, n, x, y)] = rho;
                 }
@@ -438,7 +476,8 @@ impl<S: Storage> InPlaceBlock<S> {
         let force_rows = self.force_rows.clone();
         let len = self.a.len();
         let base = Shared(self.a.as_mut_ptr());
-        let row_index = |i: usize, y: usize, z: usize| ((z * Q + i) * ny + y) * nx;
+        let plane = self.plane;
+        let row_index = |i: usize, y: usize, z: usize| (z * Q + i) * plane + y * nx;
         self.velocity
             .par_chunks_mut(nx * ny)
             .zip(self.work.par_chunks_mut(per_work))
@@ -659,12 +698,29 @@ fn rebuilt_mask(normals: [i32; 3]) -> u32 {
     mask
 }
 
-/// Where the post-collision population `i` of site `p` of a block of `n` sites is held
-/// after `steps` steps (see the module docs).
+/// The slots per population plane for planes of `sites` sites: `sites` and a padding
+/// that makes the planes' stride an odd number of 64-byte lines, so that the 19
+/// populations' rows of a site fall in 19 different sets of the caches (L1: 64 sets of
+/// 64-byte lines, a 4 KiB period; L2 a longer power of two). Without it a plane of 2^k
+/// lines (128^2 or 64^2 sites in f64) puts all 19 rows in one set, beyond its ways, and
+/// loads and stores 4 KiB apart alias: measured (Intel Xeon with AVX-512, 2 threads,
+/// f64, in place) 101-119 MLUPS at 128^3 against 147-159 at 120^3 before the padding.
+pub(crate) fn plane_stride<S>(sites: usize) -> usize {
+    let size = std::mem::size_of::<S>();
+    (0..=128 / size)
+        .map(|pad| sites + pad)
+        .find(|p| (p * size) % 128 == 64)
+        // a plane stride in bytes that no padding makes an odd number of lines (rows
+        // not a multiple of the element's lines): as it is
+        .unwrap_or(sites)
+}
+
+/// Where the post-collision population `i` of site `p` of a block of `n` sites (planes
+/// of `plane` slots) is held after `steps` steps (see the module docs).
 #[inline]
-fn post_slot(n: [usize; 3], steps: u64, i: usize, p: [usize; 3]) -> usize {
-    let index = |i: usize, q: [usize; 3]| ((q[2] * Q + i) * n[1] + q[1]) * n[0] + q[0];
-    if steps % 2 == 0 {
+fn post_slot(n: [usize; 3], plane: usize, steps: u64, i: usize, p: [usize; 3]) -> usize {
+    let index = |i: usize, q: [usize; 3]| (q[2] * Q + i) * plane + q[1] * n[0] + q[0];
+    if steps.is_multiple_of(2) {
         index(
             i,
             [0, 1, 2].map(|a| wrap(p[a] as isize + E[i][a] as isize, n[a])),
@@ -678,6 +734,43 @@ fn post_slot(n: [usize; 3], steps: u64, i: usize, p: [usize; 3]) -> usize {
 mod tests {
     use super::*;
     use crate::UniformBlock;
+
+    /// The planes' stride is an odd number of 64-byte lines (19 rows of a site in 19
+    /// cache sets), at most one line more than the plane, for f64 and f32 and planes
+    /// of 2^k sites (the worst case without padding) as well as others.
+    #[test]
+    fn plane_stride_is_an_odd_number_of_lines() {
+        for sites in [1, 7, 64, 100, 4096, 16384, 128 * 127, 14400] {
+            for (size, stride) in [
+                (8, plane_stride::<f64>(sites)),
+                (4, plane_stride::<f32>(sites)),
+            ] {
+                assert_eq!((stride * size) % 128, 64, "{sites} sites, {size} bytes");
+                assert!(stride >= sites && (stride - sites) * size <= 128);
+            }
+        }
+        // and the block's populations read back through the padding, the checkpoint
+        // without it (populations and velocities, a header of a few words)
+        let mut b = InPlaceBlock::<f64>::new([16, 8, 3], 0.8, Collision::Bgk);
+        b.initialise(|[x, y, z]| {
+            (
+                1.0,
+                [1e-3 * x as f64, 1e-3 * y as f64, 1e-3 * z as f64],
+                [[0.0; 3]; 3],
+            )
+        });
+        b.step();
+        let mut saved = Vec::new();
+        b.checkpoint(&mut saved).unwrap();
+        assert!(b.a.len() > Q * 16 * 8 * 3);
+        // populations and velocities, a header of a few words
+        let unpadded = 8 * Q * 16 * 8 * 3 + 24 * 16 * 8 * 3;
+        assert!(saved.len() < unpadded + 64, "{} bytes", saved.len());
+        let mut again = InPlaceBlock::<f64>::new([16, 8, 3], 0.8, Collision::Bgk);
+        again.restore(&mut saved.as_slice()).unwrap();
+        assert_eq!(again.site(5, 3, 1), b.site(5, 3, 1));
+        assert_eq!(again.mass().to_bits(), b.mass().to_bits());
+    }
 
     /// The in-place block gives the two-array block's populations and velocities bit
     /// for bit (f32 storage with the vector kernel: to 1e-8), after even and odd step
@@ -728,7 +821,7 @@ mod tests {
             if forced {
                 let [nx, ny, nz] = n;
                 let g = |x: usize, y: usize, z: usize| {
-                    if (y + z) % 3 == 0 {
+                    if (y + z).is_multiple_of(3) {
                         [1e-4 * x as f64, -2e-4, 3e-5 * z as f64]
                     } else {
                         [0.0; 3]

@@ -17,7 +17,7 @@
 //! around the capsule inside a coarse block of twice the spacing, as `lbm_two_level`
 //! ([`twolevel`]).
 //!
-//! Speed: the fused stream-collide kernel ([`kernel`], AVX2 where the CPU has it) on two
+//! Speed: the fused stream-collide kernel ([`kernel`], AVX-512 or AVX2 where the CPU has it) on two
 //! arrays for every boundary, and the one-array in-place AA pattern ([`InPlaceBlock`])
 //! for periodic boxes and Zou-He faces, both bit-identical to the reference row passes
 //! (f64; f32 storage to its round-off); measured against
@@ -31,6 +31,8 @@ pub mod inplace;
 #[doc(hidden)]
 pub mod kernel;
 pub mod plugin;
+#[cfg(target_arch = "x86_64")]
+mod simd;
 pub mod twolevel;
 
 pub use block::{AxisBoundary, Collision, Storage, Sweep, UniformBlock};

@@ -997,7 +997,7 @@ impl TwoLevelLbmSpec {
         let mut k = [0; 3];
         for a in 0..3 {
             let mut ka = (half.round() as usize).max(2);
-            if (nc[a] - 1 - ka.min(nc[a] - 1)) % 2 != 0 {
+            if !(nc[a] - 1 - ka.min(nc[a] - 1)).is_multiple_of(2) {
                 ka += 1; // keep the block centred on a coarse node
             }
             if ka + 5 > nc[a] {

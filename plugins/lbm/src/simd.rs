@@ -1,0 +1,1388 @@
+//! The vector builds of the fused kernel ([`crate::kernel`]): one generic core over a
+//! lane type, instantiated for each instruction set the CPU may have.
+//!
+//! The core ([`core`]) pulls and collides a group of `L::N` sites per instruction, every
+//! step written out (no loops over the velocity set), the 19 source and destination
+//! rows addressed by pointers checked once per row. What varies is the lane type
+//! ([`Lanes`]): its width, its arithmetic (f64 on the populations, or f32 on the stored
+//! deviations f_i - w_i) and the instructions behind each operation; and how a storage
+//! type loads and stores lanes ([`Io`]). The builds:
+//!
+//! | build | lanes | storage | arithmetic |
+//! |---|---|---|---|
+//! | `avx2::f64_core` | 4 x f64 (`__m256d`) | f64 | f64, the reference's bits |
+//! | `avx2::f32_core` | 4 x f64 | f32 | f64, the reference's bits |
+//! | `avx2::f32_pulled_core` | 4 x f64 | f64 in, f32 out | f64, the reference's bits |
+//! | `avx2::f32x8_core` | 8 x f32 (`__m256`) | f32 | f32 on the deviations |
+//! | `avx512::f64_core` | 8 x f64 (`__m512d`) | f64 | f64, the reference's bits |
+//! | `avx512::f32x16_core` | 16 x f32 (`__m512`) | f32 | f32, the bits of `f32x8_core` |
+//!
+//! Every lane computes the same operations in the same order whatever the width (no
+//! fused multiply-add, no horizontal operation), so the f64 builds give the portable
+//! kernel's bits and the two f32 builds give each other's; the tests check both on
+//! whichever builds the CPU runs.
+//!
+//! Why hand-written intrinsics behind a trait rather than a dispatch crate (`pulp`,
+//! `multiversion`) or `std::simd`: the kernel needs lane blends at the row ends, the
+//! velocity transpose and exact control of the order of operations (bit identity with
+//! the reference); `std::simd` is not stable; `multiversion` recompiles scalar code
+//! for several targets, which leaves the portable kernel's site-by-site structure as
+//! it is (that kernel runs at a fifth of the vector builds: 21 against 93-117 MLUPS,
+//! f64, 128^3, 2 threads, Intel Xeon with AVX-512); `pulp` would give the same
+//! generic-over-lanes structure as [`Lanes`] but with its own operation set and none of
+//! the blends and transposes needed here. The trait costs nothing: every method is
+//! `#[inline(always)]` and the generic core is instantiated inside a function compiled
+//! for the instruction set (`#[target_feature]`), so the intrinsics inline into it.
+
+#![allow(unsafe_code)]
+
+use crate::d3q19::{E, Q, W};
+use crate::kernel::Row;
+use std::arch::x86_64::*;
+
+/// How far ahead (in bytes of a source row) the source rows are prefetched: 512 (64
+/// f64 sites) measured best of 0, 256, 512, 1024 (5-15 % faster than none at 128^3;
+/// the hardware prefetchers lose track of 19 interleaved streams).
+const PF_BYTES: usize = 512;
+
+/// A vector of `N` lanes and its arithmetic.
+///
+/// # Safety
+/// Every method needs the instruction set of the lane type; they are called only from
+/// the functions compiled for it (`avx2`, `avx512`).
+pub(crate) trait Lanes: Copy {
+    /// Lanes per vector.
+    const N: usize;
+    /// Whether the arithmetic is on the stored deviations d_i = f_i - w_i (in f32:
+    /// rho = 1 + sum d_i, so that rounding acts on values of the order of the Mach
+    /// number) rather than on the populations themselves (f64).
+    const DEVIATIONS: bool;
+    /// Every lane `v` (rounded to the lane type).
+    unsafe fn splat(v: f64) -> Self;
+    /// Lane by lane `self + o`.
+    unsafe fn add(self, o: Self) -> Self;
+    /// Lane by lane `self - o`.
+    unsafe fn sub(self, o: Self) -> Self;
+    /// Lane by lane `self * o`.
+    unsafe fn mul(self, o: Self) -> Self;
+    /// Lane by lane `self / o`.
+    unsafe fn div(self, o: Self) -> Self;
+    /// The sign of every lane flipped (exact, zeros included).
+    unsafe fn neg(self) -> Self;
+    /// Lane 0 replaced by `v`.
+    unsafe fn with_first(self, v: f64) -> Self;
+    /// Lane `N - 1` replaced by `v`.
+    unsafe fn with_last(self, v: f64) -> Self;
+    /// The lanes as f64 (the first `N` entries).
+    unsafe fn lanes(self) -> [f64; 16];
+    /// A vector of the `N` values at `v`.
+    unsafe fn from_f64(v: *const f64) -> Self;
+    /// The three vectors' lanes as f64 triples, (x0 y0 z0 x1 y1 z1 ..) at `out`
+    /// (3 `N` values).
+    unsafe fn store_xyz(x: Self, y: Self, z: Self, out: *mut f64);
+}
+
+/// How a storage type holds lanes of `L`.
+///
+/// # Safety
+/// As for [`Lanes`].
+pub(crate) trait Io<L: Lanes>: Copy {
+    /// The lanes from `L::N` stored values at `p`, whose lattice weight is `w`.
+    unsafe fn load(p: *const Self, w: f64) -> L;
+    /// Store the lanes of `v` (lattice weight `w`) at `p`.
+    unsafe fn store(p: *mut Self, v: L, w: f64);
+    /// The lane value of one stored value (as f64).
+    fn scalar_in(self, w: f64) -> f64;
+    /// The stored value of one lane value.
+    fn scalar_out(v: f64, w: f64) -> Self;
+}
+
+/// Four f64 lanes (AVX2).
+#[derive(Clone, Copy)]
+pub(crate) struct F64x4(__m256d);
+/// Eight f64 lanes (AVX-512F).
+#[derive(Clone, Copy)]
+pub(crate) struct F64x8(__m512d);
+/// Eight f32 lanes (AVX2).
+#[derive(Clone, Copy)]
+pub(crate) struct F32x8(__m256);
+/// Sixteen f32 lanes (AVX-512F).
+#[derive(Clone, Copy)]
+pub(crate) struct F32x16(__m512);
+
+/// (x0 x1 x2 x3), (y0 ..), (z0 ..) stored as x0 y0 z0 x1 y1 z1 .. at `out` (AVX).
+#[inline(always)]
+unsafe fn transpose_store(x: __m256d, y: __m256d, z: __m256d, out: *mut f64) {
+    let xy_lo = _mm256_unpacklo_pd(x, y); // x0 y0 x2 y2
+    let yz_hi = _mm256_unpackhi_pd(y, z); // y1 z1 y3 z3
+    let zx = _mm256_blend_pd::<0b1010>(z, x); // z0 x1 z2 x3
+    _mm256_storeu_pd(out, _mm256_permute2f128_pd::<0x20>(xy_lo, zx)); // x0 y0 z0 x1
+    _mm256_storeu_pd(out.add(4), _mm256_permute2f128_pd::<0x30>(yz_hi, xy_lo)); // y1 z1 x2 y2
+    _mm256_storeu_pd(out.add(8), _mm256_permute2f128_pd::<0x31>(zx, yz_hi)); // z2 x3 y3 z3
+}
+
+impl Lanes for F64x4 {
+    const N: usize = 4;
+    const DEVIATIONS: bool = false;
+    #[inline(always)]
+    unsafe fn splat(v: f64) -> Self {
+        Self(_mm256_set1_pd(v))
+    }
+    #[inline(always)]
+    unsafe fn add(self, o: Self) -> Self {
+        Self(_mm256_add_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn sub(self, o: Self) -> Self {
+        Self(_mm256_sub_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn mul(self, o: Self) -> Self {
+        Self(_mm256_mul_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn div(self, o: Self) -> Self {
+        Self(_mm256_div_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn neg(self) -> Self {
+        Self(_mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)))
+    }
+    #[inline(always)]
+    unsafe fn with_first(self, v: f64) -> Self {
+        Self(_mm256_blend_pd::<1>(self.0, _mm256_set1_pd(v)))
+    }
+    #[inline(always)]
+    unsafe fn with_last(self, v: f64) -> Self {
+        Self(_mm256_blend_pd::<8>(self.0, _mm256_set1_pd(v)))
+    }
+    #[inline(always)]
+    unsafe fn lanes(self) -> [f64; 16] {
+        let mut out = [0.0; 16];
+        _mm256_storeu_pd(out.as_mut_ptr(), self.0);
+        out
+    }
+    #[inline(always)]
+    unsafe fn from_f64(v: *const f64) -> Self {
+        Self(_mm256_loadu_pd(v))
+    }
+    #[inline(always)]
+    unsafe fn store_xyz(x: Self, y: Self, z: Self, out: *mut f64) {
+        transpose_store(x.0, y.0, z.0, out);
+    }
+}
+
+impl Lanes for F64x8 {
+    const N: usize = 8;
+    const DEVIATIONS: bool = false;
+    #[inline(always)]
+    unsafe fn splat(v: f64) -> Self {
+        Self(_mm512_set1_pd(v))
+    }
+    #[inline(always)]
+    unsafe fn add(self, o: Self) -> Self {
+        Self(_mm512_add_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn sub(self, o: Self) -> Self {
+        Self(_mm512_sub_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn mul(self, o: Self) -> Self {
+        Self(_mm512_mul_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn div(self, o: Self) -> Self {
+        Self(_mm512_div_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn neg(self) -> Self {
+        // integer xor (AVX-512F; the f64 xor is AVX-512DQ)
+        let sign = _mm512_set1_epi64(i64::MIN);
+        Self(_mm512_castsi512_pd(_mm512_xor_si512(
+            _mm512_castpd_si512(self.0),
+            sign,
+        )))
+    }
+    #[inline(always)]
+    unsafe fn with_first(self, v: f64) -> Self {
+        Self(_mm512_mask_blend_pd(1, self.0, _mm512_set1_pd(v)))
+    }
+    #[inline(always)]
+    unsafe fn with_last(self, v: f64) -> Self {
+        Self(_mm512_mask_blend_pd(0x80, self.0, _mm512_set1_pd(v)))
+    }
+    #[inline(always)]
+    unsafe fn lanes(self) -> [f64; 16] {
+        let mut out = [0.0; 16];
+        _mm512_storeu_pd(out.as_mut_ptr(), self.0);
+        out
+    }
+    #[inline(always)]
+    unsafe fn from_f64(v: *const f64) -> Self {
+        Self(_mm512_loadu_pd(v))
+    }
+    #[inline(always)]
+    unsafe fn store_xyz(x: Self, y: Self, z: Self, out: *mut f64) {
+        // (macros, not closures: no SIMD values through a function without the
+        // instruction set)
+        macro_rules! lo {
+            ($v:expr) => {
+                _mm512_castpd512_pd256($v)
+            };
+        }
+        macro_rules! hi {
+            ($v:expr) => {
+                _mm512_extractf64x4_pd::<1>($v)
+            };
+        }
+        transpose_store(lo!(x.0), lo!(y.0), lo!(z.0), out);
+        transpose_store(hi!(x.0), hi!(y.0), hi!(z.0), out.add(12));
+    }
+}
+
+impl Lanes for F32x8 {
+    const N: usize = 8;
+    const DEVIATIONS: bool = true;
+    #[inline(always)]
+    unsafe fn splat(v: f64) -> Self {
+        Self(_mm256_set1_ps(v as f32))
+    }
+    #[inline(always)]
+    unsafe fn add(self, o: Self) -> Self {
+        Self(_mm256_add_ps(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn sub(self, o: Self) -> Self {
+        Self(_mm256_sub_ps(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn mul(self, o: Self) -> Self {
+        Self(_mm256_mul_ps(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn div(self, o: Self) -> Self {
+        Self(_mm256_div_ps(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn neg(self) -> Self {
+        Self(_mm256_xor_ps(self.0, _mm256_set1_ps(-0.0)))
+    }
+    #[inline(always)]
+    unsafe fn with_first(self, v: f64) -> Self {
+        Self(_mm256_blend_ps::<1>(self.0, _mm256_set1_ps(v as f32)))
+    }
+    #[inline(always)]
+    unsafe fn with_last(self, v: f64) -> Self {
+        Self(_mm256_blend_ps::<128>(self.0, _mm256_set1_ps(v as f32)))
+    }
+    #[inline(always)]
+    unsafe fn lanes(self) -> [f64; 16] {
+        let mut l = [0.0f32; 8];
+        _mm256_storeu_ps(l.as_mut_ptr(), self.0);
+        let mut out = [0.0; 16];
+        for (o, v) in out.iter_mut().zip(l) {
+            *o = v as f64;
+        }
+        out
+    }
+    #[inline(always)]
+    unsafe fn from_f64(v: *const f64) -> Self {
+        let lo = _mm256_cvtpd_ps(_mm256_loadu_pd(v));
+        let hi = _mm256_cvtpd_ps(_mm256_loadu_pd(v.add(4)));
+        Self(_mm256_set_m128(hi, lo))
+    }
+    #[inline(always)]
+    unsafe fn store_xyz(x: Self, y: Self, z: Self, out: *mut f64) {
+        macro_rules! lo {
+            ($v:expr) => {
+                _mm256_cvtps_pd(_mm256_castps256_ps128($v))
+            };
+        }
+        macro_rules! hi {
+            ($v:expr) => {
+                _mm256_cvtps_pd(_mm256_extractf128_ps::<1>($v))
+            };
+        }
+        transpose_store(lo!(x.0), lo!(y.0), lo!(z.0), out);
+        transpose_store(hi!(x.0), hi!(y.0), hi!(z.0), out.add(12));
+    }
+}
+
+impl Lanes for F32x16 {
+    const N: usize = 16;
+    const DEVIATIONS: bool = true;
+    #[inline(always)]
+    unsafe fn splat(v: f64) -> Self {
+        Self(_mm512_set1_ps(v as f32))
+    }
+    #[inline(always)]
+    unsafe fn add(self, o: Self) -> Self {
+        Self(_mm512_add_ps(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn sub(self, o: Self) -> Self {
+        Self(_mm512_sub_ps(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn mul(self, o: Self) -> Self {
+        Self(_mm512_mul_ps(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn div(self, o: Self) -> Self {
+        Self(_mm512_div_ps(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn neg(self) -> Self {
+        let sign = _mm512_set1_epi32(i32::MIN);
+        Self(_mm512_castsi512_ps(_mm512_xor_si512(
+            _mm512_castps_si512(self.0),
+            sign,
+        )))
+    }
+    #[inline(always)]
+    unsafe fn with_first(self, v: f64) -> Self {
+        Self(_mm512_mask_blend_ps(1, self.0, _mm512_set1_ps(v as f32)))
+    }
+    #[inline(always)]
+    unsafe fn with_last(self, v: f64) -> Self {
+        Self(_mm512_mask_blend_ps(
+            0x8000,
+            self.0,
+            _mm512_set1_ps(v as f32),
+        ))
+    }
+    #[inline(always)]
+    unsafe fn lanes(self) -> [f64; 16] {
+        let mut l = [0.0f32; 16];
+        _mm512_storeu_ps(l.as_mut_ptr(), self.0);
+        l.map(f64::from)
+    }
+    #[inline(always)]
+    unsafe fn from_f64(v: *const f64) -> Self {
+        let lo = _mm512_cvtpd_ps(_mm512_loadu_pd(v));
+        let hi = _mm512_cvtpd_ps(_mm512_loadu_pd(v.add(8)));
+        Self(_mm512_castpd_ps(_mm512_insertf64x4::<1>(
+            _mm512_castpd256_pd512(_mm256_castps_pd(lo)),
+            _mm256_castps_pd(hi),
+        )))
+    }
+    #[inline(always)]
+    unsafe fn store_xyz(x: Self, y: Self, z: Self, out: *mut f64) {
+        // two halves of eight lanes, as for eight f32 lanes
+        macro_rules! half {
+            ($v:expr, $k:literal) => {
+                F32x8(_mm256_castpd_ps(_mm512_extractf64x4_pd::<$k>(
+                    _mm512_castps_pd($v),
+                )))
+            };
+        }
+        F32x8::store_xyz(half!(x.0, 0), half!(y.0, 0), half!(z.0, 0), out);
+        F32x8::store_xyz(half!(x.0, 1), half!(y.0, 1), half!(z.0, 1), out.add(24));
+    }
+}
+
+impl Io<F64x4> for f64 {
+    #[inline(always)]
+    unsafe fn load(p: *const f64, _w: f64) -> F64x4 {
+        F64x4(_mm256_loadu_pd(p))
+    }
+    #[inline(always)]
+    unsafe fn store(p: *mut f64, v: F64x4, _w: f64) {
+        _mm256_storeu_pd(p, v.0)
+    }
+    #[inline(always)]
+    fn scalar_in(self, _w: f64) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn scalar_out(v: f64, _w: f64) -> f64 {
+        v
+    }
+}
+
+/// f32 storage (deviations) with f64 arithmetic on the populations.
+impl Io<F64x4> for f32 {
+    #[inline(always)]
+    unsafe fn load(p: *const f32, w: f64) -> F64x4 {
+        F64x4(_mm256_add_pd(
+            _mm256_cvtps_pd(_mm_loadu_ps(p)),
+            _mm256_set1_pd(w),
+        ))
+    }
+    #[inline(always)]
+    unsafe fn store(p: *mut f32, v: F64x4, w: f64) {
+        _mm_storeu_ps(p, _mm256_cvtpd_ps(_mm256_sub_pd(v.0, _mm256_set1_pd(w))))
+    }
+    #[inline(always)]
+    fn scalar_in(self, w: f64) -> f64 {
+        self as f64 + w
+    }
+    #[inline(always)]
+    fn scalar_out(v: f64, w: f64) -> f32 {
+        (v - w) as f32
+    }
+}
+
+impl Io<F64x8> for f64 {
+    #[inline(always)]
+    unsafe fn load(p: *const f64, _w: f64) -> F64x8 {
+        F64x8(_mm512_loadu_pd(p))
+    }
+    #[inline(always)]
+    unsafe fn store(p: *mut f64, v: F64x8, _w: f64) {
+        _mm512_storeu_pd(p, v.0)
+    }
+    #[inline(always)]
+    fn scalar_in(self, _w: f64) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn scalar_out(v: f64, _w: f64) -> f64 {
+        v
+    }
+}
+
+/// f32 storage with f32 arithmetic, both on the deviations.
+impl Io<F32x8> for f32 {
+    #[inline(always)]
+    unsafe fn load(p: *const f32, _w: f64) -> F32x8 {
+        F32x8(_mm256_loadu_ps(p))
+    }
+    #[inline(always)]
+    unsafe fn store(p: *mut f32, v: F32x8, _w: f64) {
+        _mm256_storeu_ps(p, v.0)
+    }
+    #[inline(always)]
+    fn scalar_in(self, _w: f64) -> f64 {
+        self as f64
+    }
+    #[inline(always)]
+    fn scalar_out(v: f64, _w: f64) -> f32 {
+        v as f32
+    }
+}
+
+impl Io<F32x16> for f32 {
+    #[inline(always)]
+    unsafe fn load(p: *const f32, _w: f64) -> F32x16 {
+        F32x16(_mm512_loadu_ps(p))
+    }
+    #[inline(always)]
+    unsafe fn store(p: *mut f32, v: F32x16, _w: f64) {
+        _mm512_storeu_ps(p, v.0)
+    }
+    #[inline(always)]
+    fn scalar_in(self, _w: f64) -> f64 {
+        self as f64
+    }
+    #[inline(always)]
+    fn scalar_out(v: f64, _w: f64) -> f32 {
+        v as f32
+    }
+}
+
+/// A row's pointers and the collision's constants, as lanes.
+struct Ctx<L, U, T> {
+    /// Source pointer of each population at x = 0 (with the pattern's shift).
+    s: [*const U; Q],
+    /// Destination pointer of each population at x = 0 (with the pattern's shift).
+    d: [*mut T; Q],
+    sp: *const U,
+    op: *mut T,
+    from: [usize; Q],
+    to: [usize; Q],
+    nx: usize,
+    one: L,
+    half: L,
+    c15: L,
+    c3: L,
+    c45: L,
+    c9: L,
+    ce: L,
+    co: L,
+    om: L,
+    nom: L,
+    nomo: L,
+    w0: L,
+    w1: L,
+    w2: L,
+}
+
+/// Collide the `L::N` sites from `x`. `first` / `last`: the group holds the row's
+/// first / last site, whose lane takes the wrapped source (patterns 0 and 2) or writes
+/// across the row's end (pattern 2). `mode` 0: store; 1: keep the results in `stash`
+/// for the next group; 2: store the kept group's results and these together (whole
+/// 64-byte lines for four-lane groups).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn chunk<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8>(
+    k: &Ctx<L, U, T>,
+    x: usize,
+    first: bool,
+    last: bool,
+    mode: u8,
+    stash: &mut [L; Q],
+    vel: &mut [[f64; 3]],
+    force: Option<&[[f64; 3]]>,
+) {
+    let n = L::N;
+    // the wrapped sources of the end sites: x = -1 (e_x = 1) and x = nx (e_x = -1)
+    let wrapped = |i: usize| -> f64 {
+        let at = if E[i][0] > 0 {
+            k.from[i] + k.nx - 1
+        } else {
+            k.from[i]
+        };
+        (*k.sp.add(at)).scalar_in(W[i])
+    };
+    macro_rules! ld {
+        ($i:expr) => {{
+            let v = U::load(k.s[$i].add(x), W[$i]);
+            if P != 1 && first && E[$i][0] > 0 {
+                v.with_first(wrapped($i))
+            } else if P != 1 && last && E[$i][0] < 0 {
+                v.with_last(wrapped($i))
+            } else {
+                v
+            }
+        }};
+    }
+    macro_rules! st {
+        ($i:expr, $val:expr) => {{
+            let val: L = $val;
+            if mode == 1 {
+                stash[$i] = val;
+            } else {
+                if mode == 2 {
+                    T::store(k.d[$i].add(x - n), stash[$i], W[$i]);
+                }
+                if P == 2 && ((first && E[$i][0] < 0) || (last && E[$i][0] > 0)) {
+                    // a lane written across the row's end: lane by lane
+                    let lanes = val.lanes();
+                    for (l, value) in lanes[..n].iter().enumerate() {
+                        let at = crate::block::wrap((x + l) as isize + E[$i][0] as isize, k.nx);
+                        *k.op.add(k.to[$i] + at) = T::scalar_out(*value, W[$i]);
+                    }
+                } else {
+                    T::store(k.d[$i].add(x), val, W[$i]);
+                }
+            }
+        }};
+    }
+    let ahead = PF_BYTES / std::mem::size_of::<U>();
+    for i in 0..Q {
+        _mm_prefetch::<_MM_HINT_T0>(k.s[i].wrapping_add(x + ahead) as *const i8);
+    }
+    let (f0, f1, f2, f3, f4, f5, f6) = (ld!(0), ld!(1), ld!(2), ld!(3), ld!(4), ld!(5), ld!(6));
+    let (f7, f8, f9, f10, f11, f12) = (ld!(7), ld!(8), ld!(9), ld!(10), ld!(11), ld!(12));
+    let (f13, f14, f15, f16, f17, f18) = (ld!(13), ld!(14), ld!(15), ld!(16), ld!(17), ld!(18));
+    // the density: in f64 in the portable kernel's order f0 + f1 + ... + f18; in f32
+    // pairwise on the deviations (no reference order to keep)
+    let (rho, drho) = if L::DEVIATIONS {
+        let drho = f0
+            .add(f1)
+            .add(f2.add(f3))
+            .add(f4.add(f5).add(f6.add(f7)))
+            .add(
+                f8.add(f9)
+                    .add(f10.add(f11))
+                    .add(f12.add(f13).add(f14.add(f15)).add(f16.add(f17.add(f18)))),
+            );
+        (k.one.add(drho), drho)
+    } else {
+        let rho = f0.add(f1).add(f2).add(f3).add(f4).add(f5).add(f6).add(f7);
+        let rho = rho.add(f8).add(f9).add(f10).add(f11).add(f12).add(f13);
+        let rho = rho.add(f14).add(f15).add(f16).add(f17).add(f18);
+        (rho, rho)
+    };
+    let mx = f1
+        .sub(f2)
+        .add(f7.add(f8).sub(f9).sub(f10))
+        .add(f11.sub(f12).add(f13).sub(f14));
+    let my = f3
+        .sub(f4)
+        .add(f7.sub(f8).add(f9).sub(f10))
+        .add(f15.add(f16).sub(f17).sub(f18));
+    let mz = f5
+        .sub(f6)
+        .add(f11.add(f12).sub(f13).sub(f14))
+        .add(f15.sub(f16).add(f17).sub(f18));
+    // the body force of the group's sites, by component (zero without)
+    let zero = L::splat(0.0);
+    let (gx, gy, gz) = match force {
+        Some(g) if FORCED => {
+            let g = &g[x..x + n];
+            let mut v = [[0.0; 16]; 3];
+            for (l, s) in g.iter().enumerate() {
+                for c in 0..3 {
+                    v[c][l] = s[c];
+                }
+            }
+            (
+                L::from_f64(v[0].as_ptr()),
+                L::from_f64(v[1].as_ptr()),
+                L::from_f64(v[2].as_ptr()),
+            )
+        }
+        _ => (zero, zero, zero),
+    };
+    let inv = k.one.div(rho);
+    let ux = mx.add(k.half.mul(gx)).mul(inv);
+    let uy = my.add(k.half.mul(gy)).mul(inv);
+    let uz = mz.add(k.half.mul(gz)).mul(inv);
+    let uu = ux.mul(ux).add(uy.mul(uy)).add(uz.mul(uz));
+    let uf = ux.mul(gx).add(uy.mul(gy)).add(uz.mul(gz));
+    L::store_xyz(ux, uy, uz, vel[x..x + n].as_mut_ptr() as *mut f64);
+    let uu15 = k.c15.mul(uu);
+    // the rest population: f0 - omega (f0 - w0 rho (1 - 1.5 u.u)), or on the
+    // deviations d0 - omega (d0 - w0 (drho - 1.5 rho u.u)); Guo's source
+    // - (1 - omega/2) 3 w0 u.F with a force
+    let eq0 = if L::DEVIATIONS {
+        k.w0.mul(drho.sub(rho.mul(uu15)))
+    } else {
+        k.w0.mul(rho).mul(k.one.sub(uu15))
+    };
+    let mut o0 = f0.sub(k.om.mul(f0.sub(eq0)));
+    if FORCED {
+        o0 = o0.sub(k.ce.mul(k.c3).mul(k.w0).mul(uf));
+    }
+    st!(0, o0);
+    let (wr1, wr2) = (k.w1.mul(rho), k.w2.mul(rho));
+    let (wd1, wd2) = (k.w1.mul(drho), k.w2.mul(drho));
+    let (wr1_3, wr2_3) = (wr1.mul(k.c3), wr2.mul(k.c3));
+    macro_rules! pair {
+        ($i:expr, $j:expr, $fi:expr, $fj:expr, $eu:expr, $ef:expr, $wq:expr, $wr:expr, $wr3:expr, $wd:expr) => {{
+            let eu: L = $eu;
+            let (fi, fj): (L, L) = ($fi, $fj);
+            // the even and odd equilibria (on the deviations: the even one's deviation
+            // w (drho + rho (4.5 (e.u)^2 - 1.5 u.u)))
+            let ep = if L::DEVIATIONS {
+                $wd.add($wr.mul(k.c45.mul(eu).mul(eu).sub(uu15)))
+            } else {
+                $wr.mul(k.one.add(k.c45.mul(eu).mul(eu)).sub(uu15))
+            };
+            let em = $wr3.mul(eu);
+            let mut even = k.nom.mul(k.half.mul(fi.add(fj)).sub(ep));
+            let mut odd = k.nomo.mul(k.half.mul(fi.sub(fj)).sub(em));
+            if FORCED {
+                // Guo's source, as the row passes write it
+                let ef: L = $ef;
+                let sp = $wq.mul(k.c9.mul(eu).mul(ef).sub(k.c3.mul(uf)));
+                let sm = $wq.mul(k.c3).mul(ef);
+                even = even.add(k.ce.mul(sp));
+                odd = odd.add(k.co.mul(sm));
+            }
+            st!($i, fi.add(even).add(odd));
+            st!($j, fj.add(even).sub(odd));
+        }};
+    }
+    let (w1, w2) = (k.w1, k.w2);
+    // e_i . u of each pair's first velocity (Eq. 17's ordering)
+    pair!(1, 2, f1, f2, ux, gx, w1, wr1, wr1_3, wd1);
+    pair!(3, 4, f3, f4, uy, gy, w1, wr1, wr1_3, wd1);
+    pair!(5, 6, f5, f6, uz, gz, w1, wr1, wr1_3, wd1);
+    pair!(7, 10, f7, f10, ux.add(uy), gx.add(gy), w2, wr2, wr2_3, wd2);
+    pair!(
+        8,
+        9,
+        f8,
+        f9,
+        ux.add(uy.neg()),
+        gx.add(gy.neg()),
+        w2,
+        wr2,
+        wr2_3,
+        wd2
+    );
+    pair!(
+        11,
+        14,
+        f11,
+        f14,
+        ux.add(uz),
+        gx.add(gz),
+        w2,
+        wr2,
+        wr2_3,
+        wd2
+    );
+    pair!(
+        12,
+        13,
+        f12,
+        f13,
+        ux.neg().add(uz),
+        gx.neg().add(gz),
+        w2,
+        wr2,
+        wr2_3,
+        wd2
+    );
+    pair!(
+        15,
+        18,
+        f15,
+        f18,
+        uy.add(uz),
+        gy.add(gz),
+        w2,
+        wr2,
+        wr2_3,
+        wd2
+    );
+    pair!(
+        16,
+        17,
+        f16,
+        f17,
+        uy.add(uz.neg()),
+        gy.add(gz.neg()),
+        w2,
+        wr2,
+        wr2_3,
+        wd2
+    );
+}
+
+/// The kernel on raw rows, `L::N` sites per group: pattern `P` 0 (two arrays: site x
+/// pulls population i from `sp[from[i] + x - e_ix]` and writes `op[to[i] + x]`, for x
+/// in 0 .. nx, with periodic wrap at the row's ends where `wrap` (without, the end sites
+/// get values the caller overwrites); the last group overlapping the one before it,
+/// nx >= N), 1 (in place, the AA pattern's even step: reads `sp[from[i] + x]`, writes
+/// `op[to[i] + x]`) or 2 (the AA odd step: reads `sp[from[i] + x - e_ix]`, writes
+/// `op[to[i] + x + e_ix]`, x periodic). In place (1, 2) the groups start at `x0` and do
+/// not overlap; the sites from the returned one on are left to the caller.
+///
+/// The operations, in order: the density and momentum as explicit sums in the order of
+/// Eq. (17), the velocity of Eq. (27), the velocities stored, the rest population and
+/// the BGK/TRT relaxation of each pair (i, opposite of i) from its even and odd parts,
+/// with Guo's source terms on a forced row (`FORCED`).
+///
+/// # Safety
+/// The CPU has the lane type's instruction set; every index in bounds, no site's writes
+/// overlapping another site's reads (for 1 and 2: each site reads and writes its own
+/// slots).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn core<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8>(
+    sp: *const U,
+    from: &[usize; Q],
+    op: *mut T,
+    to: &[usize; Q],
+    vel: &mut [[f64; 3]],
+    force: Option<&[[f64; 3]]>,
+    nx: usize,
+    wrap: bool,
+    omega: f64,
+    omega_odd: f64,
+    x0: usize,
+) -> usize {
+    let n = L::N;
+    let rs = |i: usize| if P == 1 { 0 } else { -E[i][0] as isize };
+    let ws = |i: usize| if P == 2 { E[i][0] as isize } else { 0 };
+    macro_rules! c {
+        ($v:expr) => {
+            L::splat($v)
+        };
+    }
+    let k = Ctx::<L, U, T> {
+        s: std::array::from_fn(|i| sp.add(from[i]).wrapping_offset(rs(i))),
+        d: std::array::from_fn(|i| op.add(to[i]).wrapping_offset(ws(i))),
+        sp,
+        op,
+        from: *from,
+        to: *to,
+        nx,
+        one: c!(1.0),
+        half: c!(0.5),
+        c15: c!(1.5),
+        c3: c!(3.0),
+        c45: c!(4.5),
+        c9: c!(9.0),
+        ce: c!(1.0 - 0.5 * omega),
+        co: c!(1.0 - 0.5 * omega_odd),
+        om: c!(omega),
+        nom: c!(-omega),
+        nomo: c!(-omega_odd),
+        w0: c!(W[0]),
+        w1: c!(W[1]),
+        w2: c!(W[7]),
+    };
+    // four-lane groups are stored in pairs (whole 64-byte lines of f64)
+    let paired = n == 4;
+    let mut stash = [c!(0.0); Q];
+    macro_rules! group {
+        ($x:expr, $first:expr, $last:expr, $mode:expr) => {
+            chunk::<L, U, T, FORCED, P>(&k, $x, $first, $last, $mode, &mut stash, vel, force)
+        };
+    }
+    if P == 0 {
+        let last = nx - n;
+        if last == 0 {
+            group!(0, wrap, wrap, 0);
+            return nx;
+        }
+        if wrap {
+            group!(0, true, false, 0);
+        } else {
+            group!(0, false, false, 0);
+        }
+        let mut x = n;
+        if paired {
+            while x + n < last {
+                group!(x, false, false, 1);
+                group!(x + n, false, false, 2);
+                x += 2 * n;
+            }
+        }
+        while x < last {
+            group!(x, false, false, 0);
+            x += n;
+        }
+        if wrap {
+            group!(last, false, true, 0);
+        } else {
+            group!(last, false, false, 0);
+        }
+        return nx;
+    }
+    // in place: groups that do not overlap; the end fix-ups where a group touches the
+    // row's first or last site
+    let end = x0 + (nx - x0) / n * n;
+    if end == x0 {
+        return x0;
+    }
+    let mut x = x0;
+    if x == 0 {
+        if end == n {
+            if end == nx {
+                group!(0, true, true, 0);
+            } else {
+                group!(0, true, false, 0);
+            }
+            return end;
+        }
+        group!(0, true, false, 0);
+        x = n;
+    }
+    if paired {
+        while x + 2 * n < end {
+            group!(x, false, false, 1);
+            group!(x + n, false, false, 2);
+            x += 2 * n;
+        }
+    }
+    while x + n < end {
+        group!(x, false, false, 0);
+        x += n;
+    }
+    if end == nx {
+        group!(x, false, true, 0);
+    } else {
+        group!(x, false, false, 0);
+    }
+    end
+}
+
+/// The core's arguments (see [`core`]), for the builds' signatures.
+macro_rules! build {
+    ($(#[$doc:meta])* $features:literal, $name:ident, $l:ty, $u:ty, $t:ty) => {
+        $(#[$doc])*
+        ///
+        /// # Safety
+        /// The CPU has the instruction set; the rows as [`core`] requires.
+        #[target_feature(enable = $features)]
+        #[allow(clippy::too_many_arguments)]
+        pub(crate) unsafe fn $name<const FORCED: bool, const P: u8>(
+            sp: *const $u,
+            from: &[usize; Q],
+            op: *mut $t,
+            to: &[usize; Q],
+            vel: &mut [[f64; 3]],
+            force: Option<&[[f64; 3]]>,
+            nx: usize,
+            wrap: bool,
+            omega: f64,
+            omega_odd: f64,
+            x0: usize,
+        ) -> usize {
+            super::core::<$l, $u, $t, FORCED, P>(
+                sp, from, op, to, vel, force, nx, wrap, omega, omega_odd, x0,
+            )
+        }
+    };
+}
+
+/// The AVX2 builds (with FMA detected, although no fused operation is used: the
+/// reference's bits).
+pub(crate) mod avx2 {
+    use super::{F32x8, F64x4};
+    use crate::d3q19::Q;
+    build!(
+        /// f64 storage, four f64 lanes.
+        "avx2,fma", f64_core, F64x4, f64, f64
+    );
+    build!(
+        /// f32 storage, four f64 lanes (rows too short for eight).
+        "avx2,fma", f32_core, F64x4, f32, f32
+    );
+    build!(
+        /// f32 storage from a row of already pulled f64 populations, four f64 lanes.
+        "avx2,fma", f32_pulled_core, F64x4, f64, f32
+    );
+    build!(
+        /// f32 storage, eight f32 lanes on the deviations.
+        "avx2,fma", f32x8_core, F32x8, f32, f32
+    );
+}
+
+/// The AVX-512F builds.
+pub(crate) mod avx512 {
+    use super::{F32x16, F64x8};
+    use crate::d3q19::Q;
+    build!(
+        /// f64 storage, eight f64 lanes.
+        "avx512f,avx2,fma", f64_core, F64x8, f64, f64
+    );
+    build!(
+        /// f32 storage, sixteen f32 lanes on the deviations.
+        "avx512f,avx2,fma", f32x16_core, F32x16, f32, f32
+    );
+}
+
+/// Which vector build runs for a row of `nx` sites: the widest the CPU has ([`isa`])
+/// whose group fits the row.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Pick {
+    Avx512,
+    Avx2,
+    None,
+}
+
+fn pick(nx: usize, wide: usize, narrow: usize) -> Pick {
+    match crate::kernel::isa() {
+        crate::kernel::Isa::Avx512 if nx >= wide => Pick::Avx512,
+        crate::kernel::Isa::Avx512 | crate::kernel::Isa::Avx2 if nx >= narrow => Pick::Avx2,
+        _ => Pick::None,
+    }
+}
+
+/// Two-array row (pattern 0) of f64 storage; false where no vector build runs.
+pub(crate) fn f64_row(row: &mut Row<'_, f64>, omega: f64, omega_odd: f64) -> bool {
+    let p = pick(row.nx, 8, 4);
+    if p == Pick::None {
+        return false;
+    }
+    assert!(row.in_bounds(), "row outside its arrays");
+    let (sp, op) = (row.src.as_ptr(), row.out.as_mut_ptr());
+    let (from, to, nx, wrap, force) = (row.from, row.to, row.nx, row.wrap, row.force);
+    let vel = &mut *row.vel;
+    // SAFETY: the CPU has the build's instruction set (`pick`); the row's indices are
+    // checked (`in_bounds`), and the two arrays are distinct
+    unsafe {
+        match (p, force.is_some()) {
+            (Pick::Avx512, true) => avx512::f64_core::<true, 0>(
+                sp, &from, op, &to, vel, force, nx, wrap, omega, omega_odd, 0,
+            ),
+            (Pick::Avx512, false) => avx512::f64_core::<false, 0>(
+                sp, &from, op, &to, vel, force, nx, wrap, omega, omega_odd, 0,
+            ),
+            (_, true) => avx2::f64_core::<true, 0>(
+                sp, &from, op, &to, vel, force, nx, wrap, omega, omega_odd, 0,
+            ),
+            (_, false) => avx2::f64_core::<false, 0>(
+                sp, &from, op, &to, vel, force, nx, wrap, omega, omega_odd, 0,
+            ),
+        };
+    }
+    true
+}
+
+/// Two-array row (pattern 0) of f32 storage: f32 arithmetic in groups of 16 or 8,
+/// f64 arithmetic in groups of 4 for a shorter row; false where no vector build runs.
+pub(crate) fn f32_row(row: &mut Row<'_, f32>, omega: f64, omega_odd: f64) -> bool {
+    let p = pick(row.nx, 16, 4);
+    if p == Pick::None {
+        return false;
+    }
+    assert!(row.in_bounds(), "row outside its arrays");
+    let (sp, op) = (row.src.as_ptr(), row.out.as_mut_ptr());
+    let (from, to, nx, wrap, force) = (row.from, row.to, row.nx, row.wrap, row.force);
+    let vel = &mut *row.vel;
+    let (o, oo) = (omega, omega_odd);
+    // SAFETY: as for `f64_row`
+    unsafe {
+        match (p, nx >= 8, force.is_some()) {
+            (Pick::Avx512, _, true) => {
+                avx512::f32x16_core::<true, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+            }
+            (Pick::Avx512, _, false) => {
+                avx512::f32x16_core::<false, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+            }
+            (_, true, true) => {
+                avx2::f32x8_core::<true, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+            }
+            (_, true, false) => {
+                avx2::f32x8_core::<false, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+            }
+            (_, false, true) => {
+                avx2::f32_core::<true, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+            }
+            (_, false, false) => {
+                avx2::f32_core::<false, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+            }
+        };
+    }
+    true
+}
+
+/// f32 storage from a row of already pulled f64 populations (f64 arithmetic, four
+/// lanes); false where no vector build runs.
+pub(crate) fn f32_pulled_row(row: &mut Row<'_, f32, f64>, omega: f64, omega_odd: f64) -> bool {
+    if pick(row.nx, usize::MAX, 4) == Pick::None {
+        return false;
+    }
+    assert!(row.in_bounds(), "row outside its arrays");
+    let (sp, op) = (row.src.as_ptr(), row.out.as_mut_ptr());
+    let (from, to, nx, wrap, force) = (row.from, row.to, row.nx, row.wrap, row.force);
+    let (o, oo) = (omega, omega_odd);
+    let vel = &mut *row.vel;
+    // SAFETY: as for `f64_row`
+    unsafe {
+        if force.is_some() {
+            avx2::f32_pulled_core::<true, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+        } else {
+            avx2::f32_pulled_core::<false, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+        };
+    }
+    true
+}
+
+/// The in-place (AA) kernel on a row of f64 storage, pattern `P` (1 or 2): groups of
+/// eight, then of four, from site 0; returns the first site left to the caller.
+///
+/// # Safety
+/// `a` and the rows as [`core`] requires for patterns 1 and 2.
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn f64_in_place<const P: u8>(
+    a: *mut f64,
+    from: &[usize; Q],
+    to: &[usize; Q],
+    vel: &mut [[f64; 3]],
+    force: Option<&[[f64; 3]]>,
+    nx: usize,
+    omega: f64,
+    omega_odd: f64,
+) -> usize {
+    let (o, oo) = (omega, omega_odd);
+    let mut done = 0;
+    if pick(nx, 8, usize::MAX) == Pick::Avx512 {
+        done = if force.is_some() {
+            avx512::f64_core::<true, P>(a, from, a, to, vel, force, nx, true, o, oo, 0)
+        } else {
+            avx512::f64_core::<false, P>(a, from, a, to, vel, force, nx, true, o, oo, 0)
+        };
+    }
+    if pick(nx, usize::MAX, 4) == Pick::Avx2 && nx - done >= 4 {
+        done = if force.is_some() {
+            avx2::f64_core::<true, P>(a, from, a, to, vel, force, nx, true, o, oo, done)
+        } else {
+            avx2::f64_core::<false, P>(a, from, a, to, vel, force, nx, true, o, oo, done)
+        };
+    }
+    done
+}
+
+/// The in-place (AA) kernel on a row of f32 storage, pattern `P` (1 or 2): f32
+/// arithmetic in groups of sixteen, then of eight, from site 0 (so that the sites
+/// computed in f32 are the same whichever build runs); returns the first site left to
+/// the caller.
+///
+/// # Safety
+/// As for [`f64_in_place`].
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn f32_in_place<const P: u8>(
+    a: *mut f32,
+    from: &[usize; Q],
+    to: &[usize; Q],
+    vel: &mut [[f64; 3]],
+    force: Option<&[[f64; 3]]>,
+    nx: usize,
+    omega: f64,
+    omega_odd: f64,
+) -> usize {
+    let (o, oo) = (omega, omega_odd);
+    let mut done = 0;
+    if pick(nx, 16, usize::MAX) == Pick::Avx512 {
+        done = if force.is_some() {
+            avx512::f32x16_core::<true, P>(a, from, a, to, vel, force, nx, true, o, oo, 0)
+        } else {
+            avx512::f32x16_core::<false, P>(a, from, a, to, vel, force, nx, true, o, oo, 0)
+        };
+    }
+    if pick(nx, usize::MAX, 8) == Pick::Avx2 && nx - done >= 8 {
+        done = if force.is_some() {
+            avx2::f32x8_core::<true, P>(a, from, a, to, vel, force, nx, true, o, oo, done)
+        } else {
+            avx2::f32x8_core::<false, P>(a, from, a, to, vel, force, nx, true, o, oo, done)
+        };
+    }
+    done
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::d3q19::OPP;
+    use crate::kernel::{row_portable, Isa};
+
+    /// A deterministic pseudo-random number in [-1, 1) from `k`.
+    fn noise(k: usize) -> f64 {
+        let h = (k as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let h = (h ^ (h >> 29)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        ((h >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+
+    /// The builds this CPU runs, with a printed notice for the ones it lacks.
+    fn builds() -> (bool, bool) {
+        let isa = Isa::detected();
+        let (avx2, avx512) = (isa >= Isa::Avx2, isa >= Isa::Avx512);
+        if !avx2 {
+            println!("notice: this CPU has no AVX2 and FMA: the AVX2 builds are not tested");
+        }
+        if !avx512 {
+            println!("notice: this CPU has no AVX-512F: the AVX-512 builds are not tested");
+        }
+        (avx2, avx512)
+    }
+
+    /// Populations near rest with a flow of Mach ~0.1 (f64), or their deviations
+    /// f_i - w_i (f32), for `rows` rows of `len` slots.
+    fn populations<S: Copy>(len: usize, seed: usize, of: impl Fn(f64, f64) -> S) -> Vec<S> {
+        (0..len)
+            .map(|k| {
+                let i = k % Q;
+                of(W[i], W[i] * 0.1 * noise(seed + k))
+            })
+            .collect()
+    }
+
+    fn forces(nx: usize, seed: usize) -> Vec<[f64; 3]> {
+        (0..nx)
+            .map(|x| std::array::from_fn(|c| 1e-4 * noise(seed + 3 * x + c)))
+            .collect()
+    }
+
+    type F64Core = unsafe fn(
+        *const f64,
+        &[usize; Q],
+        *mut f64,
+        &[usize; Q],
+        &mut [[f64; 3]],
+        Option<&[[f64; 3]]>,
+        usize,
+        bool,
+        f64,
+        f64,
+        usize,
+    ) -> usize;
+
+    /// Pattern 0 (two arrays): every f64 build gives the portable kernel's bits, for
+    /// rows of 4 to 40 sites, periodic or not, with and without a body force, BGK and
+    /// TRT; the f32 builds of eight and sixteen lanes give each other's bits.
+    #[test]
+    fn two_array_builds_give_the_portable_bits() {
+        let (avx2, avx512) = builds();
+        let mut checked = 0;
+        for nx in 4..=40 {
+            let from: [usize; Q] = std::array::from_fn(|i| 1 + i * nx);
+            let len = Q * nx + 2;
+            for (seed, wrap, forced) in [(0, true, false), (7, false, false), (11, true, true)] {
+                for (omega, omega_odd) in [(1.25, 1.25), (1.7, 0.9)] {
+                    let src = populations(len, 1000 * nx + seed, |w, d| w + d);
+                    let g = forces(nx, 77 * nx + seed);
+                    let force = forced.then_some(g.as_slice());
+                    let run = |build: Option<F64Core>| {
+                        let mut out = vec![0.0; Q * nx];
+                        let mut vel = vec![[0.0; 3]; nx];
+                        let to: [usize; Q] = std::array::from_fn(|i| i * nx);
+                        match build {
+                            None => {
+                                let mut row = Row {
+                                    src: &src,
+                                    from,
+                                    out: &mut out,
+                                    to,
+                                    vel: &mut vel,
+                                    nx,
+                                    wrap,
+                                    force,
+                                };
+                                row_portable(&mut row, omega, omega_odd);
+                            }
+                            // SAFETY: the build's instruction set is detected; the rows
+                            // are inside the arrays (padding of one slot at each end)
+                            Some(core) => unsafe {
+                                core(
+                                    src.as_ptr(),
+                                    &from,
+                                    out.as_mut_ptr(),
+                                    &to,
+                                    &mut vel,
+                                    force,
+                                    nx,
+                                    wrap,
+                                    omega,
+                                    omega_odd,
+                                    0,
+                                );
+                            },
+                        }
+                        // without wrap, the end sites are the caller's
+                        let keep = |x: usize| wrap || (x > 0 && x + 1 < nx);
+                        let p: Vec<u64> = (0..Q * nx)
+                            .filter(|k| keep(k % nx))
+                            .map(|k| out[k].to_bits())
+                            .collect();
+                        let v: Vec<u64> = (0..nx)
+                            .filter(|x| keep(*x))
+                            .flat_map(|x| vel[x].map(f64::to_bits))
+                            .collect();
+                        (p, v)
+                    };
+                    let reference = run(None);
+                    let what = format!("nx {nx} wrap {wrap} forced {forced} omega {omega}");
+                    let forced_core = |wide: bool| -> F64Core {
+                        match (wide, forced) {
+                            (false, false) => avx2::f64_core::<false, 0>,
+                            (false, true) => avx2::f64_core::<true, 0>,
+                            (true, false) => avx512::f64_core::<false, 0>,
+                            (true, true) => avx512::f64_core::<true, 0>,
+                        }
+                    };
+                    if avx2 {
+                        assert!(
+                            run(Some(forced_core(false))) == reference,
+                            "avx2 f64: {what}"
+                        );
+                        checked += 1;
+                    }
+                    if avx512 && nx >= 8 {
+                        assert!(
+                            run(Some(forced_core(true))) == reference,
+                            "avx512 f64: {what}"
+                        );
+                        checked += 1;
+                    }
+                    if avx2 && avx512 && nx >= 16 {
+                        let src32 = populations(len, 1000 * nx + seed, |_, d| d as f32);
+                        let run32 = |wide: bool| {
+                            let mut out = vec![0.0f32; Q * nx];
+                            let mut vel = vec![[0.0; 3]; nx];
+                            let to: [usize; Q] = std::array::from_fn(|i| i * nx);
+                            let (sp, op) = (src32.as_ptr(), out.as_mut_ptr());
+                            let (o, oo) = (omega, omega_odd);
+                            // SAFETY: as above
+                            unsafe {
+                                match (wide, forced) {
+                                    (false, false) => avx2::f32x8_core::<false, 0>(
+                                        sp, &from, op, &to, &mut vel, force, nx, wrap, o, oo, 0,
+                                    ),
+                                    (false, true) => avx2::f32x8_core::<true, 0>(
+                                        sp, &from, op, &to, &mut vel, force, nx, wrap, o, oo, 0,
+                                    ),
+                                    (true, false) => avx512::f32x16_core::<false, 0>(
+                                        sp, &from, op, &to, &mut vel, force, nx, wrap, o, oo, 0,
+                                    ),
+                                    (true, true) => avx512::f32x16_core::<true, 0>(
+                                        sp, &from, op, &to, &mut vel, force, nx, wrap, o, oo, 0,
+                                    ),
+                                };
+                            }
+                            let bits: Vec<u32> = out.iter().map(|v| v.to_bits()).collect();
+                            let vb: Vec<u64> = vel.iter().flatten().map(|v| v.to_bits()).collect();
+                            (bits, vb)
+                        };
+                        assert!(run32(false) == run32(true), "f32 x8 vs x16: {what}");
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        println!("two-array rows checked against the reference: {checked}");
+    }
+
+    /// Patterns 1 and 2 (in place): the AVX-512 builds followed by the AVX2 ones on
+    /// the rest of the row (as `f64_in_place` and `f32_in_place` run them) give the
+    /// bits of the AVX2 build alone, f64 and f32, on rows of 8 to 40 sites.
+    #[test]
+    fn in_place_builds_agree_bit_for_bit() {
+        let (avx2, avx512) = builds();
+        if !(avx2 && avx512) {
+            return;
+        }
+        for nx in 8..=40 {
+            // each population row padded by one slot at each end; population i read
+            // from its own row and written to its opposite's (the AA pattern's swap)
+            let from: [usize; Q] = std::array::from_fn(|i| 1 + i * (nx + 2));
+            let to: [usize; Q] = std::array::from_fn(|i| from[OPP[i]]);
+            let len = Q * (nx + 2);
+            for forced in [false, true] {
+                let g = forces(nx, 5 * nx);
+                let force = forced.then_some(g.as_slice());
+                let (o, oo) = (1.4, 1.1);
+                macro_rules! both {
+                    ($s:ty, $init:expr, $narrow:ident, $wide:ident, $p:literal, $f:literal) => {{
+                        let start: Vec<$s> = populations(len, 31 * nx, $init);
+                        let run = |wide: bool| {
+                            let mut a = start.clone();
+                            let mut vel = vec![[0.0; 3]; nx];
+                            let p = a.as_mut_ptr();
+                            // SAFETY: the builds' instruction sets are detected; the
+                            // rows padded, each site reading and writing its own slots
+                            let done = unsafe {
+                                let mut done = 0;
+                                if wide {
+                                    done = avx512::$wide::<$f, $p>(
+                                        p, &from, p, &to, &mut vel, force, nx, true, o, oo, 0,
+                                    );
+                                }
+                                avx2::$narrow::<$f, $p>(
+                                    p, &from, p, &to, &mut vel, force, nx, true, o, oo, done,
+                                )
+                            };
+                            let bits: Vec<u64> = a.iter().map(|v| (*v as f64).to_bits()).collect();
+                            let vb: Vec<u64> =
+                                vel[..done].iter().flatten().map(|v| v.to_bits()).collect();
+                            (done, bits, vb)
+                        };
+                        let what =
+                            format!("{} nx {nx} forced {forced} pattern {}", stringify!($s), $p);
+                        assert!(run(false) == run(true), "{what}");
+                    }};
+                }
+                for p in [1u8, 2] {
+                    match (p, forced) {
+                        (1, false) => {
+                            both!(f64, |w, d| w + d, f64_core, f64_core, 1, false);
+                            both!(f32, |_, d| d as f32, f32x8_core, f32x16_core, 1, false);
+                        }
+                        (1, true) => {
+                            both!(f64, |w, d| w + d, f64_core, f64_core, 1, true);
+                            both!(f32, |_, d| d as f32, f32x8_core, f32x16_core, 1, true);
+                        }
+                        (_, false) => {
+                            both!(f64, |w, d| w + d, f64_core, f64_core, 2, false);
+                            both!(f32, |_, d| d as f32, f32x8_core, f32x16_core, 2, false);
+                        }
+                        (_, true) => {
+                            both!(f64, |w, d| w + d, f64_core, f64_core, 2, true);
+                            both!(f32, |_, d| d as f32, f32x8_core, f32x16_core, 2, true);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
