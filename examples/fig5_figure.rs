@@ -15,8 +15,12 @@
 use capflow::plot::{self, RegimePanel};
 use std::path::Path;
 
+type Error = Box<dyn std::error::Error>;
+/// A CSV file's header and rows.
+type Table = (Vec<String>, Vec<Vec<String>>);
+
 /// The rows of a CSV file as (header, cells).
-fn table(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>), Box<dyn std::error::Error>> {
+fn table(path: &Path) -> Result<Table, Error> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut lines = text.lines();
     let head = lines.next().ok_or(format!("{}: empty", path.display()))?;
@@ -28,13 +32,8 @@ fn table(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>), Box<dyn std::er
     Ok((head, rows))
 }
 
-/// The value of column `name` in `row` (a number where `number`).
-fn cell<'a>(
-    path: &Path,
-    head: &[String],
-    row: &'a [String],
-    name: &str,
-) -> Result<&'a str, Box<dyn std::error::Error>> {
+/// The value of column `name` in `row`.
+fn cell<'a>(path: &Path, head: &[String], row: &'a [String], name: &str) -> Result<&'a str, Error> {
     let k = head
         .iter()
         .position(|h| h == name)
@@ -42,11 +41,11 @@ fn cell<'a>(
     Ok(row.get(k).map(String::as_str).unwrap_or(""))
 }
 
-fn number(s: &str) -> Result<f64, Box<dyn std::error::Error>> {
+fn number(s: &str) -> Result<f64, Error> {
     Ok(s.parse::<f64>().map_err(|e| format!("{s:?}: {e}"))?)
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> Result<(), Error> {
     let args: Vec<String> = std::env::args().collect();
     if args.len() != 4 {
         return Err("usage: fig5_figure OUT.png THEORY_PHASE_DIAGRAM_CSV RUNS_CSV".into());

@@ -103,7 +103,14 @@ pub fn phase_diagram(path: &Path, title: &str, panels: &[RegimePanel]) -> PlotRe
         let ys = unique_sorted(panel.cells.iter().map(|c| c.1));
         let (ex, ey) = (edges(&xs), edges(&ys));
         let x_range = ex[0].0..ex[ex.len() - 1].1;
-        let y_range = ey[0].0..ey[ey.len() - 1].1;
+        let (bottom, top) = (ey[0].0, ey[ey.len() - 1].1);
+        // with symbols, a band above the cells for the legend (which would hide some)
+        let top = if panel.symbols.is_empty() {
+            top
+        } else {
+            top + 0.25 * (top - bottom)
+        };
+        let y_range = bottom..top;
         let mut chart = ChartBuilder::on(area)
             .caption(&panel.title, ("sans-serif", 18))
             .margin(12)
