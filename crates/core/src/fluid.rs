@@ -172,6 +172,24 @@ pub trait FluidSpec: std::fmt::Debug + Send + Sync {
     }
 }
 
+/// Where a fluid solver's next steps must store the fluid velocity
+/// ([`FluidSolver::set_velocity_demand`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum VelocityDemand {
+    /// At every site, after every step (the default): every read of the velocity
+    /// ([`FluidSolver::interpolate`] at any point, [`FluidSolver::max_mach`], output of
+    /// the field) is served from what the step computed.
+    #[default]
+    Everywhere,
+    /// Only where [`FluidSolver::interpolate_stencils`] after the step reads it: at the
+    /// sites of the stencils spread before the step (the coupled step's own read). A
+    /// solver may then skip storing the rest; a whole-field read after such a step is
+    /// still correct but may recompute the velocities from the fluid's state (slower,
+    /// and not necessarily the same bits). A driver sets `Everywhere` before the steps
+    /// whose end it samples or writes.
+    Stencils,
+}
+
 /// A fluid solver advanced one (fine) time step at a time.
 ///
 /// Lifecycle per step, as driven by the engine (docs/capsule.md, "One time step"):
@@ -216,6 +234,11 @@ pub trait FluidSolver: Send {
     }
     /// Advance one time step.
     fn step(&mut self) -> Result<(), CoreError>;
+    /// Where the following steps must store the velocity ([`VelocityDemand`]); a solver
+    /// that always stores it everywhere ignores this (the default).
+    fn set_velocity_demand(&mut self, demand: VelocityDemand) {
+        let _ = demand;
+    }
     /// Mass, momentum and Mach number of the current state.
     fn diagnostics(&self) -> FluidDiagnostics;
     /// The largest Mach number of the current state, as [`FluidSolver::diagnostics`]

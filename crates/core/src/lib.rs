@@ -51,7 +51,7 @@ pub use error::CoreError;
 pub use flow::{BuildContext, FlowField, FlowSpec, PlanarRates};
 pub use fluid::{
     BlockLayout, FluidDiagnostics, FluidLayout, FluidSolver, FluidSpec, GridGeometry, GridSetup,
-    Stencils,
+    Stencils, VelocityDemand,
 };
 pub use kernel::{first_moment_error, DeltaKernel, KernelProperties, KernelSpec, MAX_HALF_WIDTH};
 pub use law::{ConstitutiveLaw, LawSpec};

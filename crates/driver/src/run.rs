@@ -32,7 +32,7 @@ use crate::output::{num, write_atomic, Csv};
 use crate::vtk;
 use crate::Error;
 use capflow_core::glam::DVec3;
-use capflow_core::GridSetup;
+use capflow_core::{GridSetup, VelocityDemand};
 use capflow_engine::observe::{COLUMNS, NCOL};
 use capflow_engine::{regime, Capsule, Observer, Sample, Simulation};
 use capflow_membrane::Mesh;
@@ -432,6 +432,8 @@ impl Run {
         }
         let every = self.case.timeseries_every;
         while self.sim.steps < target {
+            let demand = self.demand_before(self.sim.steps + 1);
+            self.sim.fluid.set_velocity_demand(demand);
             self.sim.step().map_err(|e| {
                 Error::Failed(format!("{}: {e} (T = {:.3})", self.name, self.time()))
             })?;
@@ -553,6 +555,21 @@ impl Run {
             ))
         })?;
         Ok(())
+    }
+
+    /// The fluid's velocity demand for the step that ends at step `next`: everywhere
+    /// where that step's end is sampled (a timeseries row: the Mach number) or written
+    /// (a VTK frame: the fluid slice), only on the stencils' rows otherwise (the
+    /// coupling's own read), so that the solver may skip storing the rest.
+    fn demand_before(&self, next: u64) -> VelocityDemand {
+        let c = &self.case;
+        let sampled = next.is_multiple_of(c.timeseries_every) || next == c.steps;
+        let written = c.vtk_every > 0 && next.is_multiple_of(c.vtk_every);
+        if sampled || written {
+            VelocityDemand::Everywhere
+        } else {
+            VelocityDemand::Stencils
+        }
     }
 
     fn sample(&mut self) -> Sample {
@@ -860,6 +877,8 @@ fn drive(
     let mut finished = true;
     let result: Result<(), Error> = pool.install(|| {
         while st.sim.steps < total {
+            let demand = st.demand_before(st.sim.steps + 1);
+            st.sim.fluid.set_velocity_demand(demand);
             if let Err(e) = st.sim.step() {
                 return Err(Error::Failed(format!(
                     "{}: {e} (T = {:.3}; the rows so far are in timeseries.csv)",

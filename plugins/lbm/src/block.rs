@@ -267,6 +267,8 @@ pub struct UniformBlock<S: Storage = f64> {
     /// Rows (z range, y range) outside which the force is known to be zero, so the
     /// step neither reads it nor adds source terms there; `None`: anywhere.
     force_rows: Option<(std::ops::Range<usize>, std::ops::Range<usize>)>,
+    /// Rows whose velocities the steps write into the field (None: all).
+    velocity_rows: Option<RowRanges>,
     imposed: Option<std::sync::Arc<Imposed>>,
     /// The velocity field (Eq. 27) of the current state, x fastest, kept up to date by
     /// the collision (which computes it anyway).
@@ -275,7 +277,19 @@ pub struct UniformBlock<S: Storage = f64> {
     steps: u64,
 }
 
+/// Rows (z range, y range) whose velocities a step keeps (`set_velocity_rows`).
+pub type RowRanges = (std::ops::Range<usize>, std::ops::Range<usize>);
+
+/// Whether row (y, z) is among `rows` (None: every row).
+#[inline]
+pub(crate) fn keeps(rows: Option<&RowRanges>, y: usize, z: usize) -> bool {
+    rows.is_none_or(|(zr, yr)| zr.contains(&z) && yr.contains(&y))
+}
+
 thread_local! {
+    /// The velocities of a row whose velocities the step does not keep: the kernels
+    /// write them here, in L1, instead of to the field (no memory traffic); never read.
+    pub(crate) static VEL_SCRATCH: RefCell<Vec<[f64; 3]>> = const { RefCell::new(Vec::new()) };
     static ROW: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
 }
 
@@ -294,6 +308,7 @@ impl<S: Storage> UniformBlock<S> {
             g: vec![S::store(0.0, 0.0); Q * sites],
             force: None,
             force_rows: None,
+            velocity_rows: None,
             imposed: None,
             velocity: vec![[0.0; 3]; sites],
             sweep: Sweep::default(),
@@ -479,9 +494,25 @@ impl<S: Storage> UniformBlock<S> {
     }
 
     /// The velocity field of the current state (Eq. 27, half-force corrected), x fastest:
-    /// the value [`UniformBlock::moments`] gives, computed once per step by the collision.
+    /// the value [`UniformBlock::moments`] gives, computed once per step by the collision
+    /// (on the rows of [`UniformBlock::set_velocity_rows`]; the others keep the values
+    /// of the last step that wrote them).
     pub fn velocity_field(&self) -> &[[f64; 3]] {
         &self.velocity
+    }
+
+    /// The rows (z range, y range) whose velocities the following steps write into the
+    /// velocity field; None (the default): every row. The other rows' velocities are
+    /// computed all the same (the collision needs them) but not stored: a solver that
+    /// reads velocities only on some rows (an immersed boundary's stencils) saves the
+    /// field's memory traffic. The populations do not depend on it.
+    pub fn set_velocity_rows(&mut self, rows: Option<RowRanges>) {
+        self.velocity_rows = rows;
+    }
+
+    /// The rows set by [`UniformBlock::set_velocity_rows`].
+    pub fn velocity_rows(&self) -> Option<&RowRanges> {
+        self.velocity_rows.as_ref()
     }
 
     /// Set a per-site body-force density (lattice units), indexed x fastest; `None`
@@ -599,6 +630,7 @@ impl<S: Storage> UniformBlock<S> {
         let src = &self.f;
         let force = self.force.as_deref();
         let force_rows = self.force_rows.clone();
+        let velocity_rows = self.velocity_rows.clone();
         let bounds = self.boundaries;
         let imposed = self.imposed.as_deref();
         let time = (self.steps + 1) as f64;
@@ -631,121 +663,135 @@ impl<S: Storage> UniformBlock<S> {
                 let simd = sweep == Sweep::FusedSimd && kernel::has_avx2();
                 let fused = sweep == Sweep::Fused || simd;
                 ROW.with(|row| {
-                    let mut row = row.borrow_mut();
-                    row.resize((Q + 9) * nx, 0.0);
-                    for y in (0..ny).filter(|&y| !skip(1, y, ny)) {
-                        let frow = row_force(force, force_rows.as_ref(), [nx, ny], y, z);
-                        if fused && nx >= 3 && interior(1, y, ny) && interior(2, z, nz) {
-                            // the fused path: no wall or face in y and z
-                            let ctx = SiteCtx {
-                                src,
-                                bounds,
-                                dims: [nx, ny, nz],
-                                imposed,
-                                time,
-                                tau,
+                    VEL_SCRATCH.with(|scratch| {
+                        let mut row = row.borrow_mut();
+                        row.resize((Q + 9) * nx, 0.0);
+                        let mut scratch = scratch.borrow_mut();
+                        scratch.resize(nx, [0.0; 3]);
+                        for y in (0..ny).filter(|&y| !skip(1, y, ny)) {
+                            let frow = row_force(force, force_rows.as_ref(), [nx, ny], y, z);
+                            let vrow = if keeps(velocity_rows.as_ref(), y, z) {
+                                &mut vel[y * nx..(y + 1) * nx]
+                            } else {
+                                &mut scratch[..nx]
                             };
-                            let vel = &mut vel[y * nx..(y + 1) * nx];
-                            fast_row(&ctx, out, vel, frow, [y, z], [omega, omega_odd], simd);
-                            continue;
-                        }
-                        // pull the 19 rows
-                        for i in 0..Q {
-                            let [ex, ey, ez] = E[i];
-                            let dst = &mut row[i * nx..(i + 1) * nx];
-                            let (ys, zs) = (y as isize - ey as isize, z as isize - ez as isize);
-                            let wall_y = outside(bounds[1], ys, ny);
-                            let wall_z = outside(bounds[2], zs, nz);
-                            if let Some(uw) = wall_y.or(wall_z) {
-                                // the whole row comes back from a y or z wall, unshifted
-                                let base = ((z * Q + OPP[i]) * ny + y) * nx;
-                                let c = 6.0
-                                    * W[i]
-                                    * (ex as f64 * uw[0] + ey as f64 * uw[1] + ez as f64 * uw[2]);
-                                for (d, s) in dst.iter_mut().zip(&src[base..base + nx]) {
-                                    *d = s.load(W[i]) + c;
-                                }
+                            if fused && nx >= 3 && interior(1, y, ny) && interior(2, z, nz) {
+                                // the fused path: no wall or face in y and z
+                                let ctx = SiteCtx {
+                                    src,
+                                    bounds,
+                                    dims: [nx, ny, nz],
+                                    imposed,
+                                    time,
+                                    tau,
+                                };
+                                fast_row(&ctx, out, vrow, frow, [y, z], [omega, omega_odd], simd);
                                 continue;
                             }
-                            let ys = wrap(ys, ny);
-                            let zs = wrap(zs, nz);
-                            let base = ((zs * Q + i) * ny + ys) * nx;
-                            let srow = &src[base..base + nx];
-                            let w = W[i];
-                            let load = |d: &mut [f64], s: &[S]| {
-                                for (d, s) in d.iter_mut().zip(s) {
-                                    *d = s.load(w);
+                            // pull the 19 rows
+                            for i in 0..Q {
+                                let [ex, ey, ez] = E[i];
+                                let dst = &mut row[i * nx..(i + 1) * nx];
+                                let (ys, zs) = (y as isize - ey as isize, z as isize - ez as isize);
+                                let wall_y = outside(bounds[1], ys, ny);
+                                let wall_z = outside(bounds[2], zs, nz);
+                                if let Some(uw) = wall_y.or(wall_z) {
+                                    // the whole row comes back from a y or z wall, unshifted
+                                    let base = ((z * Q + OPP[i]) * ny + y) * nx;
+                                    let c = 6.0
+                                        * W[i]
+                                        * (ex as f64 * uw[0]
+                                            + ey as f64 * uw[1]
+                                            + ez as f64 * uw[2]);
+                                    for (d, s) in dst.iter_mut().zip(&src[base..base + nx]) {
+                                        *d = s.load(W[i]) + c;
+                                    }
+                                    continue;
                                 }
-                            };
-                            match ex {
-                                0 => load(dst, srow),
-                                1 => {
-                                    load(&mut dst[1..], &srow[..nx - 1]);
-                                    dst[0] = srow[nx - 1].load(w);
+                                let ys = wrap(ys, ny);
+                                let zs = wrap(zs, nz);
+                                let base = ((zs * Q + i) * ny + ys) * nx;
+                                let srow = &src[base..base + nx];
+                                let w = W[i];
+                                let load = |d: &mut [f64], s: &[S]| {
+                                    for (d, s) in d.iter_mut().zip(s) {
+                                        *d = s.load(w);
+                                    }
+                                };
+                                match ex {
+                                    0 => load(dst, srow),
+                                    1 => {
+                                        load(&mut dst[1..], &srow[..nx - 1]);
+                                        dst[0] = srow[nx - 1].load(w);
+                                    }
+                                    _ => {
+                                        load(&mut dst[..nx - 1], &srow[1..]);
+                                        dst[nx - 1] = srow[0].load(w);
+                                    }
                                 }
-                                _ => {
-                                    load(&mut dst[..nx - 1], &srow[1..]);
-                                    dst[nx - 1] = srow[0].load(w);
+                                if let (AxisBoundary::Walls { lo, hi }, true) = (bounds[0], ex != 0)
+                                {
+                                    // the end site whose source lies beyond an x wall
+                                    let (xe, uw) = if ex == 1 { (0, lo) } else { (nx - 1, hi) };
+                                    let c = 6.0
+                                        * W[i]
+                                        * (ex as f64 * uw[0]
+                                            + ey as f64 * uw[1]
+                                            + ez as f64 * uw[2]);
+                                    dst[xe] =
+                                        src[((z * Q + OPP[i]) * ny + y) * nx + xe].load(w) + c;
                                 }
                             }
-                            if let (AxisBoundary::Walls { lo, hi }, true) = (bounds[0], ex != 0) {
-                                // the end site whose source lies beyond an x wall
-                                let (xe, uw) = if ex == 1 { (0, lo) } else { (nx - 1, hi) };
-                                let c = 6.0
-                                    * W[i]
-                                    * (ex as f64 * uw[0] + ey as f64 * uw[1] + ez as f64 * uw[2]);
-                                dst[xe] = src[((z * Q + OPP[i]) * ny + y) * nx + xe].load(w) + c;
+                            if let Some(im) = imposed {
+                                velocity_faces(
+                                    &mut row[..Q * nx],
+                                    src,
+                                    bounds,
+                                    [nx, ny, nz],
+                                    y,
+                                    z,
+                                    im,
+                                    time,
+                                    tau,
+                                );
                             }
-                        }
-                        if let Some(im) = imposed {
-                            velocity_faces(
-                                &mut row[..Q * nx],
-                                src,
-                                bounds,
-                                [nx, ny, nz],
-                                y,
-                                z,
-                                im,
-                                time,
-                                tau,
+                            let (pulled, work) = row.split_at_mut(Q * nx);
+                            if simd && nx >= 4 {
+                                // the vector kernel, from the pulled rows (the same arithmetic)
+                                let mut r = kernel::Row {
+                                    src: &*pulled,
+                                    // site x reads pulled[from[i] + x - e_ix] = pulled[i nx + x]
+                                    from: std::array::from_fn(|i| {
+                                        ((i * nx) as isize + E[i][0] as isize) as usize
+                                    }),
+                                    out: &mut *out,
+                                    to: std::array::from_fn(|i| (i * ny + y) * nx),
+                                    vel: &mut *vrow,
+                                    nx,
+                                    wrap: false,
+                                    force: frow,
+                                };
+                                if S::pulled_simd(&mut r, omega, omega_odd) {
+                                    continue;
+                                }
+                            }
+                            collide_row(
+                                pulled,
+                                work,
+                                frow,
+                                nx,
+                                omega,
+                                omega_odd,
+                                |i| {
+                                    let o = (i * ny + y) * nx;
+                                    // row i of this plane's own output slice
+                                    o..o + nx
+                                },
+                                out,
+                                vrow,
                             );
                         }
-                        let (pulled, work) = row.split_at_mut(Q * nx);
-                        if simd && nx >= 4 {
-                            // the vector kernel, from the pulled rows (the same arithmetic)
-                            let mut r = kernel::Row {
-                                src: &*pulled,
-                                // site x reads pulled[from[i] + x - e_ix] = pulled[i nx + x]
-                                from: std::array::from_fn(|i| {
-                                    ((i * nx) as isize + E[i][0] as isize) as usize
-                                }),
-                                out: &mut *out,
-                                to: std::array::from_fn(|i| (i * ny + y) * nx),
-                                vel: &mut vel[y * nx..(y + 1) * nx],
-                                nx,
-                                wrap: false,
-                                force: frow,
-                            };
-                            if S::pulled_simd(&mut r, omega, omega_odd) {
-                                continue;
-                            }
-                        }
-                        collide_row(
-                            pulled,
-                            work,
-                            frow,
-                            nx,
-                            omega,
-                            omega_odd,
-                            |i| {
-                                let o = (i * ny + y) * nx;
-                                // row i of this plane's own output slice
-                                o..o + nx
-                            },
-                            out,
-                            &mut vel[y * nx..(y + 1) * nx],
-                        );
-                    }
+                    })
                 });
             });
         std::mem::swap(&mut self.f, &mut self.g);

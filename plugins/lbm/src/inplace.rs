@@ -35,8 +35,8 @@
 //! on it where the CPU has AVX2; `capflow bench lbm --pattern aa` measures it.
 
 use crate::block::{
-    face_site, imposed_state, read_state, row_force, smooth_state, wrap, write_state, zou_he_row,
-    AxisBoundary, Collision, Imposed, Storage, Sweep,
+    face_site, imposed_state, keeps, read_state, row_force, smooth_state, wrap, write_state,
+    zou_he_row, AxisBoundary, Collision, Imposed, RowRanges, Storage, Sweep, VEL_SCRATCH,
 };
 use crate::d3q19::{E, OPP, Q, W};
 use crate::kernel;
@@ -59,6 +59,8 @@ pub struct InPlaceBlock<S: Storage = f64> {
     force: Option<Vec<[f64; 3]>>,
     /// Rows (z range, y range) outside which the force is known to be zero.
     force_rows: Option<(std::ops::Range<usize>, std::ops::Range<usize>)>,
+    /// Rows whose velocities the steps write into the field (None: all).
+    velocity_rows: Option<RowRanges>,
     velocity: Vec<[f64; 3]>,
     sweep: Sweep,
     steps: u64,
@@ -106,6 +108,7 @@ impl<S: Storage> InPlaceBlock<S> {
             plane,
             force: None,
             force_rows: None,
+            velocity_rows: None,
             velocity: vec![[0.0; 3]; sites],
             sweep: Sweep::default(),
             steps: 0,
@@ -276,9 +279,23 @@ impl<S: Storage> InPlaceBlock<S> {
         (rho, [0, 1, 2].map(|a| (m[a] - half[a]) / rho))
     }
 
-    /// The velocity field (x fastest) as the last collision computed it.
+    /// The velocity field (x fastest) as the last collision computed it (on the rows of
+    /// [`InPlaceBlock::set_velocity_rows`]; the others keep the values of the last step
+    /// that wrote them).
     pub fn velocity_field(&self) -> &[[f64; 3]] {
         &self.velocity
+    }
+
+    /// The rows (z range, y range) whose velocities the following steps write into the
+    /// field; None (the default): every row. As
+    /// [`crate::UniformBlock::set_velocity_rows`].
+    pub fn set_velocity_rows(&mut self, rows: Option<RowRanges>) {
+        self.velocity_rows = rows;
+    }
+
+    /// The rows set by [`InPlaceBlock::set_velocity_rows`].
+    pub fn velocity_rows(&self) -> Option<&RowRanges> {
+        self.velocity_rows.as_ref()
     }
 
     /// The body-force field (x fastest), created at zero if there was none.
@@ -474,6 +491,7 @@ impl<S: Storage> InPlaceBlock<S> {
         let per_work = self.plane_work();
         let force = self.force.as_deref();
         let force_rows = self.force_rows.clone();
+        let velocity_rows = self.velocity_rows.clone();
         let len = self.a.len();
         let base = Shared(self.a.as_mut_ptr());
         let plane = self.plane;
@@ -484,149 +502,160 @@ impl<S: Storage> InPlaceBlock<S> {
             .zip(self.face_u.par_chunks_mut(nx.max(1)))
             .enumerate()
             .for_each(|(z, ((vel, work), face_u))| {
-                let fz = Self::normal(bounds, n, 2, z);
-                for y in 0..ny {
-                    let frow = row_force(force, force_rows.as_ref(), [nx, ny], y, z);
-                    // the row starts of each population's source and destination slots
-                    let (from, to): ([usize; Q], [usize; Q]) = if odd {
-                        (
+                VEL_SCRATCH.with(|scratch| {
+                    let mut scratch = scratch.borrow_mut();
+                    scratch.resize(nx, [0.0; 3]);
+                    let fz = Self::normal(bounds, n, 2, z);
+                    for y in 0..ny {
+                        let frow = row_force(force, force_rows.as_ref(), [nx, ny], y, z);
+                        // the row starts of each population's source and destination slots
+                        let (from, to): ([usize; Q], [usize; Q]) = if odd {
+                            (
+                                std::array::from_fn(|i| {
+                                    let ys = wrap(y as isize - E[i][1] as isize, ny);
+                                    let zs = wrap(z as isize - E[i][2] as isize, nz);
+                                    row_index(OPP[i], ys, zs)
+                                }),
+                                std::array::from_fn(|i| {
+                                    let yd = wrap(y as isize + E[i][1] as isize, ny);
+                                    let zd = wrap(z as isize + E[i][2] as isize, nz);
+                                    row_index(i, yd, zd)
+                                }),
+                            )
+                        } else {
+                            (
+                                std::array::from_fn(|i| row_index(i, y, z)),
+                                std::array::from_fn(|i| row_index(OPP[i], y, z)),
+                            )
+                        };
+                        // every row inside the array, and on the odd step the one site before
+                        // or after a row that a vector load takes (its value replaced by the
+                        // end fix-ups)
+                        assert!((0..Q).all(|i| {
+                            let ex = if odd { E[i][0] } else { 0 };
+                            (ex <= 0 || from[i] >= 1)
+                                && from[i] + nx + usize::from(ex < 0) <= len
+                                && to[i] + nx <= len
+                        }));
+                        // site x's source and destination slot of population i (in bounds
+                        // by the assertion above: x and its wrapped neighbours lie in the row)
+                        let src = |i: usize, x: usize| {
+                            from[i]
+                                + if odd {
+                                    wrap(x as isize - E[i][0] as isize, nx)
+                                } else {
+                                    x
+                                }
+                        };
+                        let dst = |i: usize, x: usize| {
+                            to[i]
+                                + if odd {
+                                    wrap(x as isize + E[i][0] as isize, nx)
+                                } else {
+                                    x
+                                }
+                        };
+                        // SAFETY (all three): in bounds (above); each site's own slots only
+                        let gather = |x: usize| -> [f64; Q] {
                             std::array::from_fn(|i| {
-                                let ys = wrap(y as isize - E[i][1] as isize, ny);
-                                let zs = wrap(z as isize - E[i][2] as isize, nz);
-                                row_index(OPP[i], ys, zs)
-                            }),
-                            std::array::from_fn(|i| {
-                                let yd = wrap(y as isize + E[i][1] as isize, ny);
-                                let zd = wrap(z as isize + E[i][2] as isize, nz);
-                                row_index(i, yd, zd)
-                            }),
-                        )
-                    } else {
-                        (
-                            std::array::from_fn(|i| row_index(i, y, z)),
-                            std::array::from_fn(|i| row_index(OPP[i], y, z)),
-                        )
-                    };
-                    // every row inside the array, and on the odd step the one site before
-                    // or after a row that a vector load takes (its value replaced by the
-                    // end fix-ups)
-                    assert!((0..Q).all(|i| {
-                        let ex = if odd { E[i][0] } else { 0 };
-                        (ex <= 0 || from[i] >= 1)
-                            && from[i] + nx + usize::from(ex < 0) <= len
-                            && to[i] + nx <= len
-                    }));
-                    // site x's source and destination slot of population i (in bounds
-                    // by the assertion above: x and its wrapped neighbours lie in the row)
-                    let src = |i: usize, x: usize| {
-                        from[i]
-                            + if odd {
-                                wrap(x as isize - E[i][0] as isize, nx)
-                            } else {
-                                x
+                                unsafe { *base.ptr().add(src(i, x)) }.load(W[i])
+                            })
+                        };
+                        let scatter = |x: usize, post: &[f64; Q]| {
+                            for i in 0..Q {
+                                unsafe { *base.ptr().add(dst(i, x)) = S::store(post[i], W[i]) };
                             }
-                    };
-                    let dst = |i: usize, x: usize| {
-                        to[i]
-                            + if odd {
-                                wrap(x as isize + E[i][0] as isize, nx)
-                            } else {
-                                x
-                            }
-                    };
-                    // SAFETY (all three): in bounds (above); each site's own slots only
-                    let gather = |x: usize| -> [f64; Q] {
-                        std::array::from_fn(|i| unsafe { *base.ptr().add(src(i, x)) }.load(W[i]))
-                    };
-                    let scatter = |x: usize, post: &[f64; Q]| {
-                        for i in 0..Q {
-                            unsafe { *base.ptr().add(dst(i, x)) = S::store(post[i], W[i]) };
-                        }
-                    };
-                    // the face rules' populations put back where the collision reads them:
-                    // the unknowns of a face site, all of an edge or corner site
-                    let rebuilt = |x: usize, normals: [i32; 3], f: &[f64; Q]| {
-                        let mask = rebuilt_mask(normals);
-                        for i in (0..Q).filter(|i| mask >> i & 1 == 1) {
-                            unsafe { *base.ptr().add(src(i, x)) = S::store(f[i], W[i]) };
-                        }
-                    };
-                    let vrow = &mut vel[y * nx..(y + 1) * nx];
-                    let fy = Self::normal(bounds, n, 1, y);
-                    if let (true, Some(im)) = (fy != 0 || fz != 0, imposed) {
-                        // a row on a y or z face: every site by the face rules
-                        let (pulled, rest) = work.split_at_mut(Q * nx);
-                        let (edges, sums) = rest.split_at_mut(2 * (nx + ny));
-                        let edges = &*edges;
-                        for i in 0..Q {
-                            let shift = if odd { -E[i][0] as isize } else { 0 };
-                            let row = &mut pulled[i * nx..(i + 1) * nx];
-                            // SAFETY: the row's slots, as for `gather`
-                            unsafe { load_shifted(base.ptr().add(from[i]), shift, row, W[i]) };
-                        }
-                        // the sites on one face (y or z), Zou-He row by row; the edge
-                        // and corner sites (all of them on a y and a z face), one by one
-                        let (x0, x1) = if x_faces { (1, nx - 1) } else { (0, nx) };
-                        let single = fy == 0 || fz == 0;
-                        if single {
-                            let (axis, sign) = if fy != 0 { (1, fy) } else { (2, fz) };
-                            let u = &mut face_u[..x1 - x0];
-                            for (k, u) in u.iter_mut().enumerate() {
-                                let r = im.position([x0 + k, y, z]);
-                                *u = im.flow.velocity(r, time).to_array();
-                            }
-                            zou_he_row(pulled, nx, x0, axis, sign, u, sums);
-                            let mask = rebuilt_mask([0, fy, fz]);
+                        };
+                        // the face rules' populations put back where the collision reads them:
+                        // the unknowns of a face site, all of an edge or corner site
+                        let rebuilt = |x: usize, normals: [i32; 3], f: &[f64; Q]| {
+                            let mask = rebuilt_mask(normals);
                             for i in (0..Q).filter(|i| mask >> i & 1 == 1) {
-                                for x in x0..x1 {
-                                    let v = S::store(pulled[i * nx + x], W[i]);
-                                    // SAFETY: as for `rebuilt`
-                                    unsafe { *base.ptr().add(src(i, x)) = v };
+                                unsafe { *base.ptr().add(src(i, x)) = S::store(f[i], W[i]) };
+                            }
+                        };
+                        let vrow = if keeps(velocity_rows.as_ref(), y, z) {
+                            &mut vel[y * nx..(y + 1) * nx]
+                        } else {
+                            &mut scratch[..nx]
+                        };
+                        let fy = Self::normal(bounds, n, 1, y);
+                        if let (true, Some(im)) = (fy != 0 || fz != 0, imposed) {
+                            // a row on a y or z face: every site by the face rules
+                            let (pulled, rest) = work.split_at_mut(Q * nx);
+                            let (edges, sums) = rest.split_at_mut(2 * (nx + ny));
+                            let edges = &*edges;
+                            for i in 0..Q {
+                                let shift = if odd { -E[i][0] as isize } else { 0 };
+                                let row = &mut pulled[i * nx..(i + 1) * nx];
+                                // SAFETY: the row's slots, as for `gather`
+                                unsafe { load_shifted(base.ptr().add(from[i]), shift, row, W[i]) };
+                            }
+                            // the sites on one face (y or z), Zou-He row by row; the edge
+                            // and corner sites (all of them on a y and a z face), one by one
+                            let (x0, x1) = if x_faces { (1, nx - 1) } else { (0, nx) };
+                            let single = fy == 0 || fz == 0;
+                            if single {
+                                let (axis, sign) = if fy != 0 { (1, fy) } else { (2, fz) };
+                                let u = &mut face_u[..x1 - x0];
+                                for (k, u) in u.iter_mut().enumerate() {
+                                    let r = im.position([x0 + k, y, z]);
+                                    *u = im.flow.velocity(r, time).to_array();
+                                }
+                                zou_he_row(pulled, nx, x0, axis, sign, u, sums);
+                                let mask = rebuilt_mask([0, fy, fz]);
+                                for i in (0..Q).filter(|i| mask >> i & 1 == 1) {
+                                    for x in x0..x1 {
+                                        let v = S::store(pulled[i * nx + x], W[i]);
+                                        // SAFETY: as for `rebuilt`
+                                        unsafe { *base.ptr().add(src(i, x)) = v };
+                                    }
                                 }
                             }
+                            let one_by_one = (0..nx).filter(|&x| !single || x < x0 || x >= x1);
+                            for x in one_by_one {
+                                let mut f: [f64; Q] = std::array::from_fn(|i| pulled[i * nx + x]);
+                                let normals = [Self::normal(bounds, n, 0, x), fy, fz];
+                                let rho = |_| edges[Self::edge_slot(bounds, n, x, y)];
+                                face_site(&mut f, [x, y, z], normals, im, time, tau, rho);
+                                rebuilt(x, normals, &f);
+                            }
+                        } else if let (true, Some(im)) = (x_faces, imposed) {
+                            // the sites on the x faces
+                            for (x, normal) in [(0, 1), (nx - 1, -1)] {
+                                let mut f = gather(x);
+                                face_site(&mut f, [x, y, z], [normal, 0, 0], im, time, tau, |_| {
+                                    unreachable!("a site on one face")
+                                });
+                                rebuilt(x, [normal, 0, 0], &f);
+                            }
                         }
-                        let one_by_one = (0..nx).filter(|&x| !single || x < x0 || x >= x1);
-                        for x in one_by_one {
-                            let mut f: [f64; Q] = std::array::from_fn(|i| pulled[i * nx + x]);
-                            let normals = [Self::normal(bounds, n, 0, x), fy, fz];
-                            let rho = |_| edges[Self::edge_slot(bounds, n, x, y)];
-                            face_site(&mut f, [x, y, z], normals, im, time, tau, rho);
-                            rebuilt(x, normals, &f);
-                        }
-                    } else if let (true, Some(im)) = (x_faces, imposed) {
-                        // the sites on the x faces
-                        for (x, normal) in [(0, 1), (nx - 1, -1)] {
-                            let mut f = gather(x);
-                            face_site(&mut f, [x, y, z], [normal, 0, 0], im, time, tau, |_| {
-                                unreachable!("a site on one face")
-                            });
-                            rebuilt(x, [normal, 0, 0], &f);
+                        let done = if simd {
+                            // SAFETY: the rows are rows of the array (indices in bounds, the
+                            // shifted lanes at the row ends fixed up by the kernel), and each
+                            // site reads and writes only its own slots
+                            unsafe {
+                                let pattern = if odd {
+                                    S::inplace_simd::<2>
+                                } else {
+                                    S::inplace_simd::<1>
+                                };
+                                pattern(base.ptr(), &from, &to, vrow, frow, nx, omega, omega_odd)
+                            }
+                        } else {
+                            0
+                        };
+                        let mut site = |x: usize, f: &[f64; Q]| {
+                            let (post, v) =
+                                kernel::collide(f, frow.map(|r| r[x]), omega, omega_odd);
+                            vrow[x] = v;
+                            scatter(x, &post);
+                        };
+                        for x in done..nx {
+                            site(x, &gather(x));
                         }
                     }
-                    let done = if simd {
-                        // SAFETY: the rows are rows of the array (indices in bounds, the
-                        // shifted lanes at the row ends fixed up by the kernel), and each
-                        // site reads and writes only its own slots
-                        unsafe {
-                            let pattern = if odd {
-                                S::inplace_simd::<2>
-                            } else {
-                                S::inplace_simd::<1>
-                            };
-                            pattern(base.ptr(), &from, &to, vrow, frow, nx, omega, omega_odd)
-                        }
-                    } else {
-                        0
-                    };
-                    let mut site = |x: usize, f: &[f64; Q]| {
-                        let (post, v) = kernel::collide(f, frow.map(|r| r[x]), omega, omega_odd);
-                        vrow[x] = v;
-                        scatter(x, &post);
-                    };
-                    for x in done..nx {
-                        site(x, &gather(x));
-                    }
-                }
+                })
             });
         self.steps += 1;
     }

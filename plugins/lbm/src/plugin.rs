@@ -19,6 +19,7 @@ use capflow_core::glam::DVec3;
 use capflow_core::{
     BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics, FluidLayout,
     FluidSolver, FluidSpec, GridGeometry, GridSetup, PluginDescriptor, Stencils, UniformGrid,
+    VelocityDemand,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -253,6 +254,9 @@ pub trait Lattice: Send + Sync + std::fmt::Debug {
     fn step(&mut self);
     /// The velocity field (x fastest).
     fn velocity_field(&self) -> &[[f64; 3]];
+    /// The rows (z range, y range) whose velocities the following steps store; None:
+    /// every row ([`UniformBlock::set_velocity_rows`]).
+    fn set_velocity_rows(&mut self, rows: Option<crate::block::RowRanges>);
     /// The body-force field, if set.
     fn force_field(&self) -> Option<&[[f64; 3]]>;
     /// The body-force field, read on every row.
@@ -319,6 +323,9 @@ macro_rules! lattice {
             fn velocity_field(&self) -> &[[f64; 3]] {
                 $t::velocity_field(self)
             }
+            fn set_velocity_rows(&mut self, rows: Option<crate::block::RowRanges>) {
+                $t::set_velocity_rows(self, rows)
+            }
             fn force_field(&self) -> Option<&[[f64; 3]]> {
                 $t::force_field(self)
             }
@@ -369,6 +376,12 @@ pub struct UniformSolver<S: Storage, B: Lattice = UniformBlock<S>> {
     /// face sites' rest-population slots; `None` without velocity faces or with the
     /// correction off.
     hold: Option<(FaceMass, Vec<usize>)>,
+    /// Where the steps store the velocity ([`FluidSolver::set_velocity_demand`]).
+    demand: VelocityDemand,
+    /// The rows whose stored velocities are those of the current state: the rows the
+    /// last step stored (None: every row). A read outside them recomputes the
+    /// velocities from the populations.
+    stored: Option<crate::block::RowRanges>,
 }
 
 impl<S: Storage> UniformSolver<S> {
@@ -422,6 +435,8 @@ impl<S: Storage, B: Lattice> UniformSolver<S, B> {
             origin: -DVec3::from_array(centre),
             touched: Some((0..0, 0..0)),
             hold: None,
+            demand: VelocityDemand::Everywhere,
+            stored: None,
         }
         .with_face_mass_correction(true)
     }
@@ -539,6 +554,26 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
     }
 
     fn step(&mut self) -> Result<(), CoreError> {
+        // with the stencils' demand, the velocities of the rows spread on (the rows the
+        // stencils' sites lie in; all rows where that is not tracked) and of
+        // `STENCIL_MARGIN` rows around them (a predictor's stencils, at the nodes moved
+        // by a fraction of a spacing)
+        let rows = match self.demand {
+            VelocityDemand::Everywhere => None,
+            VelocityDemand::Stencils => self.touched.clone().map(|(z, y)| {
+                let [_, ny, nz] = self.block.dims();
+                let grow = |r: std::ops::Range<usize>, n: usize| {
+                    if r.is_empty() {
+                        r
+                    } else {
+                        r.start.saturating_sub(STENCIL_MARGIN)..(r.end + STENCIL_MARGIN).min(n)
+                    }
+                };
+                (grow(z, nz), grow(y, ny))
+            }),
+        };
+        self.stored = rows.clone();
+        self.block.set_velocity_rows(rows);
         self.block.step();
         if let Some((hold, sites)) = &mut self.hold {
             let block = &self.block;
@@ -551,12 +586,25 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
     }
 
     fn interpolate_stencils(&self, stencils: &Stencils, out: &mut [DVec3]) {
-        capflow_core::stencil::interpolate(stencils, self.block.velocity_field(), out);
+        if self.stored_covers(stencils) {
+            capflow_core::stencil::interpolate(stencils, self.block.velocity_field(), out);
+        } else {
+            capflow_core::stencil::interpolate(stencils, &self.recomputed_velocity(), out);
+        }
     }
 
     fn interpolate(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut [DVec3]) {
-        self.grid()
-            .interpolate_at(kernel, points, self.block.velocity_field(), out);
+        if self.stored_covers_points(kernel.half_width(), points) {
+            self.grid()
+                .interpolate_at(kernel, points, self.block.velocity_field(), out);
+        } else {
+            self.grid()
+                .interpolate_at(kernel, points, &self.recomputed_velocity(), out);
+        }
+    }
+
+    fn set_velocity_demand(&mut self, demand: VelocityDemand) {
+        self.demand = demand;
     }
 
     fn diagnostics(&self) -> FluidDiagnostics {
@@ -584,9 +632,16 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
     /// site's populations (one thread's pass over the lattice per sample: a fifth of
     /// the demo run's wall time when the run sampled the whole diagnostics).
     fn max_mach(&self) -> f64 {
-        let max_u2 = self.block.velocity_field().iter().fold(0.0f64, |m, u| {
-            m.max(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
-        });
+        let fold = |v: &[[f64; 3]]| {
+            v.iter().fold(0.0f64, |m, u| {
+                m.max(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+            })
+        };
+        let max_u2 = if self.stored.is_none() {
+            fold(self.block.velocity_field())
+        } else {
+            fold(&self.recomputed_velocity())
+        };
         (max_u2 / CS2).sqrt()
     }
 
@@ -609,7 +664,70 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
             *held = h;
         }
         self.touched = None;
+        // the stored field is as it was saved, which may have been after a step that
+        // stored some rows only (not recorded: whole-field reads before the next step
+        // recompute it)
+        self.stored = (self.block.steps() > 0).then_some((0..0, 0..0));
         Ok(())
+    }
+}
+
+/// Rows stored around the stencils' rows under [`VelocityDemand::Stencils`]: a node
+/// moves by a small fraction of a spacing per step (the Mach limit), so that the
+/// stencils of a predictor's positions lie within one row of the step's own.
+const STENCIL_MARGIN: usize = 1;
+
+impl<S: Storage, B: Lattice> UniformSolver<S, B> {
+    /// Whether every site of `stencils` lies in the rows whose stored velocities are
+    /// current.
+    fn stored_covers(&self, stencils: &Stencils) -> bool {
+        let Some((zr, yr)) = &self.stored else {
+            return true;
+        };
+        let [nx, ny, _] = self.block.dims();
+        let zy = |s: u32| (s as usize / (nx * ny), (s as usize / nx) % ny);
+        (0..stencils.len()).all(|k| {
+            let (sites, _) = stencils.point(k);
+            match (sites.first(), sites.last()) {
+                (Some(&a), Some(&b)) => {
+                    let ((za, ya), (zb, yb)) = (zy(a), zy(b));
+                    zr.contains(&za) && zr.contains(&zb) && yr.contains(&ya) && yr.contains(&yb)
+                }
+                _ => true,
+            }
+        })
+    }
+
+    /// Whether the stencils of a kernel of half-width `h` at `points` lie in the rows
+    /// whose stored velocities are current (the nodes floor(q) - h + 1 ..= floor(q) + h
+    /// of `UniformGrid::for_stencil` along y and z, clipped to the block).
+    fn stored_covers_points(&self, h: usize, points: &[DVec3]) -> bool {
+        let Some((zr, yr)) = &self.stored else {
+            return true;
+        };
+        let [_, ny, nz] = self.block.dims();
+        let h = h as i64;
+        let inside = |q: f64, r: &std::ops::Range<usize>, n: usize| {
+            let base = q.floor() as i64;
+            let (lo, hi) = ((base - h + 1).max(0), (base + h).min(n as i64 - 1));
+            lo > hi || (lo >= r.start as i64 && hi < r.end as i64)
+        };
+        points.iter().all(|p| {
+            let q = *p - self.origin;
+            inside(q.z, zr, nz) && inside(q.y, yr, ny)
+        })
+    }
+
+    /// The velocity of every site from the populations (the fallback of a whole-field
+    /// read after a step that stored the stencils' rows only).
+    fn recomputed_velocity(&self) -> Vec<[f64; 3]> {
+        let [nx, ny, nz] = self.block.dims();
+        (0..nz)
+            .into_par_iter()
+            .flat_map_iter(|z| {
+                (0..ny).flat_map(move |y| (0..nx).map(move |x| self.block.moments(x, y, z).1))
+            })
+            .collect()
     }
 }
 
@@ -896,6 +1014,138 @@ mod tests {
             if crate::kernel::has_avx2() {
                 assert_eq!(two - one, 1000 * 19 * 8, "one array fewer: {one} vs {two}");
             }
+        }
+    }
+
+    /// Under the stencils' velocity demand (the steps store the velocities of the rows
+    /// spread on only) the coupled transfers read the same values bit for bit as with
+    /// every velocity stored, the step's own stencils and a predictor's (points moved
+    /// by a fraction of a spacing) alike; a whole-field read after such a step (the
+    /// Mach number, interpolation far from the stencils) recomputes the velocities from
+    /// the populations, equal to round-off; one step with every velocity stored gives
+    /// the stored reads back. For the in-place block (Zou-He faces), the two-array one
+    /// (periodic: rows not tracked, every row stored), f32 storage and the two-level
+    /// lattice.
+    #[test]
+    fn the_stencils_demand_changes_no_bit() {
+        use crate::twolevel::TwoLevelLbmSpec;
+        let ctx = BuildContext {
+            strain_rate: RATE,
+            modulus: 1.0,
+        };
+        let grid = GridSetup {
+            dims: [24, 22, 20],
+            tau: 0.8,
+            r0_cells: 3.0,
+        };
+        let uniform = |boundary, precision| UniformLbmSpec {
+            collision: CollisionChoice::Trt,
+            magic: default_magic(),
+            precision,
+            boundary,
+            face_mass_correction: true,
+        };
+        let two_level = TwoLevelLbmSpec {
+            collision: CollisionChoice::Trt,
+            magic: default_magic(),
+            precision: Precision::F64,
+            boundary: Faces::ZouHe,
+            fine_block: 4.0,
+            mass_correction: true,
+            face_mass_correction: true,
+        };
+        let specs: Vec<(&str, Box<dyn FluidSpec>)> = vec![
+            (
+                "uniform zou-he f64",
+                Box::new(uniform(Faces::ZouHe, Precision::F64)),
+            ),
+            (
+                "uniform zou-he f32",
+                Box::new(uniform(Faces::ZouHe, Precision::F32)),
+            ),
+            (
+                "uniform periodic",
+                Box::new(uniform(Faces::Periodic, Precision::F64)),
+            ),
+            ("two-level", Box::new(two_level)),
+        ];
+        let k = capflow_kernels::CosineSpec {}.build(&ctx).unwrap();
+        // a ring of points around the centre, moving with the flow
+        let ring: Vec<DVec3> = (0..24)
+            .map(|j| {
+                let a = j as f64 * std::f64::consts::TAU / 24.0;
+                DVec3::new(3.0 * a.cos(), 2.5 * a.sin(), 1.5 * (2.0 * a).sin())
+            })
+            .collect();
+        for (name, spec) in specs {
+            let flow = || {
+                capflow_flows::PlanarFlowSpec { xi: XI }
+                    .build(&ctx)
+                    .unwrap()
+            };
+            let mut a = spec.build(&ctx, &grid, flow()).unwrap();
+            let mut b = spec.build(&ctx, &grid, flow()).unwrap();
+            b.set_velocity_demand(VelocityDemand::Stencils);
+            let mut points = ring.clone();
+            let bits = |v: &[DVec3]| -> Vec<u64> {
+                v.iter()
+                    .flat_map(|u| u.to_array().map(f64::to_bits))
+                    .collect()
+            };
+            for step in 0..30 {
+                let forces: Vec<DVec3> = points
+                    .iter()
+                    .map(|p| -1e-4 * *p * (1.0 + 0.1 * step as f64))
+                    .collect();
+                let (mut ua, mut ub) = (vec![DVec3::ZERO; 24], vec![DVec3::ZERO; 24]);
+                for (s, u) in [(&mut a, &mut ua), (&mut b, &mut ub)] {
+                    let mut st = Stencils::default();
+                    s.stencils(&*k, &points, &mut st);
+                    s.clear_forces();
+                    s.spread_stencils(&st, &forces);
+                    s.step().unwrap();
+                    s.interpolate_stencils(&st, u);
+                }
+                assert_eq!(bits(&ua), bits(&ub), "{name}, step {step}: stencils");
+                // a predictor's positions: moved, by more than a node moves in a step,
+                // across rows (within the one row stored around the stencils' rows)
+                let shift = DVec3::new(0.3, 0.6, -0.6);
+                let moved: Vec<DVec3> = points
+                    .iter()
+                    .zip(&ua)
+                    .map(|(p, u)| *p + *u + shift)
+                    .collect();
+                let (mut pa, mut pb) = (vec![DVec3::ZERO; 24], vec![DVec3::ZERO; 24]);
+                a.interpolate(&*k, &moved, &mut pa);
+                b.interpolate(&*k, &moved, &mut pb);
+                assert_eq!(bits(&pa), bits(&pb), "{name}, step {step}: predictor");
+                for (p, u) in points.iter_mut().zip(&ua) {
+                    *p += *u;
+                }
+            }
+            // the whole field after a stencils-only step: recomputed, to round-off (f32
+            // storage: its vector kernel's velocities are f32 arithmetic, the
+            // recomputed ones f64 from the stored populations: 1e-8 measured)
+            let tol = if name.contains("f32") { 1e-6 } else { 1e-12 };
+            let (ma, mb) = (a.max_mach(), b.max_mach());
+            assert!((ma - mb).abs() <= tol * ma, "{name}: Mach {ma} vs {mb}");
+            let far = [DVec3::new(-8.0, 7.0, -6.0)];
+            let (mut fa, mut fb) = ([DVec3::ZERO], [DVec3::ZERO]);
+            a.interpolate(&*k, &far, &mut fa);
+            b.interpolate(&*k, &far, &mut fb);
+            let scale = fa[0].length();
+            assert!(
+                (fa[0] - fb[0]).length() <= tol * scale,
+                "{name}: far {fa:?} vs {fb:?}"
+            );
+            // one step with every velocity stored: the stored reads again
+            b.set_velocity_demand(VelocityDemand::Everywhere);
+            a.step().unwrap();
+            b.step().unwrap();
+            assert_eq!(a.max_mach().to_bits(), b.max_mach().to_bits(), "{name}");
+            a.interpolate(&*k, &far, &mut fa);
+            b.interpolate(&*k, &far, &mut fb);
+            assert_eq!(bits(&fa), bits(&fb), "{name}: far after a full step");
         }
     }
 

@@ -70,6 +70,7 @@ use capflow_core::glam::{DMat3, DVec3};
 use capflow_core::{
     BlockLayout, BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics,
     FluidLayout, FluidSolver, FluidSpec, GridGeometry, GridSetup, PluginDescriptor, Stencils,
+    VelocityDemand,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -263,6 +264,9 @@ impl<S: Storage> TwoLevelSolver<S> {
                 centre_c,
             );
         coarse.initialise_to_imposed_flow();
+        // the coarse velocities are read from the populations (the interface, the
+        // diagnostics), the stored field only before the first step: the steps store none
+        coarse.set_velocity_rows(Some((0..0, 0..0)));
         let m = k.map(|v| 2 * v + 1);
         let centre_f = k.map(|v| v as f64);
         let mut fine = UniformBlock::<S>::new(m, tau_fine, collision)
@@ -377,7 +381,9 @@ impl<S: Storage> TwoLevelSolver<S> {
         self.fine.block()
     }
 
-    /// The coarse block (its nodes inside the fine block hold restricted values).
+    /// The coarse block (its nodes inside the fine block hold restricted values; its
+    /// stored velocity field is the initial one: the steps store none, see
+    /// [`UniformBlock::moments`] for the current velocities).
     pub fn coarse(&self) -> &UniformBlock<S> {
         &self.coarse
     }
@@ -740,6 +746,10 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
 
     fn interpolate(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut [DVec3]) {
         self.fine.interpolate(kernel, points, out);
+    }
+
+    fn set_velocity_demand(&mut self, demand: VelocityDemand) {
+        self.fine.set_velocity_demand(demand);
     }
 
     fn step(&mut self) -> Result<(), CoreError> {
