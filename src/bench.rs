@@ -743,3 +743,98 @@ pub fn two_level(o: &TwoLevelBench) -> Result<String, CommandError> {
     let _ = writeln!(out, "SPEEDUP {:.2}", t_uni / t_two);
     Ok(out)
 }
+
+/// Options of `capflow bench coupled`.
+#[derive(Clone, Debug)]
+pub struct CoupledBench {
+    /// The scenario (one case).
+    pub scenario: std::path::PathBuf,
+    /// Coupled steps per repetition.
+    pub steps: u64,
+    /// Steps before the timing starts (the capsule's first deformation).
+    pub warmup: u64,
+    /// Worker threads (None: all cores).
+    pub threads: Option<usize>,
+    /// Repetitions; the median of each stage is reported.
+    pub repeat: usize,
+}
+
+/// The coupled step of a scenario's run by stage (`capflow_engine::StageTimes`):
+/// membrane forces, stencils, spreading, the fluid step, interpolation with the
+/// advection; per step, medians of `repeat` repetitions of `steps` steps after
+/// `warmup` steps of the run. The last line is `MEMBRANE_COUPLING_SHARE <percent>`
+/// (everything but the fluid step, of the whole step).
+pub fn coupled(o: &CoupledBench) -> Result<String, CommandError> {
+    if o.steps == 0 || o.repeat == 0 {
+        return Err(CommandError::Input(
+            "--steps and --repeat must be >= 1".into(),
+        ));
+    }
+    let text = std::fs::read_to_string(&o.scenario)
+        .map_err(|e| CommandError::Input(format!("{}: {e}", o.scenario.display())))?;
+    let mut run = capflow_driver::Run::from_text(&o.scenario, &text)?;
+    let need = o.warmup + o.steps * o.repeat as u64;
+    if need > run.case().steps {
+        return Err(CommandError::Input(format!(
+            "{}: the run has {} steps, the benchmark needs {need} (--warmup + --steps x --repeat); lower them or raise run.t_end",
+            o.scenario.display(),
+            run.case().steps
+        )));
+    }
+    let pool = pool(o.threads)?;
+    let reps = pool.install(
+        || -> Result<Vec<capflow_engine::StageTimes>, CommandError> {
+            run.step_timed(o.warmup)?;
+            (0..o.repeat).map(|_| run.step_timed(o.steps)).collect()
+        },
+    )?;
+    let case = run.case();
+    let per = |f: fn(&capflow_engine::StageTimes) -> f64| {
+        median(reps.iter().map(|t| f(t) / t.steps.max(1) as f64).collect())
+    };
+    let stages: [(&str, f64); 5] = [
+        ("membrane forces", per(|t| t.membrane)),
+        ("stencils", per(|t| t.stencils)),
+        ("clear + spread (Eq. 22)", per(|t| t.spread)),
+        ("fluid step", per(|t| t.fluid)),
+        ("interpolate + advect (Eq. 25)", per(|t| t.interpolate)),
+    ];
+    let total = per(|t| t.total());
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "coupled: {} ({}, {:.2} M sites), {} nodes, {:.3} M site updates per step, {} thread(s); {} steps x {} repetitions after {} steps",
+        run.name(),
+        case.fluid_tag,
+        case.sites() as f64 * 1e-6,
+        run.simulation().capsule.positions.len(),
+        case.updates_per_step() * 1e-6,
+        pool.current_num_threads(),
+        o.steps,
+        o.repeat,
+        o.warmup
+    );
+    for (name, t) in stages {
+        let _ = writeln!(
+            out,
+            "  {name:<30} {:>9.3} ms per step  {:>5.1} %",
+            t * 1e3,
+            100.0 * t / total
+        );
+    }
+    let fluid = stages[3].1;
+    let _ = writeln!(
+        out,
+        "  {:<30} {:>9.3} ms per step  (fluid {:.1} MLUPS, whole step {:.1} MLUPS)",
+        "whole step",
+        total * 1e3,
+        case.updates_per_step() / fluid * 1e-6,
+        case.updates_per_step() / total * 1e-6
+    );
+    let _ = writeln!(
+        out,
+        "MEMBRANE_COUPLING_SHARE {:.1}",
+        100.0 * (total - fluid) / total
+    );
+    Ok(out)
+}

@@ -174,6 +174,25 @@ enum BenchTarget {
         #[arg(long, default_value_t = 3)]
         repeat: usize,
     },
+    /// A scenario's coupled step by stage (membrane forces, stencils, spreading, the
+    /// fluid step, interpolation and advection), per step; the last line is
+    /// `MEMBRANE_COUPLING_SHARE <percent of the step outside the fluid step>`.
+    Coupled {
+        /// The scenario (one case, not a sweep).
+        scenario: std::path::PathBuf,
+        /// Coupled steps per repetition.
+        #[arg(long, default_value_t = 50)]
+        steps: u64,
+        /// Steps of the run before the timing starts.
+        #[arg(long, default_value_t = 20)]
+        warmup: u64,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Repetitions (the median of each stage is reported).
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+    },
     /// Membrane force evaluation on the seed's mesh (8 * 4^n elements).
     Membrane {
         /// Subdivision level.
@@ -347,6 +366,22 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                 threads,
                 repeat,
             } => print!("{}", bench::memory(mib, threads, repeat)?),
+            BenchTarget::Coupled {
+                scenario,
+                steps,
+                warmup,
+                threads,
+                repeat,
+            } => print!(
+                "{}",
+                bench::coupled(&bench::CoupledBench {
+                    scenario,
+                    steps,
+                    warmup,
+                    threads,
+                    repeat,
+                })?
+            ),
             BenchTarget::TwoLevel {
                 r0,
                 box_r0,

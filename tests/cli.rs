@@ -425,6 +425,55 @@ fn bench_commands_report_and_refuse() {
         assert_eq!(err.trim_end().lines().count(), 1, "{err:?}");
         assert!(err.contains(says), "{option} {bad}: {err}");
     }
+    // the coupled step by stage: five stages, shares that add up, the last line the
+    // share outside the fluid step; too few steps in the run and a sweep are refused
+    let out = capflow(&[
+        "bench",
+        "coupled",
+        "scenarios/demo.toml",
+        "--steps",
+        "3",
+        "--warmup",
+        "1",
+        "--repeat",
+        "1",
+        "--threads",
+        "1",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let shares: Vec<f64> = text
+        .lines()
+        .filter(|l| l.contains("ms per step") && l.trim_end().ends_with('%'))
+        .map(|l| l.split_whitespace().nth_back(1).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(shares.len(), 5, "{text}");
+    assert!((shares.iter().sum::<f64>() - 100.0).abs() < 0.5, "{text}");
+    let last = text.lines().last().unwrap();
+    let share: f64 = last
+        .strip_prefix("MEMBRANE_COUPLING_SHARE ")
+        .expect("last line is the share")
+        .parse()
+        .unwrap();
+    assert!((share - (100.0 - shares[3])).abs() < 0.2, "{text}");
+    for args in [
+        &[
+            "bench",
+            "coupled",
+            "scenarios/demo.toml",
+            "--steps",
+            "100000",
+        ][..],
+        &["bench", "coupled", "scenarios/paper/fig5_r4.toml"][..],
+    ] {
+        let out = capflow(args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert_eq!(String::from_utf8_lossy(&out.stderr).lines().count(), 1);
+    }
 }
 
 /// The malformed-input corpus (tests/bad/, one file per mistake: syntax errors, wrong

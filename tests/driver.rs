@@ -42,3 +42,40 @@ fn a_run_in_memory_checkpoints_and_restores() {
         second.summary_now().steps_done
     );
 }
+
+/// The timed step (`capflow bench coupled`) is the step: the same rows bit for bit, and
+/// every stage measured.
+#[test]
+fn a_timed_run_is_the_same_run() {
+    use capflow::driver::Run;
+    let _ = capflow::builtin_plugin_types();
+    let sc = scenario_in_code::scenario();
+    let mut plain = Run::from_scenario("plain", &sc).unwrap();
+    plain.step_until(0.5).unwrap();
+    let mut timed = Run::from_scenario("timed", &sc).unwrap();
+    let times = timed.step_timed(plain.steps()).unwrap();
+    assert_eq!(timed.steps(), plain.steps());
+    assert_eq!(times.steps, plain.steps());
+    let bits = |r: &Run| -> Vec<[u64; capflow::engine::observe::NCOL]> {
+        r.samples()
+            .iter()
+            .map(|s| s.values().map(f64::to_bits))
+            .collect()
+    };
+    assert_eq!(bits(&plain), bits(&timed));
+    for t in [
+        times.membrane,
+        times.stencils,
+        times.spread,
+        times.fluid,
+        times.interpolate,
+    ] {
+        assert!(t > 0.0, "{times:?}");
+    }
+    assert!(
+        (times.total()
+            - (times.membrane + times.stencils + times.spread + times.fluid + times.interpolate))
+            .abs()
+            < 1e-12
+    );
+}

@@ -444,6 +444,30 @@ impl Run {
         }
         Ok(())
     }
+
+    /// Take `steps` more steps (fewer at the run's end) as [`Run::step_until`] does,
+    /// with the wall time of each stage of the coupled step measured (`capflow bench
+    /// coupled`); the samples are taken but not timed.
+    pub fn step_timed(&mut self, steps: u64) -> Result<capflow_engine::StageTimes, Error> {
+        let mut times = capflow_engine::StageTimes::default();
+        let target = (self.sim.steps + steps).min(self.case.steps);
+        if self.sim.steps == 0 && self.observer.samples.is_empty() {
+            self.sample();
+        }
+        let every = self.case.timeseries_every;
+        while self.sim.steps < target {
+            let demand = self.demand_before(self.sim.steps + 1);
+            self.sim.fluid.set_velocity_demand(demand);
+            self.sim.step_timed(&mut times).map_err(|e| {
+                Error::Failed(format!("{}: {e} (T = {:.3})", self.name, self.time()))
+            })?;
+            let k = self.sim.steps;
+            if k.is_multiple_of(every) || k == self.case.steps {
+                self.sample();
+            }
+        }
+        Ok(times)
+    }
 }
 
 const RUN_MAGIC: &[u8; 8] = b"CFRUN05\n";

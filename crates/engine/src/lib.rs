@@ -150,6 +150,32 @@ pub enum EngineError {
     },
 }
 
+/// Wall time (seconds) of each stage of [`Simulation::step`], summed over the steps
+/// that [`Simulation::step_timed`] took.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimes {
+    /// Stage 1: the membrane's forces (and bending).
+    pub membrane: f64,
+    /// The nodes' kernel stencils.
+    pub stencils: f64,
+    /// Stage 2: clearing the body force and spreading the nodes' forces (Eq. 22).
+    pub spread: f64,
+    /// Stage 3: the fluid step.
+    pub fluid: f64,
+    /// Stages 4 and 5: interpolation at the nodes (Eq. 25) and their advection (the
+    /// predictor's interpolation included).
+    pub interpolate: f64,
+    /// Steps timed.
+    pub steps: u64,
+}
+
+impl StageTimes {
+    /// All stages together.
+    pub fn total(&self) -> f64 {
+        self.membrane + self.stencils + self.spread + self.fluid + self.interpolate
+    }
+}
+
 /// A coupled fluid-membrane simulation.
 pub struct Simulation {
     /// The fluid.
@@ -194,6 +220,26 @@ impl Simulation {
 
     /// One coupled time step (the five stages of the crate docs).
     pub fn step(&mut self) -> Result<(), EngineError> {
+        self.step_inner(None)
+    }
+
+    /// [`Simulation::step`] with the wall time of each stage added to `times` (the
+    /// same step, bit for bit: only clocks are read between the stages).
+    pub fn step_timed(&mut self, times: &mut StageTimes) -> Result<(), EngineError> {
+        self.step_inner(Some(times))
+    }
+
+    fn step_inner(&mut self, mut times: Option<&mut StageTimes>) -> Result<(), EngineError> {
+        let mut last = std::time::Instant::now();
+        // add the time since the last mark to one stage (with timing on)
+        let mut mark = |times: &mut Option<&mut StageTimes>,
+                        stage: fn(&mut StageTimes) -> &mut f64| {
+            if let Some(t) = times.as_deref_mut() {
+                let now = std::time::Instant::now();
+                *stage(t) += (now - last).as_secs_f64();
+                last = now;
+            }
+        };
         let c = &mut self.capsule;
         c.start_positions.clone_from(&c.positions);
         c.membrane
@@ -201,12 +247,16 @@ impl Simulation {
         if let Some(b) = &mut c.bending {
             b.add_forces(&c.positions, &mut c.forces);
         }
+        mark(&mut times, |t| &mut t.membrane);
         // One stencil per node per step, shared by spreading and interpolation.
         self.fluid
             .stencils(&*self.kernel, &c.positions, &mut self.stencils);
+        mark(&mut times, |t| &mut t.stencils);
         self.fluid.clear_forces();
         self.fluid.spread_stencils(&self.stencils, &c.forces);
+        mark(&mut times, |t| &mut t.spread);
         self.fluid.step()?;
+        mark(&mut times, |t| &mut t.fluid);
         self.fluid
             .interpolate_stencils(&self.stencils, &mut c.velocities);
         let dt = self.fluid.dt();
@@ -269,6 +319,10 @@ impl Simulation {
                     check(k, *x)?;
                 }
             }
+        }
+        mark(&mut times, |t| &mut t.interpolate);
+        if let Some(t) = times {
+            t.steps += 1;
         }
         Ok(())
     }
