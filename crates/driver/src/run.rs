@@ -196,6 +196,10 @@ pub struct RunSummary {
     /// <theta'>/(<theta'> + <phi'>) over the second half of the run (Eq. 36).
     #[serde(deserialize_with = "null_as_nan")]
     pub tumbling_rate: f64,
+    /// The deformation period T_D of D_xy(T) ([`deformation_period`]; the seed's
+    /// Eq. 29: T_D Xi about 6.4); NaN where fewer than two periods were seen.
+    #[serde(default = "nan", deserialize_with = "null_as_nan")]
+    pub deformation_period: f64,
     /// Steps of the whole run.
     pub steps: u64,
     /// Steps done so far.
@@ -247,6 +251,43 @@ pub struct RunSummary {
     pub max_mach: f64,
     /// The lattice numbers.
     pub lattice: LatticeSummary,
+}
+
+fn nan() -> f64 {
+    f64::NAN
+}
+
+/// The deformation period T_D of `d` = D_xy at times `t`: the mean spacing of its
+/// maxima after the first tenth of the time (the start's transient), from the first
+/// to the last. A maximum counts where D_xy has risen by a quarter of its range since
+/// the last one (so that wiggles of a nearly steady shape are not periods); NaN with
+/// fewer than three maxima, or for a shape steady to 1e-3.
+pub fn deformation_period(t: &[f64], d: &[f64]) -> f64 {
+    let t0 = 0.1 * t.last().copied().unwrap_or(0.0);
+    let late = || t.iter().zip(d).filter(|(ti, _)| **ti >= t0).map(|(_, di)| *di);
+    let (lo, hi) = late().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let span = hi - lo;
+    if !(span > 1e-3 * hi.abs()) {
+        return f64::NAN;
+    }
+    let mut peaks = Vec::new();
+    let mut valley = f64::INFINITY;
+    for i in 1..d.len().saturating_sub(1) {
+        if t[i] < t0 {
+            continue;
+        }
+        valley = valley.min(d[i]);
+        if d[i] > d[i - 1] && d[i] >= d[i + 1] && d[i] - valley >= 0.25 * span {
+            peaks.push(t[i]);
+            valley = f64::INFINITY;
+        }
+    }
+    match (peaks.first(), peaks.last()) {
+        (Some(a), Some(b)) if peaks.len() >= 3 => (b - a) / (peaks.len() - 1) as f64,
+        _ => f64::NAN,
+    }
 }
 
 /// An f64 of summary.json, where serde_json writes a NaN as null.
@@ -795,6 +836,10 @@ impl Run {
             regime: label,
             flips,
             tumbling_rate: dth / (dth + dph),
+            deformation_period: deformation_period(
+                &t,
+                &s.iter().map(|x| x.d_xy).collect::<Vec<_>>(),
+            ),
             steps: c.steps,
             steps_done: self.sim.steps,
             t: last.t,
@@ -1128,11 +1173,12 @@ pub struct SweepReport {
 }
 
 /// Columns of runs.csv after the case name and the sweep axes.
-const RUN_COLUMNS: [&str; 10] = [
+const RUN_COLUMNS: [&str; 11] = [
     "status",
     "regime",
     "flips",
     "tumbling_rate",
+    "T_D",
     "late_mean_D_xy",
     "final_D_xy",
     "final_theta",
@@ -1251,6 +1297,7 @@ fn sweep_cases(
                 for x in [
                     v.flips as f64,
                     v.tumbling_rate,
+                    v.deformation_period,
                     v.late_mean_d_xy,
                     v.final_d_xy,
                     v.final_theta,
@@ -1452,6 +1499,29 @@ pub fn resume(dir: &Path, opts: &Options, obs: &mut dyn RunObserver) -> Result<R
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The deformation period of a sampled oscillation (rows every 0.05, as the
+    /// scenarios write them) to the sampling's resolution, wiggles of a tenth of its
+    /// amplitude at a sixth of the period not counted; a steady shape and one period
+    /// give none.
+    #[test]
+    fn deformation_period_of_a_sampled_oscillation() {
+        let t: Vec<f64> = (0..=400).map(|k| k as f64 * 0.05).collect();
+        for period in [0.65, 1.6, 2.75, 5.0] {
+            let d: Vec<f64> = t
+                .iter()
+                .map(|t| {
+                    let w = std::f64::consts::TAU * t / period;
+                    0.1 + 0.02 * w.sin() + 0.002 * (6.0 * w).sin()
+                })
+                .collect();
+            let got = deformation_period(&t, &d);
+            assert!((got - period).abs() <= 0.05, "{period}: {got}");
+        }
+        assert!(deformation_period(&t, &vec![0.3; t.len()]).is_nan());
+        let one: Vec<f64> = t.iter().map(|t| (t / 20.0 * 3.0).sin()).collect();
+        assert!(deformation_period(&t, &one).is_nan());
+    }
 
     /// A summary reads back as it was written, a NaN (null in JSON) included, and one
     /// from an older build (fields missing) takes the defaults instead of failing.
