@@ -264,7 +264,12 @@ fn nan() -> f64 {
 /// fewer than three maxima, or for a shape steady to 1e-3.
 pub fn deformation_period(t: &[f64], d: &[f64]) -> f64 {
     let t0 = 0.1 * t.last().copied().unwrap_or(0.0);
-    let late = || t.iter().zip(d).filter(|(ti, _)| **ti >= t0).map(|(_, di)| *di);
+    let late = || {
+        t.iter()
+            .zip(d)
+            .filter(|(ti, _)| **ti >= t0)
+            .map(|(_, di)| *di)
+    };
     let (lo, hi) = late().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
     });

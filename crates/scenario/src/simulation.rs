@@ -427,6 +427,25 @@ impl SimulationCase {
             (spec.layout(&grid), spec.typetag_name().to_string())
         })?;
         let layout = layout.map_err(|e| core_error(file, "simulation.fluid", e))?;
+        if let Some(available) = available_memory() {
+            let mib = |b: f64| b / (1u64 << 20) as f64;
+            if layout.bytes as f64 > available {
+                return err(
+                    "simulation",
+                    format!(
+                        "the lattice ({fluid_tag}, {:.0} M sites) needs about {:.0} MiB, more than this machine's available memory ({:.0} MiB): lower `r0_cells` or `box`{}",
+                        layout.sites() as f64 * 1e-6,
+                        mib(layout.bytes as f64),
+                        mib(available),
+                        if fluid_tag == "lbm_two_level" {
+                            ", or store f32 populations (the fluid's precision = \"f32\")"
+                        } else {
+                            ", or use the two-level lattice (fluid = { type = \"lbm_two_level\" })"
+                        }
+                    ),
+                );
+            }
+        }
         let other = if fluid_tag == "lbm_two_level" {
             "lbm_uniform"
         } else {
@@ -678,4 +697,13 @@ fn corner_mach(flow: &dyn FlowField, n: usize, steps: u64) -> f64 {
         }
     }
     m
+}
+
+/// The memory this machine has available for a run (bytes): `MemAvailable` of
+/// /proc/meminfo on Linux; None where it cannot be read (the check is then skipped).
+fn available_memory() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024.0)
 }

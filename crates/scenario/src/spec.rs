@@ -189,6 +189,18 @@ pub(crate) fn from_table(file: &Path, table: &toml::Table) -> Result<Scenario, S
     Ok(sc)
 }
 
+/// The name among serde's `expected` list (names in backquotes) closest to `given`,
+/// where it is close enough to be a likely typo (Jaro-Winkler similarity above 0.8, as
+/// command-line parsers suggest).
+fn nearest(given: &str, expected: &str) -> Option<String> {
+    let names = expected.split('`').skip(1).step_by(2);
+    names
+        .map(|n| (strsim::jaro_winkler(given, n), n))
+        .filter(|(score, n)| *score > 0.8 && *n != given)
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, n)| n.to_string())
+}
+
 /// Turn a serde message into `KEY: REASON`, naming the missing or unknown key itself.
 fn serde_error(file: &Path, path: &str, msg: &str) -> ScenarioError {
     let msg = msg.lines().next().unwrap_or(msg).trim();
@@ -209,11 +221,15 @@ fn serde_error(file: &Path, path: &str, msg: &str) -> ScenarioError {
         } else {
             format!("{prefix}{name}")
         };
-        let expected = rest
-            .split_once(", expected ")
-            .map(|(_, e)| format!(" (expected {e})"))
+        let expected = rest.split_once(", expected ").map(|(_, e)| e);
+        let hint = expected
+            .and_then(|e| nearest(&name, e))
+            .map(|n| format!(": did you mean `{n}`?"))
             .unwrap_or_default();
-        return ScenarioError::at(file, &key, format!("unknown key{expected}"));
+        let expected = expected
+            .map(|e| format!(" (expected {e})"))
+            .unwrap_or_default();
+        return ScenarioError::at(file, &key, format!("unknown key{hint}{expected}"));
     }
     if let Some(rest) = msg.strip_prefix("unknown variant ") {
         let key = if path == "." || path.is_empty() {
@@ -221,10 +237,16 @@ fn serde_error(file: &Path, path: &str, msg: &str) -> ScenarioError {
         } else {
             path.to_string()
         };
+        let given = quoted(rest).unwrap_or_default();
+        let hint = rest
+            .split_once(", expected ")
+            .and_then(|(_, e)| nearest(&given, e))
+            .map(|n| format!(" (did you mean `{n}`?)"))
+            .unwrap_or_default();
         return ScenarioError::at(
             file,
             &key,
-            format!("unknown plugin or value {rest}; `capflow plugins` lists them"),
+            format!("unknown plugin or value {rest}{hint}; `capflow plugins` lists them"),
         );
     }
     let key = if path == "." || path.is_empty() {
@@ -347,5 +369,27 @@ pub(crate) fn core_error(file: &Path, table: &str, e: capflow_core::CoreError) -
             ScenarioError::at(file, &format!("{table}.{field}"), reason)
         }
         other => ScenarioError::at(file, table, other.to_string()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::nearest;
+
+    /// A likely typo gets the closest known name; an unrelated word gets none (the
+    /// corpus's unknown keys and tags: `stiffness`, `threads`, `gauss`, `rubber`).
+    #[test]
+    fn nearest_names_a_likely_typo_only() {
+        let keys = "one of `r0_cells`, `box`, `reynolds`, `tau`, `fluid`, `kernel`";
+        assert_eq!(nearest("reynold", keys).as_deref(), Some("reynolds"));
+        assert_eq!(nearest("r0_cell", keys).as_deref(), Some("r0_cells"));
+        assert_eq!(nearest("kernal", keys).as_deref(), Some("kernel"));
+        assert_eq!(nearest("threads", keys), None);
+        let kernels = "one of `cosine`, `linear2`, `peskin4`, `roma3`";
+        assert_eq!(nearest("peskin", kernels).as_deref(), Some("peskin4"));
+        assert_eq!(nearest("gauss", kernels), None);
+        let laws = "one of `neo_hookean`, `skalak`";
+        assert_eq!(nearest("neohookean", laws).as_deref(), Some("neo_hookean"));
+        assert_eq!(nearest("rubber", laws), None);
     }
 }
