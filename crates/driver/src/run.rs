@@ -274,7 +274,7 @@ pub fn deformation_period(t: &[f64], d: &[f64]) -> f64 {
         (a.min(v), b.max(v))
     });
     let span = hi - lo;
-    if !(span > 1e-3 * hi.abs()) {
+    if span.is_nan() || span <= 1e-3 * hi.abs() {
         return f64::NAN;
     }
     let mut peaks = Vec::new();
