@@ -4,5 +4,6 @@ mod capsule_runs;
 mod cli;
 mod conformance;
 mod driver;
+mod hard_cases;
 mod scenarios;
 mod theory_physics;

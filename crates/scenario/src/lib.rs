@@ -41,7 +41,7 @@ mod theory_case;
 pub use error::ScenarioError;
 pub use simulation::{
     bending, fluid, kernel, law, GuardSpec, MeshKind, MeshSpec, OutputSpec, SimulationCase,
-    SimulationSpec, KERNEL_DRIFT_WARN, MACH_LIMIT, ROOM_FACTOR, TAU_RANGE,
+    SimulationSpec, KERNEL_DRIFT_WARN, MACH_LIMIT, ROOM_FACTOR, TAU_RANGE, TAU_WARN,
 };
 pub use spec::{CapsuleSpec, Integrator, PlotSpec, RunSpec, Scenario, TheorySpec};
 pub use sweep::{Case, Sweep, SweepAxis};

@@ -527,10 +527,16 @@ impl SimulationCase {
     }
 
     /// Warnings about the set-up itself (not errors: the run is possible but a part of
-    /// its result is known to be off). One for now: the kernel's first-moment drift
-    /// above [`KERNEL_DRIFT_WARN`] R0.
+    /// its result is known to be off or at risk): the kernel's first-moment drift above
+    /// [`KERNEL_DRIFT_WARN`] R0, and tau below [`TAU_WARN`].
     pub fn warnings(&self) -> Vec<String> {
         let mut w = Vec::new();
+        if self.tau < TAU_WARN {
+            w.push(format!(
+                "simulation.tau: {} is close to 1/2: the lattice viscosity is small and the membrane's forces excite waves it barely damps; a capsule run at tau = 0.51 became unstable after 8,805 steps where 0.55 and 0.6 ran stable past 10,000 (docs/hard_cases.md); tau >= {TAU_WARN} is safer",
+                self.tau
+            ));
+        }
         if self.kernel_drift > KERNEL_DRIFT_WARN {
             w.push(format!(
                 "simulation.kernel: the kernel has no first moment (error {:.4} spacings): near the vorticity axis the membrane may drift by up to {:.2} R0 over this run and pile up at the poles; a kernel with the first-moment condition (peskin4, roma3) removes it (docs/capsule.md)",
@@ -603,6 +609,13 @@ pub fn kernel(
 /// tether was seen (Xi = 1 to T = 40, bounds 0.15 and 0.20 R0); above it, at Xi = 5 and
 /// 10 (bounds 0.45 to 1.1 R0), tethers of 0.25 to 0.5 R0 formed.
 pub const KERNEL_DRIFT_WARN: f64 = 0.25;
+
+/// The relaxation time below which a set-up is warned about
+/// ([`SimulationCase::warnings`]). Measured (docs/hard_cases.md, scenarios/hard/tau_low.toml):
+/// the oblate capsule at Xi = 5, R0 = 4, ran unstable at tau = 0.51 (a Mach spike 40
+/// times the imposed flow's, then a node out of the grid at step 8,805) and stable at
+/// 0.55 and 0.6 over 10,500 steps.
+pub const TAU_WARN: f64 = 0.55;
 
 /// The membrane law of a scenario (the default `neo_hookean` when none is given).
 pub fn law(
