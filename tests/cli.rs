@@ -59,13 +59,13 @@ fn malformed_scenarios_fail_with_one_line() {
             "r2zero.toml",
             BASE.replace("r2 = 0.5", "r2 = 0.0"),
             "capsule.r2",
-            "must be > 0",
+            "must lie in [0.001, 1000]",
         ),
         (
             "r2neg.toml",
             BASE.replace("r2 = 0.5", "r2 = -0.5"),
             "capsule.r2",
-            "must be > 0",
+            "must lie in [0.001, 1000]",
         ),
         (
             "xineg.toml",

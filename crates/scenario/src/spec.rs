@@ -177,6 +177,9 @@ fn quarter_pi() -> f64 {
     std::f64::consts::FRAC_PI_4
 }
 
+/// Accepted range of the axis ratios r2 and r3.
+const AXIS_RATIO: (f64, f64) = (1e-3, 1e3);
+
 /// Deserialise and validate one scenario table.
 pub(crate) fn from_table(file: &Path, table: &toml::Table) -> Result<Scenario, ScenarioError> {
     let value = toml::Value::Table(table.clone());
@@ -265,11 +268,24 @@ impl Scenario {
             return err("name", "must not be empty".into());
         }
         let c = &self.capsule;
-        if !(c.r2.is_finite() && c.r2 > 0.0) {
-            return err("capsule.r2", format!("must be > 0 (got {})", c.r2));
-        }
-        if !(c.r3.is_finite() && c.r3 > 0.0) {
-            return err("capsule.r3", format!("must be > 0 (got {})", c.r3));
+        // axis ratios beyond 1000 either way are no capsule the mesh or the ellipsoid
+        // integrals resolve (r3 = 1e308 made the integrals overflow: found by the fuzzer)
+        for (key, r) in [("capsule.r2", c.r2), ("capsule.r3", c.r3)] {
+            if !(r.is_finite() && (AXIS_RATIO.0..=AXIS_RATIO.1).contains(&r)) {
+                return err(
+                    key,
+                    format!(
+                        "must lie in [{}, {}] (got {})",
+                        AXIS_RATIO.0,
+                        AXIS_RATIO.1,
+                        if r == 0.0 || (1e-4..1e6).contains(&r.abs()) {
+                            r.to_string()
+                        } else {
+                            format!("{r:e}")
+                        }
+                    ),
+                );
+            }
         }
         if !c.theta0.is_finite() {
             return err("capsule.theta0", "must be a finite angle in radians".into());

@@ -13,10 +13,15 @@
 /// Relative spread of the arguments at which the series takes over.
 const TOL: f64 = 1e-4;
 
+/// Duplication steps after which an integral is given up as NaN: each step divides the
+/// arguments' spread by about 4, so finite arguments whose ratio is below 1e300 take
+/// fewer than 260; non-finite or overflowing arguments would never converge.
+const MAX_STEPS: usize = 400;
+
 /// R_F(x, y, z) = 1/2 int_0^inf dt / sqrt((t+x)(t+y)(t+z)), x, y, z >= 0, at most one zero.
 pub fn rf(x: f64, y: f64, z: f64) -> f64 {
     let (mut x, mut y, mut z) = (x, y, z);
-    loop {
+    for _ in 0..MAX_STEPS {
         let mu = (x + y + z) / 3.0;
         let (dx, dy, dz) = (1.0 - x / mu, 1.0 - y / mu, 1.0 - z / mu);
         if dx.abs().max(dy.abs()).max(dz.abs()) < TOL {
@@ -31,6 +36,7 @@ pub fn rf(x: f64, y: f64, z: f64) -> f64 {
         y = 0.25 * (y + l);
         z = 0.25 * (z + l);
     }
+    f64::NAN
 }
 
 /// R_D(x, y, z) = 3/2 int_0^inf dt / ((t+z) sqrt((t+x)(t+y)(t+z))), z > 0.
@@ -38,7 +44,7 @@ pub fn rd(x: f64, y: f64, z: f64) -> f64 {
     let (mut x, mut y, mut z) = (x, y, z);
     let mut sum = 0.0;
     let mut fac = 1.0;
-    loop {
+    for _ in 0..MAX_STEPS {
         let mu = (x + y + 3.0 * z) / 5.0;
         let (dx, dy, dz) = (1.0 - x / mu, 1.0 - y / mu, 1.0 - z / mu);
         if dx.abs().max(dy.abs()).max(dz.abs()) < TOL {
@@ -61,6 +67,7 @@ pub fn rd(x: f64, y: f64, z: f64) -> f64 {
         y = 0.25 * (y + l);
         z = 0.25 * (z + l);
     }
+    f64::NAN
 }
 
 /// R_G(x, y, z) = 1/(4 pi) int int sqrt(x sin^2 t cos^2 p + y sin^2 t sin^2 p + z cos^2 t) dOmega.
