@@ -369,7 +369,11 @@ fn a_sweep_runs_every_case_and_resumes() {
     assert!(lines[2].starts_with("case_001,0.1,done,SW,"), "{rows}");
     assert!(a.join("case_001/timeseries.csv").exists());
     // the softer capsule deforms more
-    let late = |l: &str| -> f64 { l.split(',').nth(6).unwrap().parse().unwrap() };
+    let col = lines[0]
+        .split(',')
+        .position(|h| h == "late_mean_D_xy")
+        .unwrap();
+    let late = |l: &str| -> f64 { l.split(',').nth(col).unwrap().parse().unwrap() };
     assert!(late(lines[2]) > late(lines[1]), "{rows}");
 
     let stop = RunOptions {
