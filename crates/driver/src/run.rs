@@ -473,22 +473,7 @@ impl Run {
     /// guard's stop is `capflow run`'s ([`run`]), not applied here.
     pub fn step_until(&mut self, t: f64) -> Result<(), Error> {
         let target = ((t / self.case.dt_seed()).round() as u64).min(self.case.steps);
-        if self.sim.steps == 0 && self.observer.samples.is_empty() {
-            self.sample();
-        }
-        let every = self.case.timeseries_every;
-        while self.sim.steps < target {
-            let demand = self.demand_before(self.sim.steps + 1);
-            self.sim.fluid.set_velocity_demand(demand);
-            self.sim.step().map_err(|e| {
-                Error::Failed(format!("{}: {e} (T = {:.3})", self.name, self.time()))
-            })?;
-            let k = self.sim.steps;
-            if k.is_multiple_of(every) || k == self.case.steps {
-                self.sample();
-            }
-        }
-        Ok(())
+        self.advance_to(target, None)
     }
 
     /// Take `steps` more steps (fewer at the run's end) as [`Run::step_until`] does,
@@ -497,6 +482,17 @@ impl Run {
     pub fn step_timed(&mut self, steps: u64) -> Result<capflow_engine::StageTimes, Error> {
         let mut times = capflow_engine::StageTimes::default();
         let target = (self.sim.steps + steps).min(self.case.steps);
+        self.advance_to(target, Some(&mut times))?;
+        Ok(times)
+    }
+
+    /// Step to step `target`, sampling as `capflow run` does (the initial row too),
+    /// each step's stages timed into `times` where given.
+    fn advance_to(
+        &mut self,
+        target: u64,
+        mut times: Option<&mut capflow_engine::StageTimes>,
+    ) -> Result<(), Error> {
         if self.sim.steps == 0 && self.observer.samples.is_empty() {
             self.sample();
         }
@@ -504,7 +500,11 @@ impl Run {
         while self.sim.steps < target {
             let demand = self.demand_before(self.sim.steps + 1);
             self.sim.fluid.set_velocity_demand(demand);
-            self.sim.step_timed(&mut times).map_err(|e| {
+            let stepped = match times.as_deref_mut() {
+                Some(t) => self.sim.step_timed(t),
+                None => self.sim.step(),
+            };
+            stepped.map_err(|e| {
                 Error::Failed(format!("{}: {e} (T = {:.3})", self.name, self.time()))
             })?;
             let k = self.sim.steps;
@@ -512,7 +512,7 @@ impl Run {
                 self.sample();
             }
         }
-        Ok(times)
+        Ok(())
     }
 }
 

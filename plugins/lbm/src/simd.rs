@@ -1059,77 +1059,56 @@ pub(crate) fn f32_pulled_row(row: &mut Row<'_, f32, f64>, omega: f64, omega_odd:
     true
 }
 
-/// The in-place (AA) kernel on a row of f64 storage, pattern `P` (1 or 2): groups of
-/// eight, then of four, from site 0; returns the first site left to the caller.
-///
-/// # Safety
-/// `a` and the rows as [`core`] requires for patterns 1 and 2.
-#[allow(clippy::too_many_arguments)]
-pub(crate) unsafe fn f64_in_place<const P: u8>(
-    a: *mut f64,
-    from: &[usize; Q],
-    to: &[usize; Q],
-    vel: &mut [[f64; 3]],
-    force: Option<&[[f64; 3]]>,
-    nx: usize,
-    omega: f64,
-    omega_odd: f64,
-) -> usize {
-    let (o, oo) = (omega, omega_odd);
-    let mut done = 0;
-    if pick(nx, 8, usize::MAX) == Pick::Avx512 {
-        done = if force.is_some() {
-            avx512::f64_core::<true, P>(a, from, a, to, vel, force, nx, true, o, oo, 0)
-        } else {
-            avx512::f64_core::<false, P>(a, from, a, to, vel, force, nx, true, o, oo, 0)
-        };
-    }
-    if pick(nx, usize::MAX, 4) == Pick::Avx2 && nx - done >= 4 {
-        done = if force.is_some() {
-            avx2::f64_core::<true, P>(a, from, a, to, vel, force, nx, true, o, oo, done)
-        } else {
-            avx2::f64_core::<false, P>(a, from, a, to, vel, force, nx, true, o, oo, done)
-        };
-    }
-    done
+/// An in-place (AA) row kernel of one storage type, pattern `P` (1 or 2): the wide
+/// build's groups from site 0, then the narrow build's on the rest; returns the first
+/// site left to the caller.
+macro_rules! in_place {
+    ($(#[$doc:meta])* $name:ident, $t:ty, $wide:ident, $wn:expr, $narrow:ident, $nn:expr) => {
+        $(#[$doc])*
+        ///
+        /// # Safety
+        /// `a` and the rows as [`core`] requires for patterns 1 and 2.
+        #[allow(clippy::too_many_arguments)]
+        pub(crate) unsafe fn $name<const P: u8>(
+            a: *mut $t,
+            from: &[usize; Q],
+            to: &[usize; Q],
+            vel: &mut [[f64; 3]],
+            force: Option<&[[f64; 3]]>,
+            nx: usize,
+            omega: f64,
+            omega_odd: f64,
+        ) -> usize {
+            let (o, oo) = (omega, omega_odd);
+            let mut done = 0;
+            if pick(nx, $wn, usize::MAX) == Pick::Avx512 {
+                done = if force.is_some() {
+                    avx512::$wide::<true, P>(a, from, a, to, vel, force, nx, true, o, oo, 0)
+                } else {
+                    avx512::$wide::<false, P>(a, from, a, to, vel, force, nx, true, o, oo, 0)
+                };
+            }
+            if pick(nx, usize::MAX, $nn) == Pick::Avx2 && nx - done >= $nn {
+                done = if force.is_some() {
+                    avx2::$narrow::<true, P>(a, from, a, to, vel, force, nx, true, o, oo, done)
+                } else {
+                    avx2::$narrow::<false, P>(a, from, a, to, vel, force, nx, true, o, oo, done)
+                };
+            }
+            done
+        }
+    };
 }
 
-/// The in-place (AA) kernel on a row of f32 storage, pattern `P` (1 or 2): f32
-/// arithmetic in groups of sixteen, then of eight, from site 0 (so that the sites
-/// computed in f32 are the same whichever build runs); returns the first site left to
-/// the caller.
-///
-/// # Safety
-/// As for [`f64_in_place`].
-#[allow(clippy::too_many_arguments)]
-pub(crate) unsafe fn f32_in_place<const P: u8>(
-    a: *mut f32,
-    from: &[usize; Q],
-    to: &[usize; Q],
-    vel: &mut [[f64; 3]],
-    force: Option<&[[f64; 3]]>,
-    nx: usize,
-    omega: f64,
-    omega_odd: f64,
-) -> usize {
-    let (o, oo) = (omega, omega_odd);
-    let mut done = 0;
-    if pick(nx, 16, usize::MAX) == Pick::Avx512 {
-        done = if force.is_some() {
-            avx512::f32x16_core::<true, P>(a, from, a, to, vel, force, nx, true, o, oo, 0)
-        } else {
-            avx512::f32x16_core::<false, P>(a, from, a, to, vel, force, nx, true, o, oo, 0)
-        };
-    }
-    if pick(nx, usize::MAX, 8) == Pick::Avx2 && nx - done >= 8 {
-        done = if force.is_some() {
-            avx2::f32x8_core::<true, P>(a, from, a, to, vel, force, nx, true, o, oo, done)
-        } else {
-            avx2::f32x8_core::<false, P>(a, from, a, to, vel, force, nx, true, o, oo, done)
-        };
-    }
-    done
-}
+in_place!(
+    /// f64 storage: groups of eight, then of four.
+    f64_in_place, f64, f64_core, 8, f64_core, 4
+);
+in_place!(
+    /// f32 storage: f32 arithmetic in groups of sixteen, then of eight (so that the
+    /// sites computed in f32 are the same whichever build runs).
+    f32_in_place, f32, f32x16_core, 16, f32x8_core, 8
+);
 
 #[cfg(test)]
 mod tests {
