@@ -269,6 +269,24 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<SweepReport, CommandError> 
     capflow_driver::merge(dirs, out)
 }
 
+/// The time average of `v(t)` (trapezoids over the samples) from `a` to `b`; NaN
+/// for an empty window.
+fn window_mean(t: &[f64], v: &[f64], a: f64, b: f64) -> f64 {
+    let mut sum = 0.0;
+    for k in 1..t.len() {
+        let (t0, t1) = (t[k - 1].max(a), t[k].min(b));
+        if t1 > t0 {
+            let at = |x: f64| v[k - 1] + (v[k] - v[k - 1]) * (x - t[k - 1]) / (t[k] - t[k - 1]);
+            sum += 0.5 * (at(t0) + at(t1)) * (t1 - t0);
+        }
+    }
+    if b > a {
+        sum / (b - a)
+    } else {
+        f64::NAN
+    }
+}
+
 fn input(e: capflow_scenario::ScenarioError) -> CommandError {
     CommandError::Input(e.to_string())
 }
@@ -288,6 +306,13 @@ pub struct Comparison {
     pub rms_d_xy: f64,
     /// Root-mean-square difference of theta (radians).
     pub rms_theta: f64,
+    /// The simulation's intrinsic viscosity \[eta\] (Eq. 39, from the membrane's
+    /// stresslet), averaged from `eta_from` to the end (summary.json's `mean_eta`).
+    pub simulation_mean_eta: f64,
+    /// The theory's \[eta\] (Eq. 39-40) averaged over the same window.
+    pub theory_mean_eta: f64,
+    /// Start of the averaging window of both (the seed's T).
+    pub eta_from: f64,
 }
 
 /// `capflow compare FILE --out DIR`: the simulation and the reduced-order theory of the
@@ -341,6 +366,9 @@ pub fn compare(
         theory_tumbling_rate: (th_b - th_a) / ((th_b - th_a) + (ph_b - ph_a)),
         rms_d_xy: rms(&|x| x.d_xy, &traj.d_xy),
         rms_theta: rms(&|x| x.theta, &traj.theta),
+        simulation_mean_eta: report.summary.mean_eta,
+        theory_mean_eta: window_mean(&traj.t, &traj.eta, report.summary.eta_from, t_end),
+        eta_from: report.summary.eta_from,
     };
     let json_path = out.join("compare.json");
     let json = serde_json::to_string_pretty(&cmp)
@@ -381,14 +409,27 @@ pub fn compare(
                     line("theory (Eq. 11)", th_pts(&traj.theta)),
                 ],
             ),
+            (
+                "[eta]",
+                vec![
+                    line("simulation (stresslet)", sim_pts(|x| x.eta)),
+                    line("theory (Eq. 39-40)", th_pts(&traj.eta)),
+                ],
+            ),
         ],
     )
     .map_err(|e| CommandError::Failed(format!("{}: {e}", png.display())))?;
     report.files.extend([theory_csv, json_path, png]);
     let _ = writeln!(
         report.text,
-        "theory: regime {}, tumbling rate {:.4}; rms difference D_xy {:.4}, theta {:.4} rad",
-        cmp.theory_regime, cmp.theory_tumbling_rate, cmp.rms_d_xy, cmp.rms_theta
+        "theory: regime {}, tumbling rate {:.4}; rms difference D_xy {:.4}, theta {:.4} rad; mean [eta] from T = {:.2}: simulation {:.4}, theory {:.4}",
+        cmp.theory_regime,
+        cmp.theory_tumbling_rate,
+        cmp.rms_d_xy,
+        cmp.rms_theta,
+        cmp.eta_from,
+        cmp.simulation_mean_eta,
+        cmp.theory_mean_eta
     );
     Ok((report, cmp))
 }

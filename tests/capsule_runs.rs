@@ -81,7 +81,7 @@ fn run_writes_its_outputs_and_the_capsule_deforms_along_the_extensional_axis() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach,roughness,volume_flux"
+        "step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach,roughness,volume_flux,eta"
     );
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
@@ -878,4 +878,87 @@ fn a_full_disk_or_an_unwritable_directory_is_one_line() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     assert!(err.contains("cannot write"), "{err}");
+}
+
+/// The intrinsic viscosity from the membrane's stresslet against Einstein's 5/2 for a
+/// rigid sphere (docs/capsule.md, "The intrinsic viscosity"): a stiff spherical capsule
+/// (Ca = 0.0125; the departure from the rigid sphere is of second order in Ca, measured
+/// 1.3 % between Ca = 0.005 and 0.0125) in simple shear, box 12 R0, at R0 = 4, 5 and 6.
+/// The immersed boundary's capsule is hydrodynamically larger than R0 by about a lattice
+/// spacing, and the stresslet grows as the cube of the size, so [eta] falls with the
+/// resolution (measured 4.40, 3.83, 3.52; 3.19 at R0 = 8) at an observed order near 2;
+/// the Richardson extrapolation of the three is 2.81, and with R0 = 8 2.70: 8 to 12 %
+/// above 5/2, of which the box's walls make a few per cent (box 8 to 12 lowers [eta] by
+/// 7 % at R0 = 4 and 6). The test asserts the order in [1, 3] and the extrapolation
+/// within 15 % of 5/2: a wrong sign, a factor of two or a missing volume fail it.
+#[test]
+fn a_stiff_sphere_has_einsteins_intrinsic_viscosity() {
+    let dir = tmp("einstein");
+    let mut eta = Vec::new();
+    for r0 in [4, 5, 6] {
+        let text = format!(
+            r#"name = "einstein_r{r0}"
+[capsule]
+r2 = 1.0
+capillary = 0.0125
+[flow]
+type = "planar"
+xi = 1.0
+[run]
+t_end = 1.5
+[simulation]
+r0_cells = {r0}
+box = 12
+reynolds = 0.1
+tau = 1.5
+mesh = {{ subdivision = 4 }}
+output = {{ timeseries_dt = 0.05, vtk_dt = 0.0 }}
+"#
+        );
+        let file = dir.join(format!("r{r0}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let report = run::run(&file, &dir.join(format!("r{r0}")), quiet()).unwrap();
+        let s = &report.summary;
+        // steady after the start: the rows of the averaging window agree to 1 %
+        let window: Vec<f64> = report
+            .samples
+            .iter()
+            .filter(|x| x.t >= s.eta_from)
+            .map(|x| x.eta)
+            .collect();
+        let (lo, hi) = window
+            .iter()
+            .fold((f64::INFINITY, 0.0_f64), |(a, b), &v| (a.min(v), b.max(v)));
+        assert!(
+            s.mean_eta.is_finite() && hi - lo < 0.01 * s.mean_eta,
+            "R0 = {r0}: [eta] {lo} .. {hi}, mean {}",
+            s.mean_eta
+        );
+        eta.push(s.mean_eta);
+    }
+    let (f4, f5, f6) = (eta[0], eta[1], eta[2]);
+    assert!(
+        f4 > f5 && f5 > f6,
+        "[eta] does not fall with the resolution: {eta:?}"
+    );
+    // the order p of f(h) = f0 + c h^p from h = 1/4, 1/5, 1/6 (bisection on the ratio)
+    let ratio = (f4 - f5) / (f5 - f6);
+    let of = |p: f64| (4f64.powf(-p) - 5f64.powf(-p)) / (5f64.powf(-p) - 6f64.powf(-p));
+    let (mut a, mut b) = (0.2, 6.0);
+    for _ in 0..60 {
+        let m = 0.5 * (a + b);
+        if of(m) < ratio {
+            a = m;
+        } else {
+            b = m;
+        }
+    }
+    let p = 0.5 * (a + b);
+    let f0 = f6 - (f5 - f6) / ((6.0f64 / 5.0).powf(p) - 1.0);
+    eprintln!("[eta] at R0 = 4, 5, 6: {eta:?}; order {p:.2}; extrapolated {f0:.3}");
+    assert!((1.0..=3.0).contains(&p), "order {p} from {eta:?}");
+    assert!(
+        (f0 - 2.5).abs() < 0.15 * 2.5,
+        "extrapolated [eta] {f0} from {eta:?}"
+    );
 }

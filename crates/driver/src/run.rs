@@ -200,6 +200,17 @@ pub struct RunSummary {
     /// Eq. 29: T_D Xi about 6.4); NaN where fewer than two periods were seen.
     #[serde(default = "nan", deserialize_with = "null_as_nan")]
     pub deformation_period: f64,
+    /// The intrinsic viscosity \[eta\] of Eq. (39) from the membrane's stresslet (the
+    /// `eta` column), averaged over the window that starts at [`RunSummary::eta_from`]:
+    /// the whole deformation periods that fit in the second half of the run where
+    /// D_xy(T) is periodic (the seed averages over one period), the second half
+    /// otherwise.
+    #[serde(default = "nan", deserialize_with = "null_as_nan")]
+    pub mean_eta: f64,
+    /// Where the averaging window of [`RunSummary::mean_eta`] starts (the seed's T;
+    /// it ends at the last row).
+    #[serde(default = "nan", deserialize_with = "null_as_nan")]
+    pub eta_from: f64,
     /// Steps of the whole run.
     pub steps: u64,
     /// Steps done so far.
@@ -293,6 +304,29 @@ pub fn deformation_period(t: &[f64], d: &[f64]) -> f64 {
         (Some(a), Some(b)) if peaks.len() >= 3 => (b - a) / (peaks.len() - 1) as f64,
         _ => f64::NAN,
     }
+}
+
+/// The mean of `v` (sampled at the evenly spaced times `t`) over the largest whole
+/// number of `period`s that fits in the second half of the time span and ends at the
+/// last row; over the second half where `period` is NaN or longer than that half.
+/// Returns the mean and the window's start; (NaN, NaN) without rows.
+pub fn period_mean(t: &[f64], v: &[f64], period: f64) -> (f64, f64) {
+    let Some(&end) = t.last() else {
+        return (f64::NAN, f64::NAN);
+    };
+    let half = 0.5 * (end + t[0]);
+    let periods = ((end - half) / period).floor();
+    let from = if periods >= 1.0 {
+        end - periods * period
+    } else {
+        half
+    };
+    let (sum, n) = t
+        .iter()
+        .zip(v)
+        .filter(|(ti, _)| **ti > from - 1e-9 * end.abs())
+        .fold((0.0, 0usize), |(a, k), (_, x)| (a + x, k + 1));
+    (sum / n.max(1) as f64, from)
 }
 
 /// An f64 of summary.json, where serde_json writes a NaN as null.
@@ -410,7 +444,13 @@ impl Run {
         if let Some(b) = bending {
             capsule = capsule.with_bending(b);
         }
-        let observer = Observer::new(&capsule, case.r0, c.theta0);
+        // 2 mu s in the coupling grid's units (density 1): Eq. (39)'s viscous stress
+        let observer = Observer::new(
+            &capsule,
+            case.r0,
+            c.theta0,
+            2.0 * case.nu * case.strain_rate,
+        );
         let mut sim = Simulation::new(fluid, kernel, capsule);
         sim.advection = case.advection;
         Ok(Run {
@@ -516,7 +556,7 @@ impl Run {
     }
 }
 
-const RUN_MAGIC: &[u8; 8] = b"CFRUN05\n";
+const RUN_MAGIC: &[u8; 8] = b"CFRUN06\n";
 
 fn put_u64(b: &mut Vec<u8>, v: u64) {
     b.extend_from_slice(&v.to_le_bytes());
@@ -836,15 +876,18 @@ impl Run {
         let nl = late.len().max(1) as f64;
         let c = &self.case;
         let m = self.sim.capsule.positions.len();
+        let d: Vec<f64> = s.iter().map(|x| x.d_xy).collect();
+        let period = deformation_period(&t, &d);
+        let eta: Vec<f64> = s.iter().map(|x| x.eta).collect();
+        let (mean_eta, eta_from) = period_mean(&t, &eta, period);
         RunSummary {
             scenario: self.name.clone(),
             regime: label,
             flips,
             tumbling_rate: dth / (dth + dph),
-            deformation_period: deformation_period(
-                &t,
-                &s.iter().map(|x| x.d_xy).collect::<Vec<_>>(),
-            ),
+            deformation_period: period,
+            mean_eta,
+            eta_from,
             steps: c.steps,
             steps_done: self.sim.steps,
             t: last.t,
@@ -1032,7 +1075,7 @@ fn drive(
     );
     let _ = writeln!(
         text,
-        "regime {} ({} flips), tumbling rate {:.4}; final D_xy = {:.4}, theta = {:.4}; late mean D_xy = {:.4} (range {:.4} .. {:.4}); max volume drift {:.2e}",
+        "regime {} ({} flips), tumbling rate {:.4}; final D_xy = {:.4}, theta = {:.4}; late mean D_xy = {:.4} (range {:.4} .. {:.4}); mean [eta] = {:.4} (from T = {:.2}); max volume drift {:.2e}",
         summary.regime,
         summary.flips,
         summary.tumbling_rate,
@@ -1041,6 +1084,8 @@ fn drive(
         summary.late_mean_d_xy,
         summary.late_range_d_xy[0],
         summary.late_range_d_xy[1],
+        summary.mean_eta,
+        summary.eta_from,
         summary.max_volume_drift
     );
     for w in &summary.warnings {
@@ -1178,13 +1223,14 @@ pub struct SweepReport {
 }
 
 /// Columns of runs.csv after the case name and the sweep axes.
-const RUN_COLUMNS: [&str; 11] = [
+const RUN_COLUMNS: [&str; 12] = [
     "status",
     "regime",
     "flips",
     "tumbling_rate",
     "T_D",
     "late_mean_D_xy",
+    "mean_eta",
     "final_D_xy",
     "final_theta",
     "max_volume_drift",
@@ -1304,6 +1350,7 @@ fn sweep_cases(
                     v.tumbling_rate,
                     v.deformation_period,
                     v.late_mean_d_xy,
+                    v.mean_eta,
                     v.final_d_xy,
                     v.final_theta,
                     v.max_volume_drift,
@@ -1530,6 +1577,29 @@ mod tests {
 
     /// A summary reads back as it was written, a NaN (null in JSON) included, and one
     /// from an older build (fields missing) takes the defaults instead of failing.
+    /// The period average of a sampled 1 + cos: exactly 1 over whole periods (the
+    /// window's two end rows weigh a sample more, a bias of 1 / (rows - 1) of the
+    /// amplitude at most); the second half's mean where no whole period fits.
+    #[test]
+    fn period_means_average_whole_periods() {
+        let t: Vec<f64> = (0..=400).map(|k| 0.05 * k as f64).collect(); // T = 0 .. 20
+        let p = 3.0;
+        let v: Vec<f64> = t
+            .iter()
+            .map(|x| 1.0 + (2.0 * std::f64::consts::PI * x / p).cos())
+            .collect();
+        let (m, from) = period_mean(&t, &v, p);
+        assert!((from - 11.0).abs() < 1e-12, "{from}"); // three periods before T = 20
+        assert!((m - 1.0).abs() < 2.0 / 180.0, "{m}");
+        let (m, from) = period_mean(&t, &v, 30.0);
+        assert_eq!(from, 10.0);
+        let direct = v[200..].iter().sum::<f64>() / 201.0;
+        assert!((m - direct).abs() < 1e-12);
+        let (m, from) = period_mean(&t, &v, f64::NAN);
+        assert_eq!((m, from), (direct, 10.0));
+        assert!(period_mean(&[], &[], 1.0).0.is_nan());
+    }
+
     #[test]
     fn summary_reads_back() {
         let dir = std::env::temp_dir().join(format!("capflow-summary-{}", std::process::id()));

@@ -1,5 +1,22 @@
 //! What a run records: the shape measures of the seed (Eq. 28, Fig. 1) sampled in
-//! time, with theta and phi unwrapped so that tumbling shows as a steady fall of theta.
+//! time, with theta and phi unwrapped so that tumbling shows as a steady fall of theta,
+//! and the capsule's intrinsic viscosity (Eq. 39) from the membrane's stresslet.
+//!
+//! ## The intrinsic viscosity from the membrane forces
+//!
+//! For a particle whose inner fluid has the outer fluid's viscosity (the seed's
+//! lambda = 1), the particle stress of a dilute suspension (Batchelor 1970) is
+//! n S with the stresslet S_ij = sym of the integral over the membrane of
+//! -x_i q_j dA, q the force per area the membrane exerts on the fluid (the velocity
+//! terms of Batchelor's integral cancel when the viscosities are equal). On the mesh,
+//! q dA is the nodal force F_n that the immersed boundary spreads, so
+//! S_ij = -sum_n (x_i F_j + x_j F_i) / 2 with x about the centroid (the forces sum to
+//! zero and exert no torque, so the origin and the antisymmetric part drop out).
+//! The seed's Eq. (39) with eta_eff = sigma_12 / (2 e_12) and e_12 = s for the flow
+//! u1 = (s + w) x2, u2 = (s - w) x1 gives, per unit volume fraction,
+//! \[eta\] = S_12 / (2 mu s V0), V0 the capsule's initial volume. A rigid sphere has
+//! S_12 = 5 mu V s (Einstein): \[eta\] = 5/2; the shear viscosity is even in the shear
+//! rate, so a stiff capsule departs from 5/2 at second order in the capillary number.
 
 use crate::Capsule;
 use capflow_core::glam::DVec3;
@@ -21,10 +38,11 @@ pub const COLUMNS: [&str; NCOL] = [
     "max_mach",
     "roughness",
     "volume_flux",
+    "eta",
 ];
 
 /// Number of columns of a [`Sample`].
-pub const NCOL: usize = 13;
+pub const NCOL: usize = 14;
 
 /// One row of the time series. Lengths in units of R0.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -65,6 +83,9 @@ pub struct Sample {
     /// between the slope of `volume_rel` and this column is the advection scheme's
     /// share of the drift.
     pub volume_flux: f64,
+    /// The intrinsic viscosity \[eta\] of Eq. (39) from the membrane's stresslet
+    /// (the module docs): 5/2 for a rigid sphere.
+    pub eta: f64,
 }
 
 impl Sample {
@@ -84,6 +105,7 @@ impl Sample {
             self.max_mach,
             self.roughness,
             self.volume_flux,
+            self.eta,
         ]
     }
 
@@ -103,6 +125,7 @@ impl Sample {
             max_mach: v[10],
             roughness: v[11],
             volume_flux: v[12],
+            eta: v[13],
         }
     }
 }
@@ -147,6 +170,22 @@ pub fn volume_rate(x: &[DVec3], tris: &[[u32; 3]], u: &[DVec3]) -> f64 {
         / 6.0
 }
 
+/// The stresslet S_ij = -sum_n (x_i F_j + x_j F_i) / 2 of nodal forces `f` (exerted
+/// on the fluid) at positions `x`, taken about the positions' mean (the module docs).
+pub fn stresslet(x: &[DVec3], f: &[DVec3]) -> [[f64; 3]; 3] {
+    let c = x.iter().sum::<DVec3>() / x.len().max(1) as f64;
+    let mut s = [[0.0; 3]; 3];
+    for (p, q) in x.iter().zip(f) {
+        let (r, q) = ((*p - c).to_array(), q.to_array());
+        for (i, row) in s.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v -= 0.5 * (r[i] * q[j] + r[j] * q[i]);
+            }
+        }
+    }
+    s
+}
+
 /// `x` moved by a multiple of `period` to lie within half a period of `reference`.
 pub fn unwrap_near(x: f64, reference: f64, period: f64) -> f64 {
     x - period * ((x - reference) / period).round()
@@ -165,6 +204,9 @@ pub struct Observer {
     pub theta: f64,
     /// Last unwrapped phi.
     pub phi: f64,
+    /// The viscous stress of the imposed strain, 2 mu s, in the units of the capsule's
+    /// forces and positions (the fluid's): \[eta\] = S_12 / (2 mu s V0).
+    pub viscous_stress: f64,
     /// The rows so far.
     pub samples: Vec<Sample>,
     /// Each node's neighbours (compressed rows), for the roughness.
@@ -177,8 +219,10 @@ const ISOTROPIC: f64 = 1e-6;
 impl Observer {
     /// An observer of `capsule` (at its initial shape) with radius `r0`. Theta starts
     /// from `theta0` (the scenario's initial inclination), which also fixes the branch
-    /// of theta while the capsule is still a sphere.
-    pub fn new(capsule: &Capsule, r0: f64, theta0: f64) -> Self {
+    /// of theta while the capsule is still a sphere. `viscous_stress` is 2 mu s, the
+    /// fluid's dynamic viscosity times twice the flow's strain rate e_12, in the fluid's
+    /// units, for [`Sample::eta`].
+    pub fn new(capsule: &Capsule, r0: f64, theta0: f64, viscous_stress: f64) -> Self {
         let m = capsule.measures();
         Self {
             r0,
@@ -186,6 +230,7 @@ impl Observer {
             area0: area(&capsule.positions, capsule.triangles()),
             theta: theta0,
             phi: 0.0,
+            viscous_stress,
             samples: Vec::new(),
             neighbours: neighbours(capsule.positions.len(), capsule.triangles()),
         }
@@ -241,6 +286,8 @@ impl Observer {
                 capsule.triangles(),
                 capsule.velocities(),
             ) / (self.volume0 * t_per_time),
+            eta: stresslet(capsule.start_positions(), capsule.forces())[0][1]
+                / (self.viscous_stress * self.volume0),
         };
         self.samples.push(s);
         s
@@ -284,6 +331,66 @@ mod tests {
             .map(|p| DVec3::new(0.7 * p.y + 1.0, -0.2 * p.x, 0.5))
             .collect();
         assert!(volume_rate(x, &m.triangles, &w).abs() < 1e-9 * volume(x, &m.triangles));
+    }
+
+    /// The stresslet's algebra on the mesh's nodes: a radial pull (a uniformly tense
+    /// sphere) is isotropic, with trace -sum x . F and no shear part; forces that sum
+    /// to zero give the same stresslet wherever the origin is; and the force pattern
+    /// of a membrane resisting the strain e_12 > 0 (F = -k (x2, x1, 0)) has
+    /// S_12 = k sum (x1^2 + x2^2) / 2 > 0 (the sign of a particle that thickens the
+    /// suspension).
+    #[test]
+    fn the_stresslet_of_simple_force_patterns() {
+        use capflow_membrane::Mesh;
+        let m = Mesh::octahedron_sphere(3).shaped(4.0, 1.0, 1.0, 0.0);
+        let c = m.nodes.iter().sum::<DVec3>() / m.nodes.len() as f64;
+        let radial: Vec<DVec3> = m.nodes.iter().map(|x| -0.3 * (*x - c)).collect();
+        let s = stresslet(&m.nodes, &radial);
+        let virial: f64 = m
+            .nodes
+            .iter()
+            .zip(&radial)
+            .map(|(x, f)| (*x - c).dot(*f))
+            .sum();
+        let trace = s[0][0] + s[1][1] + s[2][2];
+        assert!(
+            (trace + virial).abs() < 1e-12 * virial.abs(),
+            "{trace} vs {virial}"
+        );
+        for (i, row) in s.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                if i != j {
+                    assert!(v.abs() < 1e-9 * trace.abs(), "S_{i}{j} = {v}");
+                }
+            }
+        }
+        let k = 0.02;
+        let strain: Vec<DVec3> = m
+            .nodes
+            .iter()
+            .map(|x| {
+                let r = *x - c;
+                -k * DVec3::new(r.y, r.x, 0.0)
+            })
+            .collect();
+        let s = stresslet(&m.nodes, &strain);
+        let want: f64 = m
+            .nodes
+            .iter()
+            .map(|x| {
+                let r = *x - c;
+                0.5 * k * (r.x * r.x + r.y * r.y)
+            })
+            .sum();
+        assert!(want > 0.0 && (s[0][1] - want).abs() < 1e-12 * want);
+        assert_eq!(s[0][1], s[1][0]);
+        let shifted: Vec<DVec3> = m
+            .nodes
+            .iter()
+            .map(|x| *x + DVec3::new(7.0, -3.0, 2.0))
+            .collect();
+        let t = stresslet(&shifted, &strain);
+        assert!((t[0][1] - s[0][1]).abs() < 1e-12 * want);
     }
 
     #[test]
