@@ -10,7 +10,16 @@
 //!
 //! The theory's table gives the cells (columns `xi`, `Lambda`, `regime`), the sweep's
 //! table the symbols (columns `flow.xi`, `capsule.Lambda`, `regime`, `flips`, `status`);
-//! a case that did not finish is drawn with its status instead of a regime.
+//! a case that did not finish is drawn with its status instead of a regime. Where the
+//! sweep has a `capsule.r2` axis (the seed's Fig. 7) there is one panel per r2, with
+//! the theory's cells of the same r2 (its column `r2`; a finer theory sweep such as
+//! scenarios/theory/fig7.toml may hold more r2 values than the runs: those are left out):
+//!
+//! ```sh
+//! capflow theory scenarios/theory/fig7.toml --out out/fig7_theory
+//! cargo run --release --example fig5_figure -- docs/img/fig7_r4.png \
+//!     out/fig7_theory/phase_diagram.csv out/fig7/runs.csv
+//! ```
 
 use capflow::plot::{self, RegimePanel};
 use std::path::Path;
@@ -56,38 +65,72 @@ fn main() -> Result<(), Error> {
         Path::new(&args[3]),
     );
     let (th, th_rows) = table(theory)?;
-    let mut cells = Vec::new();
-    for r in &th_rows {
-        let xi = number(cell(theory, &th, r, "xi")?)?;
-        let lambda = number(cell(theory, &th, r, "Lambda")?)?;
-        cells.push((xi, lambda, cell(theory, &th, r, "regime")?.to_string()));
-    }
     let (sim, sim_rows) = table(runs)?;
-    let mut symbols = Vec::new();
-    for r in &sim_rows {
-        let xi = number(cell(runs, &sim, r, "flow.xi")?)?;
-        let lambda = number(cell(runs, &sim, r, "capsule.Lambda")?)?;
-        let status = cell(runs, &sim, r, "status")?;
-        let label = if status == "done" {
-            let regime = cell(runs, &sim, r, "regime")?;
-            match cell(runs, &sim, r, "flips")? {
-                "0" | "" => regime.to_string(),
-                flips => format!("{regime} ({flips})"),
+    // the panels: one per r2 of the runs where r2 is swept, else one
+    let by_r2 = sim.iter().any(|h| h == "capsule.r2");
+    let mut r2s: Vec<f64> = Vec::new();
+    if by_r2 {
+        for r in &sim_rows {
+            let v = number(cell(runs, &sim, r, "capsule.r2")?)?;
+            if !r2s.iter().any(|x| (x - v).abs() < 1e-9) {
+                r2s.push(v);
             }
-        } else {
-            status.to_string()
-        };
-        symbols.push((xi, lambda, label));
+        }
+    } else {
+        r2s.push(f64::NAN);
+    }
+    let same = |a: f64, b: f64| a.is_nan() || (a - b).abs() < 1e-9;
+    let mut panels = Vec::new();
+    for &r2 in &r2s {
+        let mut cells = Vec::new();
+        for r in &th_rows {
+            if by_r2 && !same(r2, number(cell(theory, &th, r, "r2")?)?) {
+                continue;
+            }
+            let xi = number(cell(theory, &th, r, "xi")?)?;
+            let lambda = number(cell(theory, &th, r, "Lambda")?)?;
+            cells.push((xi, lambda, cell(theory, &th, r, "regime")?.to_string()));
+        }
+        let mut symbols = Vec::new();
+        for r in &sim_rows {
+            if by_r2 && !same(r2, number(cell(runs, &sim, r, "capsule.r2")?)?) {
+                continue;
+            }
+            symbols.push(symbol(runs, &sim, r)?);
+        }
+        panels.push(RegimePanel {
+            title: if by_r2 {
+                format!("r2 = {r2}: {} cases", symbols.len())
+            } else {
+                format!("{} cases", symbols.len())
+            },
+            cells,
+            symbols,
+        });
     }
     plot::phase_diagram(
         png,
         "simulated regimes (symbols, flips) over the theory's (cells)",
-        &[RegimePanel {
-            title: format!("{} cases", symbols.len()),
-            cells,
-            symbols,
-        }],
+        &panels,
     )?;
     println!("wrote {}", png.display());
     Ok(())
+}
+
+/// (xi, Lambda, label) of one run: its regime with the number of flips, or its status
+/// where it did not finish.
+fn symbol(runs: &Path, sim: &[String], r: &[String]) -> Result<(f64, f64, String), Error> {
+    let xi = number(cell(runs, sim, r, "flow.xi")?)?;
+    let lambda = number(cell(runs, sim, r, "capsule.Lambda")?)?;
+    let status = cell(runs, sim, r, "status")?;
+    let label = if status == "done" {
+        let regime = cell(runs, sim, r, "regime")?;
+        match cell(runs, sim, r, "flips")? {
+            "0" | "" => regime.to_string(),
+            flips => format!("{regime} ({flips})"),
+        }
+    } else {
+        status.to_string()
+    };
+    Ok((xi, lambda, label))
 }

@@ -287,3 +287,37 @@ pub fn stacked(path: &Path, title: &str, x_desc: &str, panels: &[(&str, Vec<Line
     }
     root.present().map_err(err)
 }
+
+/// One captioned panel of [`grid`].
+#[derive(Clone, Debug)]
+pub struct Panel {
+    /// The caption above the panel, e.g. "(a) Lambda = 0.2".
+    pub caption: String,
+    /// The y axis's description.
+    pub y_desc: String,
+    /// The panel's lines.
+    pub lines: Vec<Line>,
+}
+
+/// Captioned panels in rows of `columns`, each with its own axes, e.g. the four
+/// D_xy(T) families of the seed's Fig. 3.
+pub fn grid(
+    path: &Path,
+    title: &str,
+    x_desc: &str,
+    panels: &[Panel],
+    columns: usize,
+) -> PlotResult {
+    init_font();
+    let cols = columns.clamp(1, panels.len().max(1));
+    let rows = panels.len().div_ceil(cols).max(1);
+    let root =
+        BitMapBackend::new(path, (640 * cols as u32, 440 * rows as u32 + 40)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let (top, body) = root.split_vertically(40);
+    top.titled(title, ("sans-serif", 22)).map_err(err)?;
+    for (area, p) in body.split_evenly((rows, cols)).iter().zip(panels) {
+        draw_lines(area, &p.caption, x_desc, &p.y_desc, &p.lines)?;
+    }
+    root.present().map_err(err)
+}

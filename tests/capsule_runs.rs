@@ -391,6 +391,34 @@ fn a_sweep_runs_every_case_and_resumes() {
     );
 }
 
+/// A case that fails during its computation (here a runaway guard set to trip at once)
+/// is recorded in runs.csv with its status and one-line message, its rows are kept in
+/// its directory, and the sweep goes on to the next case.
+#[test]
+fn a_failing_case_does_not_stop_a_sweep() {
+    let dir = tmp("sweep-fail");
+    let text = format!(
+        "{}[sweep]\n\"simulation.guard.mach_stop\" = [0.3, 0.001, 0.3]\n",
+        SMALL.replace("t_end = 1.0", "t_end = 0.2")
+    );
+    let file = scenario(&dir, &text);
+    let out = dir.join("out");
+    let r = run::run_sweep(&file, &out, quiet()).unwrap();
+    assert_eq!((r.done, r.failed), (2, 1), "{}", r.text);
+    let rows = read(&out.join("runs.csv"));
+    let lines: Vec<&str> = rows.lines().collect();
+    assert_eq!(lines.len(), 4, "{rows}");
+    assert!(lines[1].starts_with("case_000,0.3,done,"), "{rows}");
+    assert!(
+        lines[2].starts_with("case_001,0.001,\"failed: ")
+            && lines[2].contains("simulation.guard.mach_stop = 0.001"),
+        "{rows}"
+    );
+    assert!(lines[3].starts_with("case_002,0.3,done,"), "{rows}");
+    let kept = read(&out.join("case_001/timeseries.csv"));
+    assert!(kept.lines().count() >= 2, "the failed case's rows are kept");
+}
+
 /// A sweep run as shards (`--shard 1/2` and `2/2`: the cases k with k mod 2 = 0 and 1),
 /// in two directories or in one, then merged: the same runs.csv as the sweep run whole
 /// (wall time aside). Merging shards of different scenarios is refused with one line;
