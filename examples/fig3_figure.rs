@@ -16,7 +16,10 @@ use std::error::Error;
 use std::path::Path;
 
 /// A CSV file's header and rows of cells.
-fn table(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>), Box<dyn Error>> {
+type Table = (Vec<String>, Vec<Vec<String>>);
+
+/// The header and rows of the CSV file at `path`.
+fn table(path: &Path) -> Result<Table, Box<dyn Error>> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut lines = text.lines();
     let head = lines
