@@ -56,6 +56,40 @@ pub fn plugins(tag: Option<&str>) -> Result<String, CommandError> {
     Ok(out)
 }
 
+/// The scenario file to use for `path` changed by `--set` `settings`
+/// ([`capflow_scenario::overrides`]): `path` itself without settings; otherwise the
+/// changed text written to `out/input.toml` (the run's own directory, so that the
+/// scenario that ran stays beside its outputs) or, for `check`, which has no
+/// directory, to a file in the system's temporary directory.
+pub fn with_settings(
+    path: &Path,
+    settings: &[capflow_scenario::overrides::Setting],
+    out: Option<&Path>,
+) -> Result<PathBuf, CommandError> {
+    if settings.is_empty() {
+        return Ok(path.to_path_buf());
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        CommandError::Input(format!("{}: cannot read the file: {e}", path.display()))
+    })?;
+    let changed = capflow_scenario::overrides::apply(path, &text, settings)?;
+    let target = match out {
+        Some(dir) => {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| CommandError::Failed(format!("{}: {e}", dir.display())))?;
+            dir.join("input.toml")
+        }
+        None => std::env::temp_dir().join(format!(
+            "capflow-check-{}-{}",
+            std::process::id(),
+            path.file_name()
+                .map_or("scenario.toml".into(), |n| n.to_string_lossy())
+        )),
+    };
+    write_atomic(&target, changed.as_bytes())?;
+    Ok(target)
+}
+
 /// `capflow check FILE`: validate every case and print the derived quantities.
 pub fn check(path: &Path) -> Result<String, CommandError> {
     let file = ScenarioFile::load(path)?;

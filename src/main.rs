@@ -30,6 +30,10 @@ enum Command {
     Check {
         /// The scenario file (TOML).
         file: PathBuf,
+        /// Change a key of the file: PATH=VALUE, a dotted path and a TOML value (e.g.
+        /// `--set simulation.r0_cells=12`); repeatable.
+        #[arg(long = "set", value_name = "PATH=VALUE", value_parser = parse_setting)]
+        set: Vec<capflow::scenario::overrides::Setting>,
     },
     /// Run the reduced-order model (seed Eq. 11, 34, 36-40) on a scenario or its sweep.
     Theory {
@@ -38,6 +42,11 @@ enum Command {
         /// Output directory (created if missing).
         #[arg(long)]
         out: PathBuf,
+        /// Change a key of the file: PATH=VALUE, a dotted path and a TOML value (e.g.
+        /// `--set simulation.r0_cells=12`); repeatable. The changed scenario is written
+        /// to DIR/input.toml (beside the outputs) and run from there.
+        #[arg(long = "set", value_name = "PATH=VALUE", value_parser = parse_setting)]
+        set: Vec<capflow::scenario::overrides::Setting>,
         /// Worker threads for sweeps (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
@@ -61,6 +70,11 @@ enum Command {
         /// shards. With --resume: continue that shard.
         #[arg(long, value_parser = parse_shard)]
         shard: Option<capflow::driver::Shard>,
+        /// Change a key of the file: PATH=VALUE, a dotted path and a TOML value (e.g.
+        /// `--set simulation.r0_cells=12`); repeatable; not with --resume. The changed
+        /// scenario is written to DIR/input.toml and run from there.
+        #[arg(long = "set", value_name = "PATH=VALUE", value_parser = parse_setting, conflicts_with = "resume")]
+        set: Vec<capflow::scenario::overrides::Setting>,
     },
     /// Join the shards of a sweep (`run --shard I/N`) into one runs.csv.
     Merge {
@@ -78,6 +92,11 @@ enum Command {
         /// Output directory (created if missing).
         #[arg(long)]
         out: PathBuf,
+        /// Change a key of the file: PATH=VALUE, a dotted path and a TOML value (e.g.
+        /// `--set simulation.r0_cells=12`); repeatable. The changed scenario is written
+        /// to DIR/input.toml (beside the outputs) and run from there.
+        #[arg(long = "set", value_name = "PATH=VALUE", value_parser = parse_setting)]
+        set: Vec<capflow::scenario::overrides::Setting>,
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
@@ -222,6 +241,10 @@ enum BenchTarget {
     },
 }
 
+fn parse_setting(s: &str) -> Result<capflow::scenario::overrides::Setting, String> {
+    capflow::scenario::overrides::Setting::parse(s)
+}
+
 fn parse_shard(s: &str) -> Result<capflow::driver::Shard, String> {
     s.parse()
 }
@@ -274,8 +297,21 @@ fn print_report(report: &run::RunReport) {
 fn run(cli: Cli) -> Result<(), CommandError> {
     match cli.command {
         Command::Plugins { tag } => print!("{}", commands::plugins(tag.as_deref())?),
-        Command::Check { file } => print!("{}", commands::check(&file)?),
-        Command::Theory { file, out, threads } => {
+        Command::Check { file, set } => {
+            let used = commands::with_settings(&file, &set, None)?;
+            let report = commands::check(&used);
+            if used != file {
+                let _ = std::fs::remove_file(&used);
+            }
+            print!("{}", report?)
+        }
+        Command::Theory {
+            file,
+            out,
+            threads,
+            set,
+        } => {
+            let file = commands::with_settings(&file, &set, Some(&out))?;
             let opts = TheoryOptions {
                 threads,
                 progress: std::io::stderr().is_terminal(),
@@ -293,7 +329,12 @@ fn run(cli: Cli) -> Result<(), CommandError> {
             resume,
             threads,
             shard,
+            set,
         } => {
+            let file = match (&file, &out) {
+                (Some(f), Some(o)) => Some(commands::with_settings(f, &set, Some(o))?),
+                _ => file,
+            };
             let opts = RunOptions {
                 threads,
                 progress: std::io::stderr().is_terminal(),
@@ -323,7 +364,13 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                 println!("  {}", f.display());
             }
         }
-        Command::Compare { file, out, threads } => {
+        Command::Compare {
+            file,
+            out,
+            threads,
+            set,
+        } => {
+            let file = commands::with_settings(&file, &set, Some(&out))?;
             let opts = RunOptions {
                 threads,
                 progress: std::io::stderr().is_terminal(),

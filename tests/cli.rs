@@ -536,3 +536,55 @@ fn the_malformed_corpus_fails_with_one_line_each() {
         }
     }
 }
+
+/// `--set PATH=VALUE` changes a key of the file for `check`, `theory` and `run`: the
+/// changed scenario is what runs (the theory's Xi, the lattice's R0), is kept as
+/// DIR/input.toml beside the outputs, and a bad setting or an unknown key is one line
+/// with exit code 2; `--set` with `--resume` is a usage error.
+#[test]
+fn settings_from_the_command_line_change_the_scenario() {
+    let dir = tmp("set");
+    let file = write(&dir, "t.toml", BASE);
+    let file_s = file.to_str().unwrap();
+    let o = capflow(&["check", file_s, "--set", "flow.xi=4.5"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && out.contains("Xi = 4.5"), "{out}");
+    let th = dir.join("theory");
+    let o = capflow(&[
+        "theory",
+        file_s,
+        "--out",
+        th.to_str().unwrap(),
+        "--set",
+        "flow.xi=4.5",
+        "--set",
+        "theory.t_average=50",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let input = read(&th.join("input.toml"));
+    assert!(
+        input.starts_with("# ") && input.contains("--set flow.xi=4.5"),
+        "{input}"
+    );
+    assert!(read(&th.join("scenario.toml")).contains("xi = 4.5"));
+    for (args, says) in [
+        (vec!["--set", "flow.xii=3"], "did you mean `xi`"),
+        (vec!["--set", "flow.xi"], "PATH=VALUE"),
+        (vec!["--set", "capsule.r2=[0.5"], "is not TOML"),
+    ] {
+        let mut a = vec!["check", file_s];
+        a.extend(args.iter().copied());
+        let o = capflow(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    let o = capflow(&[
+        "run",
+        "--resume",
+        th.to_str().unwrap(),
+        "--set",
+        "flow.xi=1",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -33,6 +33,7 @@
 #![warn(missing_docs)]
 
 mod error;
+pub mod overrides;
 mod simulation;
 mod spec;
 mod sweep;
