@@ -81,7 +81,7 @@ fn run_writes_its_outputs_and_the_capsule_deforms_along_the_extensional_axis() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach,roughness,volume_flux,eta"
+        "step,T,D_xy,theta,phi,L,B,W,volume_rel,area_rel,max_mach,roughness,volume_flux,eta,min_angle,max_area_change"
     );
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())

@@ -154,3 +154,52 @@ fn the_tightest_fine_block_runs_and_a_smaller_one_is_refused() {
         "{err}"
     );
 }
+
+/// The stiffest membrane the explicit coupling accepts (membrane number 18.9 of the
+/// Peskin kernel's 20): the capsule stays at its stress-free shape (D_xy within 0.003 of
+/// (1 - r2)/(1 + r2) = 0.0476) and turns as Jeffery's rigid spheroid of axis ratio
+/// a1/a2 = 1.1: from theta0 = pi/4, tan theta = tan(psi)/1.1 with psi falling at
+/// 1/(1.1 + 1/1.1) per unit T, so theta first passes -pi/2 at T = 4.830 (measured
+/// 4.843; asserted within 2 %, the immersed boundary's effective shape). A membrane
+/// number of 20.8 (capillary 2.0e-4) is refused by `check` with one line.
+#[test]
+fn the_stiffest_accepted_membrane_tumbles_like_a_rigid_spheroid() {
+    let r = run_checked("stiff", 6.0, &[], 1e-3);
+    let pi = std::f64::consts::PI;
+    let d0 = (1.0 - 10.0 / 11.0) / (1.0 + 10.0 / 11.0);
+    for s in r.samples.iter().filter(|s| s.t >= 1.0) {
+        assert!((s.d_xy - d0).abs() < 3e-3, "T = {}: D_xy {}", s.t, s.d_xy);
+    }
+    let cross = r
+        .samples
+        .windows(2)
+        .find(|w| w[0].theta > -pi / 2.0 && w[1].theta <= -pi / 2.0)
+        .map(|w| {
+            let (a, b) = (&w[0], &w[1]);
+            a.t + (b.t - a.t) * (a.theta + pi / 2.0) / (a.theta - b.theta)
+        })
+        .expect("the stiff capsule tumbles past -pi/2 by T = 6");
+    let ar: f64 = 1.1;
+    let psi0 = ar.atan(); // tan(pi/4) * 1.1
+    let jeffery = (psi0 + pi / 2.0) * (ar + 1.0 / ar);
+    assert!(
+        (cross - jeffery).abs() < 0.02 * jeffery,
+        "first flip at T = {cross}, Jeffery {jeffery}"
+    );
+    let (_, file) = shortened(
+        "stiff",
+        0.1,
+        &[("capillary = 2.2e-4", "capillary = 2.0e-4")],
+    );
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_capflow"))
+        .args(["check", file.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("membrane number") && err.contains("exceeds 20"),
+        "{err}"
+    );
+}

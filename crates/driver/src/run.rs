@@ -211,6 +211,12 @@ pub struct RunSummary {
     /// it ends at the last row).
     #[serde(default = "nan", deserialize_with = "null_as_nan")]
     pub eta_from: f64,
+    /// The smallest element angle over the run, degrees (the `min_angle` column).
+    #[serde(default = "nan", deserialize_with = "null_as_nan")]
+    pub min_angle: f64,
+    /// The largest |A_e / A_e0 - 1| of an element over the run (`max_area_change`).
+    #[serde(default = "nan", deserialize_with = "null_as_nan")]
+    pub max_area_change: f64,
     /// Steps of the whole run.
     pub steps: u64,
     /// Steps done so far.
@@ -888,6 +894,8 @@ impl Run {
             deformation_period: period,
             mean_eta,
             eta_from,
+            min_angle: s.iter().map(|x| x.min_angle).fold(f64::INFINITY, f64::min),
+            max_area_change: s.iter().map(|x| x.max_area_change).fold(0.0, f64::max),
             steps: c.steps,
             steps_done: self.sim.steps,
             t: last.t,
@@ -1075,7 +1083,7 @@ fn drive(
     );
     let _ = writeln!(
         text,
-        "regime {} ({} flips), tumbling rate {:.4}; final D_xy = {:.4}, theta = {:.4}; late mean D_xy = {:.4} (range {:.4} .. {:.4}); mean [eta] = {:.4} (from T = {:.2}); max volume drift {:.2e}",
+        "regime {} ({} flips), tumbling rate {:.4}; final D_xy = {:.4}, theta = {:.4}; late mean D_xy = {:.4} (range {:.4} .. {:.4}); mean [eta] = {:.4} (from T = {:.2}); max volume drift {:.2e}; mesh: smallest angle {:.1} deg, largest element area change {:.3}",
         summary.regime,
         summary.flips,
         summary.tumbling_rate,
@@ -1086,7 +1094,9 @@ fn drive(
         summary.late_range_d_xy[1],
         summary.mean_eta,
         summary.eta_from,
-        summary.max_volume_drift
+        summary.max_volume_drift,
+        summary.min_angle,
+        summary.max_area_change
     );
     for w in &summary.warnings {
         let _ = writeln!(text, "warning: {w}");

@@ -39,10 +39,12 @@ pub const COLUMNS: [&str; NCOL] = [
     "roughness",
     "volume_flux",
     "eta",
+    "min_angle",
+    "max_area_change",
 ];
 
 /// Number of columns of a [`Sample`].
-pub const NCOL: usize = 14;
+pub const NCOL: usize = 16;
 
 /// One row of the time series. Lengths in units of R0.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,6 +88,12 @@ pub struct Sample {
     /// The intrinsic viscosity \[eta\] of Eq. (39) from the membrane's stresslet
     /// (the module docs): 5/2 for a rigid sphere.
     pub eta: f64,
+    /// The smallest interior angle of any element, in degrees (60 for an equilateral
+    /// mesh; the seed's octahedral refinement starts at 45): mesh quality.
+    pub min_angle: f64,
+    /// The largest |A_e / A_e0 - 1| of any element's area against its reference: how
+    /// far the most stretched or compressed element has gone.
+    pub max_area_change: f64,
 }
 
 impl Sample {
@@ -106,6 +114,8 @@ impl Sample {
             self.roughness,
             self.volume_flux,
             self.eta,
+            self.min_angle,
+            self.max_area_change,
         ]
     }
 
@@ -126,6 +136,8 @@ impl Sample {
             roughness: v[11],
             volume_flux: v[12],
             eta: v[13],
+            min_angle: v[14],
+            max_area_change: v[15],
         }
     }
 }
@@ -184,6 +196,29 @@ pub fn stresslet(x: &[DVec3], f: &[DVec3]) -> [[f64; 3]; 3] {
         }
     }
     s
+}
+
+/// The smallest interior angle (degrees) of the triangles `tris` on nodes `x`.
+pub fn min_angle(x: &[DVec3], tris: &[[u32; 3]]) -> f64 {
+    let mut lo = f64::INFINITY;
+    for t in tris {
+        let p = t.map(|i| x[i as usize]);
+        for k in 0..3 {
+            let (a, b) = (p[(k + 1) % 3] - p[k], p[(k + 2) % 3] - p[k]);
+            let cos = a.dot(b) / (a.length() * b.length());
+            // a NaN (a degenerate element) is the worst angle
+            let angle = cos.clamp(-1.0, 1.0).acos().to_degrees();
+            lo = if angle.is_nan() {
+                f64::NAN
+            } else {
+                lo.min(angle)
+            };
+            if lo.is_nan() {
+                return lo;
+            }
+        }
+    }
+    lo
 }
 
 /// `x` moved by a multiple of `period` to lie within half a period of `reference`.
@@ -288,6 +323,18 @@ impl Observer {
             ) / (self.volume0 * t_per_time),
             eta: stresslet(capsule.start_positions(), capsule.forces())[0][1]
                 / (self.viscous_stress * self.volume0),
+            min_angle: min_angle(&capsule.positions, capsule.triangles()),
+            max_area_change: capsule
+                .element_stretches()
+                .iter()
+                .map(|(l1, l2)| (l1 * l2 - 1.0).abs())
+                .fold(0.0, |a: f64, v| {
+                    if v.is_nan() || a.is_nan() {
+                        f64::NAN
+                    } else {
+                        a.max(v)
+                    }
+                }),
         };
         self.samples.push(s);
         s
