@@ -75,6 +75,10 @@ enum Command {
         /// scenario is written to DIR/input.toml and run from there.
         #[arg(long = "set", value_name = "PATH=VALUE", value_parser = parse_setting, conflicts_with = "resume")]
         set: Vec<capflow::scenario::overrides::Setting>,
+        /// For a sweep: run N cases at once, the threads shared among them (default:
+        /// one per thread where every case is small, else one after the other).
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+        cases_at_once: Option<u64>,
     },
     /// Join the shards of a sweep (`run --shard I/N`) into one runs.csv.
     Merge {
@@ -330,6 +334,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
             threads,
             shard,
             set,
+            cases_at_once,
         } => {
             let file = match (&file, &out) {
                 (Some(f), Some(o)) => Some(commands::with_settings(f, &set, Some(o))?),
@@ -339,6 +344,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                 threads,
                 progress: std::io::stderr().is_terminal(),
                 shard,
+                cases_at_once: cases_at_once.map(|n| n as usize),
                 ..RunOptions::default()
             };
             let printed = match (resume, file, out) {

@@ -34,6 +34,9 @@ pub struct RunOptions {
     pub stop_after: Option<u64>,
     /// Run only this shard of a sweep (`--shard I/N`).
     pub shard: Option<capflow_driver::Shard>,
+    /// How many cases of a sweep at once (`--cases-at-once N`); None: decided from the
+    /// case sizes ([`capflow_driver::cases_at_once`]).
+    pub cases_at_once: Option<usize>,
 }
 
 impl RunOptions {
@@ -42,6 +45,7 @@ impl RunOptions {
             threads: self.threads,
             stop_after: self.stop_after,
             shard: self.shard,
+            cases_at_once: self.cases_at_once,
         }
     }
 }
@@ -232,6 +236,30 @@ impl RunObserver for Terminal {
         if !self.opts.quiet {
             eprintln!("{name} ({}/{count}): {label}", index + 1);
         }
+    }
+
+    fn case_ended(&mut self, name: &str, ok: bool) {
+        if !self.opts.quiet {
+            eprintln!(
+                "{name}: {}",
+                if ok { "ended" } else { "failed (see runs.csv)" }
+            );
+        }
+    }
+
+    fn note(&mut self, message: &str) {
+        if !self.opts.quiet {
+            eprintln!("{message}");
+        }
+    }
+
+    fn concurrent(&self) -> Box<dyn RunObserver> {
+        // the plots, no progress lines (they would interleave with the other cases')
+        Box::new(Terminal::new(RunOptions {
+            quiet: true,
+            progress: false,
+            ..self.opts
+        }))
     }
 }
 

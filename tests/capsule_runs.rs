@@ -391,6 +391,44 @@ fn a_sweep_runs_every_case_and_resumes() {
     );
 }
 
+/// Several small cases at once (the default on two or more threads where every case is
+/// small, `cases_at_once`): the same runs.csv (wall time aside) and the same rows of
+/// every case as one case after the other; the table is in case order whichever case
+/// ends first.
+#[test]
+fn cases_at_once_give_the_sweep_run_one_after_the_other() {
+    let dir = tmp("at-once");
+    let text = format!(
+        "{}[sweep]\n\"capsule.capillary\" = [0.05, 0.1, 0.2]\n",
+        SMALL.replace("t_end = 1.0", "t_end = 0.2")
+    );
+    let file = scenario(&dir, &text);
+    assert_eq!(capflow::driver::cases_at_once(2, &[1000, 2000, 3000]), 2);
+    assert_eq!(capflow::driver::cases_at_once(1, &[1000, 2000]), 1);
+    assert_eq!(capflow::driver::cases_at_once(4, &[1000, 50_000_000]), 1);
+    let mut tables = Vec::new();
+    for n in [1, 2, 3] {
+        let out = dir.join(format!("n{n}"));
+        let opts = RunOptions {
+            threads: Some(2),
+            cases_at_once: Some(n),
+            ..quiet()
+        };
+        let r = run::run_sweep(&file, &out, opts).unwrap();
+        assert_eq!((r.done, r.failed), (3, 0), "{}", r.text);
+        tables.push(strip_wall(read(&out.join("runs.csv"))));
+        for k in 0..3 {
+            assert_eq!(
+                read(&out.join(format!("case_00{k}/timeseries.csv"))),
+                read(&dir.join(format!("n1/case_00{k}/timeseries.csv"))),
+                "{n} at once, case {k}"
+            );
+        }
+    }
+    assert_eq!(tables[0], tables[1]);
+    assert_eq!(tables[0], tables[2]);
+}
+
 /// A case that fails during its computation (here a runaway guard set to trip at once)
 /// is recorded in runs.csv with its status and one-line message, its rows are kept in
 /// its directory, and the sweep goes on to the next case.

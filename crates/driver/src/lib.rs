@@ -18,7 +18,7 @@ pub mod vtk;
 
 pub use error::Error;
 pub use run::{
-    capsule_mesh, checked_cases, merge, resume, resume_any, run, run_any, run_sweep,
-    LatticeSummary, Options, Printed, Quiet, Run, RunObserver, RunReport, RunSummary, Shard,
-    SweepReport,
+    capsule_mesh, cases_at_once, checked_cases, deformation_period, merge, period_mean, resume,
+    resume_any, run, run_any, run_sweep, LatticeSummary, Options, Printed, Quiet, Run, RunObserver,
+    RunReport, RunSummary, Shard, SweepReport, SMALL_CASE_SITES,
 };

@@ -53,6 +53,9 @@ pub struct Options {
     pub stop_after: Option<u64>,
     /// Run only this shard of a sweep's cases ([`Shard`]); None: all of them.
     pub shard: Option<Shard>,
+    /// How many cases of a sweep run at once, the threads shared among them; None:
+    /// decided from the case sizes ([`cases_at_once`]).
+    pub cases_at_once: Option<usize>,
 }
 
 /// One of `count` shards of a sweep: the cases k (0-based, in the sweep's order) with
@@ -123,6 +126,18 @@ pub trait RunObserver: Send {
     /// A sweep starts its case `index` of `count` (`name`, e.g. `case_003`; `label`,
     /// the swept values).
     fn case_started(&mut self, _name: &str, _index: usize, _count: usize, _label: &str) {}
+    /// Something the user should know about how the work is run (e.g. a sweep running
+    /// several cases at once).
+    fn note(&mut self, _message: &str) {}
+    /// A sweep's case `name` ended, `ok` or not (for sweeps that run several cases at
+    /// once, where the cases' own progress is not shown).
+    fn case_ended(&mut self, _name: &str, _ok: bool) {}
+    /// An observer for one case run beside others (several small cases at once): it
+    /// adds its files to the case's results like this one but shows no progress, which
+    /// would interleave with the others'; by default [`Quiet`].
+    fn concurrent(&self) -> Box<dyn RunObserver> {
+        Box::new(Quiet)
+    }
 }
 
 /// An observer that shows nothing and adds nothing.
@@ -1324,27 +1339,49 @@ fn sweep_cases(
     }
     header.extend(RUN_COLUMNS.iter().map(|s| s.to_string()));
     let header: Vec<&str> = header.iter().map(String::as_str).collect();
-    let mut csv = Csv::new(&header);
-    let (mut failed, mut done, mut taken) = (0, 0, 0);
+    let (mut failed, mut done) = (0, 0);
     let table = opts.shard.map_or("runs.csv".to_string(), |s| s.table());
-    let summary = |r: RunReport| Ok(r.summary);
-    for (k, c) in cases.iter().enumerate() {
-        if opts.shard.is_some_and(|s| !s.takes(k)) {
-            continue;
-        }
-        taken += 1;
-        let name = format!("case_{k:0width$}");
-        let dir = out.join(&name);
-        obs.case_started(&name, k, cases.len(), &label(c));
-        let result = match (resume_cases, finished_case(&dir)) {
-            (true, Some(v)) => Ok(v),
-            (true, None) if dir.join("checkpoint.bin").exists() => {
-                resume(&dir, opts, obs).and_then(summary)
-            }
-            _ => run_text(&dir.join("scenario.toml"), &c.text, &dir, opts, obs).and_then(summary),
-        };
-        let mut row: Vec<String> = vec![name.clone()];
-        row.extend(c.values.iter().map(|(_, v)| num(*v)));
+    let jobs: Vec<Job> = cases
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| opts.shard.is_none_or(|s| s.takes(*k)))
+        .map(|(k, c)| Job {
+            index: k,
+            name: format!("case_{k:0width$}"),
+            text: c.text.clone(),
+            label: label(c),
+            values: c.values.iter().map(|(_, v)| *v).collect(),
+        })
+        .collect();
+    let taken = jobs.len();
+    let pending: Vec<usize> = jobs
+        .iter()
+        .filter(|j| !(resume_cases && finished_case(&out.join(&j.name)).is_some()))
+        .map(|j| SimulationCase::new(path, &cases[j.index].scenario).map_or(0, |c| c.sites()))
+        .collect();
+    let threads = opts
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let at_once = opts
+        .cases_at_once
+        .unwrap_or_else(|| cases_at_once(threads, &pending))
+        .clamp(1, taken.max(1));
+    if at_once > 1 {
+        obs.note(&format!(
+            "running {at_once} cases at once, {} thread(s) each ({} cases to run, the largest {:.2} M sites: below {:.1} M sites one thread per case is faster than sharing threads in a case; --cases-at-once 1 runs them one after the other)",
+            (threads / at_once).max(1),
+            pending.len(),
+            pending.iter().copied().max().unwrap_or(0) as f64 * 1e-6,
+            SMALL_CASE_SITES as f64 * 1e-6,
+        ));
+    }
+    let mut rows: std::collections::BTreeMap<usize, Vec<String>> = Default::default();
+    let mut record = |j: &Job,
+                      result: Result<RunSummary, Error>,
+                      rows: &mut std::collections::BTreeMap<usize, Vec<String>>|
+     -> Result<(), Error> {
+        let mut row: Vec<String> = vec![j.name.clone()];
+        row.extend(j.values.iter().map(|v| num(*v)));
         match result {
             Ok(v) => {
                 let status = if v.finished() {
@@ -1377,8 +1414,76 @@ fn sweep_cases(
             }
             Err(e) => return Err(e),
         }
-        csv.row(&row);
+        rows.insert(j.index, row);
+        // the table in case order, rewritten whole as each case ends
+        let mut csv = Csv::new(&header);
+        for r in rows.values() {
+            csv.row(r);
+        }
         write_atomic(&out.join(&table), csv.as_str().as_bytes())?;
+        Ok(())
+    };
+    let run_job = |j: &Job, opts: &Options, obs: &mut dyn RunObserver| {
+        let dir = out.join(&j.name);
+        let summary = |r: RunReport| Ok(r.summary);
+        match (resume_cases, finished_case(&dir)) {
+            (true, Some(v)) => Ok(v),
+            (true, None) if dir.join("checkpoint.bin").exists() => {
+                resume(&dir, opts, obs).and_then(summary)
+            }
+            _ => run_text(&dir.join("scenario.toml"), &j.text, &dir, opts, obs).and_then(summary),
+        }
+    };
+    if at_once == 1 {
+        for j in &jobs {
+            obs.case_started(&j.name, j.index, cases.len(), &j.label);
+            let result = run_job(j, opts, obs);
+            record(j, result, &mut rows)?;
+        }
+    } else {
+        let case_opts = Options {
+            threads: Some((threads / at_once).max(1)),
+            ..*opts
+        };
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        let (tx, rx) = std::sync::mpsc::channel::<(usize, Option<Result<RunSummary, Error>>)>();
+        let mut first_error = None;
+        std::thread::scope(|scope| {
+            for _ in 0..at_once {
+                let tx = tx.clone();
+                let mut o = obs.concurrent();
+                let (jobs, next, stop, run_job) = (&jobs, &next, &stop, &run_job);
+                scope.spawn(move || loop {
+                    use std::sync::atomic::Ordering::Relaxed;
+                    let n = next.fetch_add(1, Relaxed);
+                    if n >= jobs.len() || stop.load(Relaxed) {
+                        break;
+                    }
+                    let _ = tx.send((n, None));
+                    let result = run_job(&jobs[n], &case_opts, &mut *o);
+                    let _ = tx.send((n, Some(result)));
+                });
+            }
+            drop(tx);
+            for (n, msg) in rx {
+                let j = &jobs[n];
+                match msg {
+                    None => obs.case_started(&j.name, j.index, cases.len(), &j.label),
+                    Some(result) => {
+                        let ok = result.is_ok();
+                        if let Err(e) = record(j, result, &mut rows) {
+                            stop.store(true, std::sync::atomic::Ordering::Relaxed);
+                            first_error.get_or_insert(e);
+                        }
+                        obs.case_ended(&j.name, ok);
+                    }
+                }
+            }
+        });
+        if let Some(e) = first_error {
+            return Err(e);
+        }
     }
     let (of, again) = match opts.shard {
         Some(s) => (
@@ -1399,6 +1504,32 @@ fn sweep_cases(
         done,
         failed,
     })
+}
+
+/// One case of a sweep, as a worker runs it.
+struct Job {
+    index: usize,
+    name: String,
+    text: String,
+    label: String,
+    values: Vec<f64>,
+}
+
+/// Below this many sites (the coupling grid's and the coarse block's together) a case
+/// runs faster on one thread beside other cases than on several threads alone: its
+/// planes are too few to share (docs/reproduction.md, "Several cases at once").
+pub const SMALL_CASE_SITES: usize = 1_000_000;
+
+/// How many cases of a sweep to run at once on `threads` threads, for the pending
+/// cases of `sites` each: one per thread (up to the number of cases) where every case
+/// is smaller than [`SMALL_CASE_SITES`], else one after the other on all threads.
+/// Results do not depend on it (a run does not depend on its thread count).
+pub fn cases_at_once(threads: usize, sites: &[usize]) -> usize {
+    if threads >= 2 && sites.len() >= 2 && sites.iter().all(|&s| s < SMALL_CASE_SITES) {
+        threads.min(sites.len())
+    } else {
+        1
+    }
 }
 
 /// `capflow merge DIR... --out DIR`: the shards of one sweep (their tables
