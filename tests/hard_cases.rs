@@ -203,3 +203,29 @@ fn the_stiffest_accepted_membrane_tumbles_like_a_rigid_spheroid() {
         "{err}"
     );
 }
+
+/// The long run's first T = 2 (3,840 steps): the capsule swings from theta0 = pi/4
+/// without a flip (theta stays above -pi/2), the volume moves by less than 1e-4, and the
+/// mesh keeps its quality (smallest angle above 30 degrees, every element's area within
+/// 25 % of its reference; the whole run to T = 200: docs/hard_cases.md).
+#[test]
+fn a_long_run_starts_steady() {
+    let r = run_checked("long", 2.0, &[], 1e-4);
+    let pi = std::f64::consts::PI;
+    for s in &r.samples {
+        assert!(
+            s.theta > -pi / 2.0 && s.theta < pi / 2.0,
+            "theta {}",
+            s.theta
+        );
+        assert!(s.min_angle > 30.0, "T = {}: angle {}", s.t, s.min_angle);
+        assert!(
+            s.max_area_change < 0.25,
+            "T = {}: {}",
+            s.t,
+            s.max_area_change
+        );
+    }
+    assert_eq!(r.summary.flips, 0);
+    assert!(r.summary.min_angle > 30.0 && r.summary.max_area_change < 0.25);
+}
