@@ -99,7 +99,7 @@ pub fn check(path: &Path) -> Result<String, CommandError> {
     if let Some(s) = &file.sweep {
         let _ = writeln!(out, "sweep     {} cases", s.len());
         for a in &s.axes {
-            let (lo, hi) = (a.values[0], a.values[a.values.len() - 1]);
+            let (lo, hi) = (&a.values[0], &a.values[a.values.len() - 1]);
             let _ = writeln!(
                 out,
                 "  {:<24} {} values, {} .. {}",
@@ -115,6 +115,14 @@ pub fn check(path: &Path) -> Result<String, CommandError> {
                     path,
                     "plot.x",
                     format!("`{x}` is not a sweep axis"),
+                )
+                .into());
+            }
+            if s.axis(x).is_some_and(|a| !a.is_numeric()) {
+                return Err(ScenarioError::new_at(
+                    path,
+                    "plot.x",
+                    format!("the sweep axis `{x}` has values that are not numbers; a line plot needs a numeric axis"),
                 )
                 .into());
             }
@@ -395,7 +403,7 @@ pub struct TheoryOptions {
 pub struct Row {
     /// Swept values of the case.
     #[serde(skip)]
-    pub values: Vec<(String, f64)>,
+    pub values: Vec<(String, capflow_scenario::SweepValue)>,
     /// Xi.
     pub xi: f64,
     /// Lambda.
@@ -555,11 +563,11 @@ pub fn theory(path: &Path, out: &Path, opts: TheoryOptions) -> Result<TheoryRepo
         .map(|c| TheoryCase::new(path, &c.scenario))
         .collect::<Result<Vec<_>, _>>()?;
     if let (Some(x), Some(s)) = (&file.base.plot.x, &file.sweep) {
-        if s.axis(x).is_none() {
+        if s.axis(x).is_none_or(|a| !a.is_numeric()) {
             return Err(ScenarioError::new_at(
                 path,
                 "plot.x",
-                format!("`{x}` is not a sweep axis"),
+                format!("`{x}` is not a numeric sweep axis"),
             )
             .into());
         }
@@ -715,7 +723,7 @@ pub fn theory(path: &Path, out: &Path, opts: TheoryOptions) -> Result<TheoryRepo
         "regime_counts": counts,
         "wall_s": wall_s,
         "threads": opts.threads.unwrap_or_else(rayon::current_num_threads),
-        "axes": file.sweep.as_ref().map(|s| s.axes.iter().map(|a| serde_json::json!({"path": a.path, "values": a.values})).collect::<Vec<_>>()),
+        "axes": file.sweep.as_ref().map(|s| s.axes.iter().map(|a| serde_json::json!({"path": a.path, "values": a.values.iter().map(|v| match v.as_f64() { Some(x) => serde_json::json!(x), None => serde_json::json!(v.to_string()) }).collect::<Vec<_>>()})).collect::<Vec<_>>()),
     });
     write_atomic(&json_path, json(&summary)?.as_bytes())?;
     let png = out.join("phase_diagram.png");
@@ -758,11 +766,14 @@ fn row(case: &Case, tc: &TheoryCase, summary: Summary) -> Row {
 }
 
 /// Label of a group of rows: the swept values other than `skip`.
-fn group_label(values: &[(String, f64)], skip: &[&str]) -> String {
+fn group_label(values: &[(String, capflow_scenario::SweepValue)], skip: &[&str]) -> String {
     let parts: Vec<String> = values
         .iter()
         .filter(|(p, _)| !skip.contains(&p.as_str()))
-        .map(|(p, v)| format!("{} = {}", p.rsplit('.').next().unwrap_or(p), trim(*v)))
+        .map(|(p, v)| {
+            let v = v.as_f64().map_or_else(|| v.to_string(), trim);
+            format!("{} = {v}", p.rsplit('.').next().unwrap_or(p))
+        })
         .collect();
     parts.join(", ")
 }
@@ -830,7 +841,7 @@ fn sweep_plot(png: &Path, file: &ScenarioFile, rows: &[Row]) -> plot::PlotResult
             sweep
                 .axes
                 .iter()
-                .find(|a| a.values.len() > 1)
+                .find(|a| a.values.len() > 1 && a.is_numeric())
                 .map(|a| a.path.clone())
         })
         .unwrap_or_else(|| sweep.axes[0].path.clone());
@@ -838,7 +849,8 @@ fn sweep_plot(png: &Path, file: &ScenarioFile, rows: &[Row]) -> plot::PlotResult
         r.values
             .iter()
             .find(|(p, _)| *p == x_path)
-            .map_or(f64::NAN, |(_, v)| *v)
+            .and_then(|(_, v)| v.as_f64())
+            .unwrap_or(f64::NAN)
     };
     let lines: Vec<Line> = groups(rows, |r| group_label(&r.values, &[x_path.as_str()]))
         .into_iter()

@@ -429,6 +429,50 @@ fn cases_at_once_give_the_sweep_run_one_after_the_other() {
     assert_eq!(tables[0], tables[2]);
 }
 
+/// A sweep over whole plugin specs (two fluid solvers' options, one with a comma in
+/// its spec): runs.csv holds each spec as one quoted cell (pandas and Python's csv read
+/// it back), and two shards merge to the whole sweep's table.
+#[test]
+fn a_sweep_over_plugin_specs_runs_and_merges() {
+    let dir = tmp("spec-sweep");
+    let text = format!(
+        "{}[sweep]\n\"simulation.fluid\" = [{{ type = \"lbm_uniform\" }}, {{ type = \"lbm_uniform\", collision = \"bgk\" }}]\n",
+        SMALL.replace("t_end = 1.0", "t_end = 0.2")
+    );
+    let file = scenario(&dir, &text);
+    let whole = dir.join("whole");
+    let r = run::run_sweep(&file, &whole, quiet()).unwrap();
+    assert_eq!((r.done, r.failed), (2, 0), "{}", r.text);
+    let table = read(&whole.join("runs.csv"));
+    let lines: Vec<&str> = table.lines().collect();
+    assert!(
+        lines[0].starts_with("case,simulation.fluid,status,"),
+        "{table}"
+    );
+    let cells = capflow::driver::output::csv_cells(lines[2]);
+    assert_eq!(
+        cells[1], "{ type = \"lbm_uniform\", collision = \"bgk\" }",
+        "{table}"
+    );
+    assert_eq!(cells[2], "done");
+    // BGK and TRT give different shapes (a test that the spec reached the solver)
+    assert_ne!(
+        read(&whole.join("case_000/timeseries.csv")),
+        read(&whole.join("case_001/timeseries.csv"))
+    );
+    let parts = dir.join("parts");
+    for k in 1..=2 {
+        let opts = RunOptions {
+            shard: Some(format!("{k}/2").parse().unwrap()),
+            ..quiet()
+        };
+        run::run_sweep(&file, &parts, opts).unwrap();
+    }
+    let m = run::merge(std::slice::from_ref(&parts), &parts).unwrap();
+    assert!(m.text.contains("2 done"), "{}", m.text);
+    assert_eq!(strip_wall(read(&parts.join("runs.csv"))), strip_wall(table));
+}
+
 /// A case that fails during its computation (here a runaway guard set to trip at once)
 /// is recorded in runs.csv with its status and one-line message, its rows are kept in
 /// its directory, and the sweep goes on to the next case.

@@ -53,8 +53,11 @@ fn fig5_sweep_is_the_seeds_grid() {
     let file = ScenarioFile::load(&f).unwrap();
     let s = file.sweep.as_ref().unwrap();
     assert!(s.len() >= 37 * 49);
-    let xi = &s.axis("flow.xi").unwrap().values;
-    let l = &s.axis("capsule.Lambda").unwrap().values;
+    let nums = |p: &str| -> Vec<f64> {
+        let a = s.axis(p).unwrap();
+        a.values.iter().map(|v| v.as_f64().unwrap()).collect()
+    };
+    let (xi, l) = (nums("flow.xi"), nums("capsule.Lambda"));
     assert_eq!(
         (xi[0], xi[xi.len() - 1], l[0], l[l.len() - 1]),
         (1.0, 10.0, 0.0, 1.2)
@@ -367,4 +370,55 @@ fn the_reader_survives_random_edits() {
         "fuzz: {} edits, {ok} accepted, {refused} refused",
         ok + refused
     );
+}
+
+/// A sweep axis may take any TOML values, not only numbers: plugin tags and whole
+/// plugin specs (`"simulation.kernel" = [{ type = "cosine" }, { type = "peskin4" }]`),
+/// each case's scenario built with its value; a tag the registry lacks is refused with
+/// the nearest known one, a value the field cannot take names the path, and mixing
+/// numbers and tables on one axis is allowed where the field takes both (here it does
+/// not: refused).
+#[test]
+fn sweeps_take_plugin_specs_and_tags_as_values() {
+    let _ = capflow::builtin_plugin_types();
+    let base = "name = \"k\"\n[capsule]\nr2 = 1.0\ncapillary = 0.05\n[flow]\ntype = \"planar\"\nxi = 1.0\n[run]\nt_end = 0.2\n[simulation]\nr0_cells = 4\nbox = 6\nreynolds = 0.2\ntau = 1.0\nmesh = { subdivision = 3 }\n";
+    let path = Path::new("k.toml");
+    for sweep in [
+        "\"simulation.kernel\" = [{ type = \"cosine\" }, { type = \"peskin4\" }]",
+        "\"simulation.kernel.type\" = [\"cosine\", \"peskin4\"]",
+    ] {
+        let text = format!("{base}[sweep]\n{sweep}\n");
+        let file = ScenarioFile::parse(path, &text).unwrap_or_else(|e| panic!("{sweep}: {e}"));
+        let cases = file.cases().unwrap();
+        assert_eq!(cases.len(), 2, "{sweep}");
+        assert!(
+            cases[1].text.contains("type = \"peskin4\""),
+            "{}",
+            cases[1].text
+        );
+        assert!(!cases[0].text.contains("peskin4"));
+        for c in &cases {
+            SimulationCase::new(path, &c.scenario).unwrap();
+        }
+        let cell = cases[1].values[0].1.csv_cell();
+        assert!(
+            cell == "peskin4" || cell == "\"{ type = \"\"peskin4\"\" }\"",
+            "{cell}"
+        );
+    }
+    for (sweep, says) in [
+        ("\"simulation.kernel.type\" = [\"cosin\"]", "cosine"),
+        ("\"flow.xi\" = [\"fast\"]", "flow.xi"),
+        (
+            "\"simulation.kernel\" = [1.0, { type = \"cosine\" }]",
+            "simulation.kernel",
+        ),
+    ] {
+        let text = format!("{base}[sweep]\n{sweep}\n");
+        let e = ScenarioFile::parse(path, &text)
+            .and_then(|f| f.cases().map(|_| ()))
+            .expect_err(sweep)
+            .to_string();
+        assert!(!e.contains('\n') && e.contains(says), "{sweep}: {e}");
+    }
 }

@@ -71,11 +71,52 @@ impl Csv {
     }
 }
 
+/// The cells of one CSV line, with RFC 4180 quoting (a cell in double quotes may hold
+/// commas; `""` inside it is one quote): what [`Csv`] writes for the swept values that
+/// are not numbers, e.g. a plugin spec.
+pub fn csv_cells(line: &str) -> Vec<String> {
+    let mut cells = Vec::new();
+    let mut cell = String::new();
+    let (mut quoted, mut chars) = (false, line.chars().peekable());
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                cell.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => cells.push(std::mem::take(&mut cell)),
+            _ => cell.push(c),
+        }
+    }
+    cells.push(cell);
+    cells
+}
+
 /// Format a number for CSV: shortest round-trip form, `NaN` for not-a-number.
 pub fn num(v: f64) -> String {
     if v.is_nan() {
         "NaN".into()
     } else {
         format!("{v}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quoted_cells_split_back() {
+        assert_eq!(csv_cells("a,1,,x"), ["a", "1", "", "x"]);
+        assert_eq!(
+            csv_cells("case_001,\"{ type = \"\"lbm_two_level\"\", fine_block = 4.5 }\",done"),
+            [
+                "case_001",
+                "{ type = \"lbm_two_level\", fine_block = 4.5 }",
+                "done"
+            ]
+        );
+        assert_eq!(csv_cells("\"failed: x, y\""), ["failed: x, y"]);
     }
 }

@@ -28,7 +28,7 @@
 //! when whole; a write that fails (a full disk, a file-size limit, a directory that
 //! cannot be made) stops the run with one line, the files before it intact.
 
-use crate::output::{num, write_atomic, Csv};
+use crate::output::{csv_cells, num, write_atomic, Csv};
 use crate::vtk;
 use crate::Error;
 use capflow_core::glam::DVec3;
@@ -1350,7 +1350,7 @@ fn sweep_cases(
             name: format!("case_{k:0width$}"),
             text: c.text.clone(),
             label: label(c),
-            values: c.values.iter().map(|(_, v)| *v).collect(),
+            values: c.values.iter().map(|(_, v)| v.csv_cell()).collect(),
         })
         .collect();
     let taken = jobs.len();
@@ -1381,7 +1381,7 @@ fn sweep_cases(
                       rows: &mut std::collections::BTreeMap<usize, Vec<String>>|
      -> Result<(), Error> {
         let mut row: Vec<String> = vec![j.name.clone()];
-        row.extend(j.values.iter().map(|v| num(*v)));
+        row.extend(j.values.iter().cloned());
         match result {
             Ok(v) => {
                 let status = if v.finished() {
@@ -1512,7 +1512,8 @@ struct Job {
     name: String,
     text: String,
     label: String,
-    values: Vec<f64>,
+    /// The swept values as table cells.
+    values: Vec<String>,
 }
 
 /// Below this many sites (the coupling grid's and the coarse block's together) a case
@@ -1598,8 +1599,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<SweepReport, Error> {
             }
             tables += 1;
             for l in lines.filter(|l| !l.is_empty()) {
-                let name = l.split(',').next().unwrap_or("").to_string();
-                let done = |r: &str| r.split(',').nth(1 + axes) == Some("done");
+                let name = csv_cells(l).swap_remove(0);
+                let done = |r: &str| csv_cells(r).get(1 + axes).is_some_and(|s| s == "done");
                 let keep_old = rows.get(&name).is_some_and(|old| done(old) && !done(l));
                 if !keep_old {
                     rows.insert(name, l.to_string());
@@ -1618,9 +1619,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<SweepReport, Error> {
     let (mut done, mut failed) = (0, 0);
     for r in rows.values() {
         let _ = writeln!(csv, "{r}");
-        match r.split(',').nth(1 + axes) {
+        match csv_cells(r).get(1 + axes).map(String::as_str) {
             Some("done") => done += 1,
-            Some(s) if s.starts_with("\"failed") => failed += 1,
+            Some(s) if s.starts_with("failed") => failed += 1,
             _ => {}
         }
     }

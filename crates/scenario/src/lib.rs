@@ -45,7 +45,7 @@ pub use simulation::{
     SimulationSpec, KERNEL_DRIFT_WARN, MACH_LIMIT, ROOM_FACTOR, TAU_RANGE, TAU_WARN,
 };
 pub use spec::{CapsuleSpec, Integrator, PlotSpec, RunSpec, Scenario, TheorySpec};
-pub use sweep::{Case, Sweep, SweepAxis};
+pub use sweep::{Case, Sweep, SweepAxis, SweepValue};
 pub use theory_case::{theory_error, TheoryCase};
 
 use std::path::{Path, PathBuf};

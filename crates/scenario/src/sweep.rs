@@ -4,13 +4,70 @@ use crate::spec::from_table;
 use crate::{Scenario, ScenarioError};
 use std::path::Path;
 
+/// One value of a swept field: a number, or any other TOML value (a plugin tag such
+/// as `"peskin4"`, a whole plugin spec such as `{ type = "peskin4" }`, a boolean).
+#[derive(Clone, Debug, PartialEq)]
+pub enum SweepValue {
+    /// A number (a TOML integer or float).
+    Number(f64),
+    /// Anything else, put into the scenario as it is.
+    Other(toml::Value),
+}
+
+impl SweepValue {
+    /// The number, if it is one.
+    pub fn as_f64(&self) -> Option<f64> {
+        match self {
+            Self::Number(v) => Some(*v),
+            Self::Other(_) => None,
+        }
+    }
+
+    /// The TOML value put into the scenario.
+    pub fn to_toml(&self) -> toml::Value {
+        match self {
+            Self::Number(v) => toml::Value::Float(*v),
+            Self::Other(v) => v.clone(),
+        }
+    }
+
+    /// A table cell: a number in its shortest round-trip form (`NaN` never occurs: the
+    /// values are finite), a string as it is, anything else as inline TOML; quoted
+    /// (CSV's rule, inner quotes doubled) where it holds a comma or a quote.
+    pub fn csv_cell(&self) -> String {
+        let s = self.to_string();
+        if s.contains([',', '"', '\n']) {
+            format!("\"{}\"", s.replace('"', "\"\""))
+        } else {
+            s
+        }
+    }
+}
+
+impl std::fmt::Display for SweepValue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Number(v) => write!(f, "{v}"),
+            Self::Other(toml::Value::String(s)) => f.write_str(s),
+            Self::Other(v) => write!(f, "{v}"),
+        }
+    }
+}
+
 /// One swept field.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SweepAxis {
-    /// Dotted path of a numeric field, e.g. `flow.xi` or `capsule.Lambda`.
+    /// Dotted path of a field, e.g. `flow.xi`, `capsule.Lambda`, `simulation.kernel`.
     pub path: String,
     /// Its values, in order.
-    pub values: Vec<f64>,
+    pub values: Vec<SweepValue>,
+}
+
+impl SweepAxis {
+    /// Whether every value is a number (an axis a line plot can use).
+    pub fn is_numeric(&self) -> bool {
+        self.values.iter().all(|v| v.as_f64().is_some())
+    }
 }
 
 /// The most cases a sweep may expand to: the theory's Fig. 5 grid has 1,813; a sweep of
@@ -29,7 +86,7 @@ pub struct Sweep {
 #[derive(Debug)]
 pub struct Case {
     /// The swept values of this case, one per axis (empty without a sweep).
-    pub values: Vec<(String, f64)>,
+    pub values: Vec<(String, SweepValue)>,
     /// The scenario with those values applied, validated.
     pub scenario: Scenario,
     /// That scenario as TOML text, without the `[sweep]` table (comments are not
@@ -77,7 +134,7 @@ impl Sweep {
         for (path, spec) in t {
             let key = format!("sweep.\"{path}\"");
             let values = parse_values(file, &key, &spec)?;
-            check_path(file, raw, &path, values[0])?;
+            check_path(file, raw, &path, &values[0])?;
             count = count.saturating_mul(values.len());
             if count > MAX_CASES {
                 return Err(ScenarioError::at(
@@ -99,8 +156,8 @@ impl Sweep {
             let mut table = raw.clone();
             let mut values = Vec::with_capacity(self.axes.len());
             for (a, &i) in self.axes.iter().zip(&idx) {
-                let v = a.values[i];
-                set_path(&mut table, &a.path, v)
+                let v = a.values[i].clone();
+                set_path(&mut table, &a.path, &v)
                     .map_err(|r| ScenarioError::at(file, &a.path, r))?;
                 values.push((a.path.clone(), v));
             }
@@ -140,17 +197,31 @@ fn number(v: &toml::Value) -> Option<f64> {
     }
 }
 
-fn parse_values(file: &Path, key: &str, spec: &toml::Value) -> Result<Vec<f64>, ScenarioError> {
+fn parse_values(
+    file: &Path,
+    key: &str,
+    spec: &toml::Value,
+) -> Result<Vec<SweepValue>, ScenarioError> {
     let bad = |r: &str| ScenarioError::at(file, key, r.to_string());
     let values = match spec {
         toml::Value::Array(items) => {
             if items.is_empty() {
                 return Err(bad("the list of values is empty"));
             }
-            items
+            let values: Vec<SweepValue> = items
                 .iter()
-                .map(|v| number(v).ok_or_else(|| bad("every value must be a number")))
-                .collect::<Result<Vec<_>, _>>()?
+                .map(|v| match number(v) {
+                    Some(x) => SweepValue::Number(x),
+                    None => SweepValue::Other(v.clone()),
+                })
+                .collect();
+            if values
+                .iter()
+                .any(|v| v.as_f64().is_some_and(|x| !x.is_finite()))
+            {
+                return Err(bad("values must be finite"));
+            }
+            return Ok(values);
         }
         toml::Value::Table(t) => {
             for k in t.keys() {
@@ -188,16 +259,16 @@ fn parse_values(file: &Path, key: &str, spec: &toml::Value) -> Result<Vec<f64>, 
                     .collect()
             }
         }
-        _ => return Err(bad("must be a list of numbers or { from, to, steps }")),
+        _ => return Err(bad("must be a list of values or { from, to, steps }")),
     };
     if values.iter().any(|v| !v.is_finite()) {
         return Err(bad("values must be finite"));
     }
-    Ok(values)
+    Ok(values.into_iter().map(SweepValue::Number).collect())
 }
 
 /// Put `v` at the dotted `path`, creating missing tables on the way.
-fn set_path(table: &mut toml::Table, path: &str, v: f64) -> Result<(), String> {
+fn set_path(table: &mut toml::Table, path: &str, v: &SweepValue) -> Result<(), String> {
     let parts: Vec<&str> = path.split('.').collect();
     if parts.iter().any(|p| p.is_empty()) {
         return Err("is not a dotted path of field names".into());
@@ -213,17 +284,22 @@ fn set_path(table: &mut toml::Table, path: &str, v: f64) -> Result<(), String> {
         };
     }
     let last = parts[parts.len() - 1];
-    if let Some(old) = t.get(last) {
+    if let (Some(old), SweepValue::Number(_)) = (t.get(last), v) {
         if number(old).is_none() {
             return Err("is not a numeric field".into());
         }
     }
-    t.insert(last.to_string(), toml::Value::Float(v));
+    t.insert(last.to_string(), v.to_toml());
     Ok(())
 }
 
-/// A swept path must name a numeric field of the schema.
-fn check_path(file: &Path, raw: &toml::Table, path: &str, v: f64) -> Result<(), ScenarioError> {
+/// A swept path must name a field of the schema (a numeric one for numbers).
+fn check_path(
+    file: &Path,
+    raw: &toml::Table,
+    path: &str,
+    v: &SweepValue,
+) -> Result<(), ScenarioError> {
     let key = format!("sweep.\"{path}\"");
     let mut table = raw.clone();
     set_path(&mut table, path, v)
@@ -239,9 +315,13 @@ fn check_path(file: &Path, raw: &toml::Table, path: &str, v: f64) -> Result<(), 
                 format!("the path `{path}` does not exist in the scenario schema"),
             ))
         }
-        Err(e) if e.key.as_deref() == Some(path) && e.reason.contains("invalid type") => Err(
-            ScenarioError::at(file, &key, format!("`{path}` is not a numeric field")),
-        ),
+        Err(e) if e.key.as_deref() == Some(path) && e.reason.contains("invalid type") => {
+            Err(ScenarioError::at(
+                file,
+                &key,
+                format!("`{path}` does not take the value `{v}` ({})", e.reason),
+            ))
+        }
         // Other errors (e.g. a value out of range) are reported per case.
         _ => Ok(()),
     }
