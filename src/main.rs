@@ -80,6 +80,19 @@ enum Command {
         #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
         cases_at_once: Option<u64>,
     },
+    /// Plot the time series of several runs on one figure, labelled by what differs
+    /// between their scenarios.
+    Overlay {
+        /// The run directories (each with scenario.toml and timeseries.csv).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// The figure to write (PNG).
+        #[arg(long)]
+        out: PathBuf,
+        /// Columns of timeseries.csv, one panel each (comma-separated).
+        #[arg(long, value_delimiter = ',', default_value = "D_xy,theta")]
+        columns: Vec<String>,
+    },
     /// Join the shards of a sweep (`run --shard I/N`) into one runs.csv.
     Merge {
         /// The shards' directories (one directory may hold several shards).
@@ -361,6 +374,9 @@ fn run(cli: Cli) -> Result<(), CommandError> {
             for f in &printed.files {
                 println!("  {}", f.display());
             }
+        }
+        Command::Overlay { dirs, out, columns } => {
+            print!("{}", run::overlay(&dirs, &columns, &out)?)
         }
         Command::Merge { dirs, out } => {
             let r = run::merge(&dirs, &out)?;

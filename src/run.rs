@@ -461,3 +461,139 @@ pub fn compare(
     );
     Ok((report, cmp))
 }
+
+/// The dotted keys and values of a TOML table, flattened (`simulation.kernel.type` =
+/// `"peskin4"`), for telling runs apart.
+fn flatten(prefix: &str, t: &toml::Table, out: &mut std::collections::BTreeMap<String, String>) {
+    for (k, v) in t {
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(inner) => flatten(&key, inner, out),
+            toml::Value::String(s) => {
+                out.insert(key, s.clone());
+            }
+            other => {
+                out.insert(key, other.to_string());
+            }
+        }
+    }
+}
+
+/// `capflow overlay DIR... --out FILE.png`: the time series of several runs on one
+/// figure, one panel per column of timeseries.csv (`columns`, e.g. D_xy and theta), a
+/// line per run labelled by what differs between the runs' scenarios (the dotted keys
+/// whose values are not the same in all of them, those the run sets; the directory's
+/// name where it sets none of them).
+pub fn overlay(dirs: &[PathBuf], columns: &[String], png: &Path) -> Result<String, CommandError> {
+    if dirs.is_empty() {
+        return Err(CommandError::Input(
+            "overlay: give at least one run directory".into(),
+        ));
+    }
+    let mut keys = Vec::new();
+    let mut series = Vec::new();
+    for d in dirs {
+        let scen = d.join("scenario.toml");
+        let text = std::fs::read_to_string(&scen).map_err(|e| {
+            CommandError::Input(format!(
+                "{}: {e}; is {} a `capflow run` directory?",
+                scen.display(),
+                d.display()
+            ))
+        })?;
+        let table: toml::Table = toml::from_str(&text)
+            .map_err(|e| CommandError::Input(format!("{}: {}", scen.display(), e.message())))?;
+        let mut flat = std::collections::BTreeMap::new();
+        flatten("", &table, &mut flat);
+        keys.push(flat);
+        let ts = d.join("timeseries.csv");
+        let body = std::fs::read_to_string(&ts)
+            .map_err(|e| CommandError::Input(format!("{}: {e}", ts.display())))?;
+        let mut lines = body.lines();
+        let head: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+        let col = |name: &str| {
+            head.iter().position(|h| *h == name).ok_or_else(|| {
+                CommandError::Input(format!(
+                    "{}: no column `{name}` (it has {})",
+                    ts.display(),
+                    head.join(", ")
+                ))
+            })
+        };
+        let it = col("T")?;
+        let ks = columns
+            .iter()
+            .map(|c| col(c))
+            .collect::<Result<Vec<_>, _>>()?;
+        let rows: Vec<Vec<f64>> = lines
+            .map(|l| {
+                l.split(',')
+                    .map(|v| v.parse().unwrap_or(f64::NAN))
+                    .collect()
+            })
+            .collect();
+        series.push((it, ks, rows));
+    }
+    // what differs between the runs (the name and description aside)
+    let all: std::collections::BTreeSet<&String> = keys.iter().flat_map(|k| k.keys()).collect();
+    let differing: Vec<&String> = all
+        .into_iter()
+        .filter(|k| !["name", "description"].contains(&k.as_str()))
+        .filter(|k| {
+            let first = keys[0].get(*k);
+            keys.iter().any(|m| m.get(*k) != first)
+        })
+        .collect();
+    let labels: Vec<String> = dirs
+        .iter()
+        .zip(&keys)
+        .map(|(d, k)| {
+            // the keys this run sets (one it lacks takes the default)
+            let parts: Vec<String> = differing
+                .iter()
+                .filter_map(|key| k.get(*key).map(|v| format!("{key} = {v}")))
+                .collect();
+            if parts.is_empty() {
+                d.file_name()
+                    .map_or_else(|| d.display().to_string(), |n| n.to_string_lossy().into())
+            } else {
+                parts.join(", ")
+            }
+        })
+        .collect();
+    let panels: Vec<(&str, Vec<Line>)> = columns
+        .iter()
+        .enumerate()
+        .map(|(c, name)| {
+            let lines = series
+                .iter()
+                .zip(&labels)
+                .map(|((it, ks, rows), label)| Line {
+                    label: label.clone(),
+                    points: rows.iter().map(|r| (r[*it], r[ks[c]])).collect(),
+                })
+                .collect();
+            (name.as_str(), lines)
+        })
+        .collect();
+    let title = if differing.is_empty() {
+        format!("{} runs", dirs.len())
+    } else {
+        format!(
+            "{} runs differing in {}",
+            dirs.len(),
+            differing
+                .iter()
+                .map(|s| s.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
+    plot::stacked(png, &title, "T = 2 s t", &panels)
+        .map_err(|e| CommandError::Failed(format!("{}: {e}", png.display())))?;
+    Ok(format!("{title}\nwrote {}\n", png.display()))
+}

@@ -1072,3 +1072,51 @@ output = {{ timeseries_dt = 0.05, vtk_dt = 0.0 }}
         "extrapolated [eta] {f0} from {eta:?}"
     );
 }
+
+/// `capflow overlay`: two runs that differ in one key on one figure, labelled by it; a
+/// column the runs lack and a directory that is not a run's are one-line errors.
+#[test]
+fn overlay_labels_runs_by_what_differs() {
+    let dir = tmp("overlay");
+    let mut outs = Vec::new();
+    for ca in ["0.05", "0.1"] {
+        let text = SMALL
+            .replace("t_end = 1.0", "t_end = 0.2")
+            .replace("capillary = 0.05", &format!("capillary = {ca}"));
+        let file = dir.join(format!("c{ca}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let out = dir.join(format!("c{ca}"));
+        run::run(&file, &out, quiet()).unwrap();
+        outs.push(out.to_str().unwrap().to_string());
+    }
+    let png = dir.join("both.png");
+    let o = capflow(&[
+        "overlay",
+        &outs[0],
+        &outs[1],
+        "--out",
+        png.to_str().unwrap(),
+        "--columns",
+        "D_xy,volume_rel",
+    ]);
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(said.contains("differing in capsule.capillary"), "{said}");
+    assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+    for (args, says) in [
+        (
+            vec![outs[0].as_str(), "--columns", "nope"],
+            "no column `nope`",
+        ),
+        (vec![dir.to_str().unwrap()], "scenario.toml"),
+    ] {
+        let mut a = vec!["overlay"];
+        a.extend(args.iter().copied());
+        a.extend(["--out", png.to_str().unwrap()]);
+        let o = capflow(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(err.contains(says), "{err}");
+    }
+}
