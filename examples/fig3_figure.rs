@@ -30,9 +30,7 @@ fn table(path: &Path) -> Result<Table, Box<dyn Error>> {
         .collect();
     Ok((
         head,
-        lines
-            .map(|l| l.split(',').map(str::to_string).collect())
-            .collect(),
+        lines.map(capflow::driver::output::csv_cells).collect(),
     ))
 }
 

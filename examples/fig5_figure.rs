@@ -36,7 +36,7 @@ fn table(path: &Path) -> Result<Table, Error> {
     let head = head.split(',').map(str::to_string).collect();
     let rows = lines
         .filter(|l| !l.trim().is_empty())
-        .map(|l| l.split(',').map(str::to_string).collect())
+        .map(capflow::driver::output::csv_cells)
         .collect();
     Ok((head, rows))
 }
@@ -130,7 +130,8 @@ fn symbol(runs: &Path, sim: &[String], r: &[String]) -> Result<(f64, f64, String
             flips => format!("{regime} ({flips})"),
         }
     } else {
-        status.to_string()
+        // "failed: <why>": the status word only (the reason is in runs.csv)
+        status.split(':').next().unwrap_or(status).to_string()
     };
     Ok((xi, lambda, label))
 }

@@ -45,7 +45,10 @@ pub struct RegimePanel {
     /// Symbols drawn over the cells: (xi, Lambda, label), each a circle in its
     /// regime's colour (the first two letters of a compound label such as TU-SW)
     /// with a black outline and the label beside it (simulated regimes over the
-    /// theory's, as in the seed's Fig. 5); none for a plain diagram.
+    /// theory's, as in the seed's Fig. 5); none for a plain diagram. Where the
+    /// symbols of two neighbouring points of their grid have different regimes (the
+    /// label before a flip count in parentheses), a black line between them marks the
+    /// simulation's regime boundary.
     pub symbols: Vec<(f64, f64, String)>,
 }
 
@@ -135,6 +138,43 @@ pub fn phase_diagram(path: &Path, title: &str, panels: &[RegimePanel]) -> PlotRe
                 .legend(move |(x, y)| {
                     Rectangle::new([(x, y - 6), (x + 12, y + 6)], colour.filled())
                 });
+        }
+        // the simulation's regime boundaries: a line between neighbouring symbols of
+        // the symbols' grid whose regimes differ (the label before its flip count)
+        if !panel.symbols.is_empty() {
+            let sx = unique_sorted(panel.symbols.iter().map(|c| c.0));
+            let sy = unique_sorted(panel.symbols.iter().map(|c| c.1));
+            let (bx, by) = (edges(&sx), edges(&sy));
+            let mut grid = vec![vec![None; sy.len()]; sx.len()];
+            for (x, y, label) in &panel.symbols {
+                let class = label.split(" (").next().unwrap_or(label);
+                grid[index_of(&sx, *x)][index_of(&sy, *y)] = Some(class);
+            }
+            let mut segments = Vec::new();
+            for i in 0..sx.len() {
+                for j in 0..sy.len() {
+                    let Some(here) = grid[i][j] else { continue };
+                    if let Some(Some(right)) = grid.get(i + 1).map(|c| c[j]) {
+                        if right != here {
+                            let x = bx[i].1;
+                            segments.push([(x, by[j].0), (x, by[j].1)]);
+                        }
+                    }
+                    if let Some(Some(up)) = grid[i].get(j + 1) {
+                        if *up != here {
+                            let y = by[j].1;
+                            segments.push([(bx[i].0, y), (bx[i].1, y)]);
+                        }
+                    }
+                }
+            }
+            chart
+                .draw_series(
+                    segments
+                        .into_iter()
+                        .map(|s| PathElement::new(s.to_vec(), BLACK.stroke_width(3))),
+                )
+                .map_err(err)?;
         }
         for (x, y, label) in &panel.symbols {
             let colour = regime_colour(label.get(..2).unwrap_or(label));
