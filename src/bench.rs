@@ -838,3 +838,132 @@ pub fn coupled(o: &CoupledBench) -> Result<String, CommandError> {
     );
     Ok(out)
 }
+
+/// Options of `capflow bench plugins`.
+#[derive(Clone, Debug)]
+pub struct PluginsBench {
+    /// The scenario every plugin is swapped into (one case).
+    pub scenario: std::path::PathBuf,
+    /// Coupled steps per repetition.
+    pub steps: u64,
+    /// Steps before the timing starts.
+    pub warmup: u64,
+    /// Worker threads (None: all cores).
+    pub threads: Option<usize>,
+    /// Repetitions; the median of each stage is reported.
+    pub repeat: usize,
+}
+
+/// Where a family's spec sits in a scenario.
+fn family_key(f: capflow_core::Family) -> &'static str {
+    use capflow_core::Family;
+    match f {
+        Family::Flow => "flow",
+        Family::Law => "capsule.law",
+        Family::Bending => "capsule.bending",
+        Family::Kernel => "simulation.kernel",
+        Family::Fluid => "simulation.fluid",
+    }
+}
+
+/// Every registered plugin's cost on the same task: the scenario's coupled step with
+/// that plugin's documented example put in its family's place (`capsule.law`,
+/// `capsule.bending`, `simulation.kernel`, `simulation.fluid`, `flow`), by stage as in
+/// [`coupled`]: the membrane's forces (laws and bending: per element), the coupling
+/// (stencils, spreading, interpolation with advection: per node), the fluid step
+/// (MLUPS) and the whole step. A plugin registered later is measured without editing
+/// a list; one whose example the scenario cannot take (e.g. a narrow kernel over its
+/// membrane-number limit) is reported as skipped with the reason.
+pub fn plugins(o: &PluginsBench) -> Result<String, CommandError> {
+    use capflow_scenario::overrides::{apply, Setting};
+    if o.steps == 0 || o.repeat == 0 {
+        return Err(CommandError::Input(
+            "--steps and --repeat must be >= 1".into(),
+        ));
+    }
+    let base = std::fs::read_to_string(&o.scenario)
+        .map_err(|e| CommandError::Input(format!("{}: {e}", o.scenario.display())))?;
+    // the base itself must run, so that a skipped plugin is the plugin's doing
+    capflow_driver::Run::from_text(&o.scenario, &base)?;
+    let pool = pool(o.threads)?;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "plugins on {} ({} thread(s), {} steps x {} repetitions after {}; ms per coupled step, medians)",
+        o.scenario.display(),
+        pool.current_num_threads(),
+        o.steps,
+        o.repeat,
+        o.warmup
+    );
+    let _ = writeln!(
+        out,
+        "{:<8} {:<14} {:>10} {:>12} {:>10} {:>12} {:>10} {:>9} {:>10}",
+        "family", "tag", "membrane", "ns/element", "coupling", "ns/node", "fluid", "MLUPS", "step"
+    );
+    let mut descriptors = capflow_core::plugin::registry();
+    descriptors.sort_by_key(|d| (d.family, d.tag));
+    for d in descriptors {
+        let key = family_key(d.family);
+        let setting = Setting::parse(&format!("{key}={}", d.example))
+            .map_err(|e| CommandError::Failed(format!("plugin {}: {e}", d.tag)))?;
+        let measured = (|| -> Result<_, String> {
+            let text = apply(&o.scenario, &base, &[setting]).map_err(|e| e.to_string())?;
+            let mut run =
+                capflow_driver::Run::from_text(&o.scenario, &text).map_err(|e| e.to_string())?;
+            let need = o.warmup + o.steps * o.repeat as u64;
+            if need > run.case().steps {
+                return Err(format!(
+                    "the run has {} steps, {need} needed",
+                    run.case().steps
+                ));
+            }
+            let reps = pool
+                .install(
+                    || -> Result<Vec<capflow_engine::StageTimes>, capflow_driver::Error> {
+                        run.step_timed(o.warmup)?;
+                        (0..o.repeat).map(|_| run.step_timed(o.steps)).collect()
+                    },
+                )
+                .map_err(|e| e.to_string())?;
+            let per = |f: fn(&capflow_engine::StageTimes) -> f64| {
+                median(reps.iter().map(|t| f(t) / t.steps.max(1) as f64).collect())
+            };
+            let sim = run.simulation();
+            Ok((
+                per(|t| t.membrane),
+                per(|t| t.stencils + t.spread + t.interpolate),
+                per(|t| t.fluid),
+                per(|t| t.total()),
+                sim.capsule.triangles().len() as f64,
+                sim.capsule.positions.len() as f64,
+                run.case().updates_per_step(),
+            ))
+        })();
+        match measured {
+            Ok((membrane, coupling, fluid, total, elements, nodes, updates)) => {
+                let _ = writeln!(
+                    out,
+                    "{:<8} {:<14} {:>10.3} {:>12.1} {:>10.3} {:>12.1} {:>10.3} {:>9.1} {:>10.3}",
+                    d.family.name(),
+                    d.tag,
+                    membrane * 1e3,
+                    membrane / elements * 1e9,
+                    coupling * 1e3,
+                    coupling / nodes * 1e9,
+                    fluid * 1e3,
+                    updates / fluid * 1e-6,
+                    total * 1e3
+                );
+            }
+            Err(why) => {
+                let _ = writeln!(out, "{:<8} {:<14} skipped: {why}", d.family.name(), d.tag);
+            }
+        }
+    }
+    let _ = writeln!(
+        out,
+        "(a family's own stage is the column to compare: membrane for laws and bending, coupling for kernels, fluid for fluid solvers; flows change the physics, so compare their whole steps only loosely)"
+    );
+    Ok(out)
+}

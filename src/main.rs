@@ -256,6 +256,24 @@ enum BenchTarget {
         #[arg(long, default_value_t = 48)]
         fluid_n: usize,
     },
+    /// Every registered plugin's cost on one scenario's coupled step, its example
+    /// put in its family's place; a plugin registered later is measured too.
+    Plugins {
+        /// The scenario (one case).
+        scenario: PathBuf,
+        /// Coupled steps per repetition.
+        #[arg(long, default_value_t = 20)]
+        steps: u64,
+        /// Steps before the timing starts.
+        #[arg(long, default_value_t = 10)]
+        warmup: u64,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Repetitions (medians are reported).
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+    },
 }
 
 fn parse_setting(s: &str) -> Result<capflow::scenario::overrides::Setting, String> {
@@ -444,6 +462,22 @@ fn run(cli: Cli) -> Result<(), CommandError> {
             } => print!(
                 "{}",
                 bench::coupled(&bench::CoupledBench {
+                    scenario,
+                    steps,
+                    warmup,
+                    threads,
+                    repeat,
+                })?
+            ),
+            BenchTarget::Plugins {
+                scenario,
+                steps,
+                warmup,
+                threads,
+                repeat,
+            } => print!(
+                "{}",
+                bench::plugins(&bench::PluginsBench {
                     scenario,
                     steps,
                     warmup,

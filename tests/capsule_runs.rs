@@ -1120,3 +1120,41 @@ fn overlay_labels_runs_by_what_differs() {
         assert!(err.contains(says), "{err}");
     }
 }
+
+/// `capflow bench plugins`: every registered plugin gets a row on the same scenario,
+/// measured or skipped with its reason (nothing else is asserted about speed).
+#[test]
+fn bench_plugins_lists_every_registered_plugin() {
+    let dir = tmp("bench-plugins");
+    let file = scenario(&dir, SMALL);
+    let o = capflow(&[
+        "bench",
+        "plugins",
+        file.to_str().unwrap(),
+        "--steps",
+        "2",
+        "--warmup",
+        "1",
+        "--repeat",
+        "1",
+        "--threads",
+        "1",
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let _ = capflow::builtin_plugin_types();
+    for d in capflow::core::plugin::registry() {
+        let row = out
+            .lines()
+            .find(|l| l.split_whitespace().nth(1) == Some(d.tag))
+            .unwrap_or_else(|| panic!("no row for {}: {out}", d.tag));
+        assert!(row.starts_with(d.family.name()), "{row}");
+    }
+    assert!(
+        out.contains("neo_hookean")
+            && !out
+                .lines()
+                .any(|l| l.contains("neo_hookean") && l.contains("skipped")),
+        "{out}"
+    );
+}
