@@ -854,8 +854,8 @@ pub struct PluginsBench {
     pub repeat: usize,
 }
 
-/// Where a family's spec sits in a scenario.
-fn family_key(f: capflow_core::Family) -> &'static str {
+/// Where a family's spec sits in a scenario (the dotted path `--set` and sweeps use).
+pub fn family_key(f: capflow_core::Family) -> &'static str {
     use capflow_core::Family;
     match f {
         Family::Flow => "flow",
