@@ -80,6 +80,21 @@ enum Command {
         #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
         cases_at_once: Option<u64>,
     },
+    /// Run a `[study]`: its numerical choices as complete runs, scored for speed against
+    /// error (study.csv, study.md, study.png).
+    Study {
+        /// The scenario file with a [study] table.
+        file: PathBuf,
+        /// Output directory (created if missing); run again to continue it.
+        #[arg(long)]
+        out: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Run only this shard of the choices (as for a sweep).
+        #[arg(long, value_parser = parse_shard)]
+        shard: Option<capflow::driver::Shard>,
+    },
     /// Plot the time series of several runs on one figure, labelled by what differs
     /// between their scenarios.
     Overlay {
@@ -390,6 +405,25 @@ fn run(cli: Cli) -> Result<(), CommandError> {
             print!("{}", printed.text);
             println!("wrote:");
             for f in &printed.files {
+                println!("  {}", f.display());
+            }
+        }
+        Command::Study {
+            file,
+            out,
+            threads,
+            shard,
+        } => {
+            let opts = RunOptions {
+                threads,
+                progress: std::io::stderr().is_terminal(),
+                shard,
+                ..RunOptions::default()
+            };
+            let r = run::study(&file, &out, opts)?;
+            print!("{}", r.text);
+            println!("wrote:");
+            for f in &r.files {
                 println!("  {}", f.display());
             }
         }

@@ -361,3 +361,102 @@ pub fn grid(
     }
     root.present().map_err(err)
 }
+
+/// Speed against error: one point per choice at (wall time, error) on log-log axes,
+/// each labelled, the Pareto front (`front[k]`: no other choice is both faster and more
+/// accurate) joined by a line and drawn filled; the others hollow. Points with a
+/// non-positive or non-finite error are left out.
+pub fn pareto(
+    path: &Path,
+    title: &str,
+    y_desc: &str,
+    points: &[(f64, f64, String)],
+    front: &[bool],
+) -> PlotResult {
+    init_font();
+    let root = BitMapBackend::new(path, (900, 640)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let keep: Vec<usize> = (0..points.len())
+        .filter(|&k| points[k].0 > 0.0 && points[k].1 > 0.0 && points[k].1.is_finite())
+        .collect();
+    let span = |f: &dyn Fn(usize) -> f64| {
+        let (lo, hi) = keep.iter().fold((f64::INFINITY, 0.0_f64), |(a, b), &k| {
+            (a.min(f(k)), b.max(f(k)))
+        });
+        if lo.is_finite() && hi > 0.0 {
+            // at least a decade, so that the log axis has labels
+            let (mut a, mut b) = (lo / 1.5, hi * 1.5);
+            if b / a < 10.0 {
+                let g = (a * b).sqrt();
+                (a, b) = (g / 10f64.sqrt(), g * 10f64.sqrt());
+            }
+            a..b
+        } else {
+            1e-3..1.0
+        }
+    };
+    // three significant digits, for log axes' labels
+    let sig = |v: &f64| {
+        if *v == 0.0 || !v.is_finite() {
+            return format!("{v}");
+        }
+        let d = (2 - v.abs().log10().floor() as i32).max(0) as usize;
+        if v.abs() >= 1e-3 {
+            format!("{v:.d$}")
+        } else {
+            format!("{v:.2e}")
+        }
+    };
+    let (xr, yr) = (span(&|k| points[k].0), span(&|k| points[k].1));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(16)
+        .x_label_area_size(46)
+        .y_label_area_size(70)
+        .build_cartesian_2d(xr.log_scale(), yr.log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("wall time (s)")
+        .y_desc(y_desc)
+        .x_label_formatter(&sig)
+        .y_label_formatter(&sig)
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .draw()
+        .map_err(err)?;
+    let mut line: Vec<(f64, f64)> = keep
+        .iter()
+        .filter(|&&k| front[k])
+        .map(|&k| (points[k].0, points[k].1))
+        .collect();
+    line.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let blue = RGBColor(31, 119, 180);
+    chart
+        .draw_series(LineSeries::new(line, blue.stroke_width(2)))
+        .map_err(err)?
+        .label("Pareto front")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], blue.stroke_width(2)));
+    for &k in &keep {
+        let (x, y, label) = &points[k];
+        let font = ("sans-serif", 13).into_font().color(&BLACK);
+        let marker = if front[k] {
+            Circle::new((0, 0), 6, blue.filled())
+        } else {
+            Circle::new((0, 0), 6, BLACK.stroke_width(2))
+        };
+        chart
+            .draw_series([EmptyElement::at((*x, *y))
+                + marker
+                + Text::new(label.clone(), (9, -7), font)])
+            .map_err(err)?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
+}

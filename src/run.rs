@@ -597,3 +597,57 @@ pub fn overlay(dirs: &[PathBuf], columns: &[String], png: &Path) -> Result<Strin
         .map_err(|e| CommandError::Failed(format!("{}: {e}", png.display())))?;
     Ok(format!("{title}\nwrote {}\n", png.display()))
 }
+
+/// `capflow study FILE --out DIR`: the study's choices run as a sweep, scored
+/// ([`capflow_driver::study`]: study.csv, study.md), and the speed-against-error
+/// figure study.png (the first observable's error against wall time, log-log, the
+/// Pareto front marked).
+pub fn study(
+    path: &Path,
+    out: &Path,
+    opts: RunOptions,
+) -> Result<capflow_driver::study::StudyReport, CommandError> {
+    let mut report =
+        capflow_driver::study::run_study(path, out, &opts.driver(), &mut Terminal::new(opts))?;
+    let file = ScenarioFile::load(path).map_err(input)?;
+    let first = file
+        .study
+        .as_ref()
+        .and_then(|s| s.observables.first().cloned())
+        .unwrap_or_default();
+    let against = if report.estimates.iter().any(|e| e.observable == first) {
+        "the converged estimate"
+    } else {
+        "the reference"
+    };
+    let points: Vec<(f64, f64, String)> = report
+        .choices
+        .iter()
+        .map(|c| {
+            let e = if c.error_estimate[0].is_finite() {
+                c.error_estimate[0]
+            } else {
+                c.error_reference[0]
+            };
+            let names = file.sweep.as_ref().map(|s| &s.axes[..]).unwrap_or(&[]);
+            let label: Vec<String> = names
+                .iter()
+                .zip(&c.values)
+                .map(|(a, v)| format!("{} = {v}", a.path.rsplit('.').next().unwrap_or(&a.path)))
+                .collect();
+            (c.wall_s, e, label.join(", "))
+        })
+        .collect();
+    let front: Vec<bool> = report.choices.iter().map(|c| c.pareto).collect();
+    let png = out.join("study.png");
+    plot::pareto(
+        &png,
+        &format!("{}: speed against error", file.base.name),
+        &format!("|{first} - {against}|"),
+        &points,
+        &front,
+    )
+    .map_err(|e| CommandError::Failed(format!("{}: {e}", png.display())))?;
+    report.files.push(png);
+    Ok(report)
+}

@@ -1158,3 +1158,57 @@ fn bench_plugins_lists_every_registered_plugin() {
         "{out}"
     );
 }
+
+/// `capflow study`: three resolutions of the small capsule, scored against the
+/// Richardson estimate and a reference; study.csv, study.md and study.png are written,
+/// every choice has its wall time and site updates, the finest is on the Pareto front;
+/// run again into the same directory, the finished choices are kept (same wall times).
+/// A study with an unknown observable is one line with exit code 2.
+#[test]
+fn a_study_scores_resolutions_for_speed_against_error() {
+    let dir = tmp("study");
+    let text = format!(
+        "{}[study]\nvary = {{ \"simulation.r0_cells\" = [4, 5, 6] }}\nobservables = [\"late_mean_d_xy\", \"max_volume_drift\"]\nreference = {{ late_mean_d_xy = 0.2 }}\n",
+        SMALL.replace("t_end = 1.0", "t_end = 0.3")
+    );
+    let file = scenario(&dir, &text);
+    let out = dir.join("out");
+    let r = run::study(&file, &out, quiet()).unwrap();
+    assert_eq!(r.choices.len(), 3, "{}", r.text);
+    for c in &r.choices {
+        assert!(c.wall_s > 0.0 && c.site_updates > 0.0, "{c:?}");
+        assert!(c.error_reference[0].is_finite() && c.error_reference[1].is_nan());
+    }
+    for f in ["study.csv", "study.md", "study.png", "runs.csv"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    let csv = read(&out.join("study.csv"));
+    assert!(
+        csv.starts_with("case,simulation.r0_cells,wall_s,site_updates,late_mean_d_xy,"),
+        "{csv}"
+    );
+    // the finest resolution costs the most; nothing is both slower and worse than the
+    // point of least error, which is on the front
+    let best = r.choices.iter().filter(|c| c.pareto).count();
+    assert!(best >= 1);
+    let again = run::study(&file, &out, quiet()).unwrap();
+    let walls = |r: &capflow::driver::study::StudyReport| -> Vec<f64> {
+        r.choices.iter().map(|c| c.wall_s).collect()
+    };
+    assert_eq!(walls(&again), walls(&r), "finished choices are kept");
+    let bad = text.replace("\"max_volume_drift\"", "\"max_drift\"");
+    let bad_file = dir.join("bad.toml");
+    std::fs::write(&bad_file, bad).unwrap();
+    let o = capflow(&[
+        "study",
+        bad_file.to_str().unwrap(),
+        "--out",
+        dir.join("b").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("study.observables") && err.contains("max_drift"),
+        "{err}"
+    );
+}

@@ -14,6 +14,7 @@
 pub mod error;
 pub mod output;
 pub mod run;
+pub mod study;
 pub mod vtk;
 
 pub use error::Error;

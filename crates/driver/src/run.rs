@@ -1297,6 +1297,18 @@ pub fn run_sweep(
     sweep_cases(path, &text, out, opts, obs, false)
 }
 
+/// The sweep of `text` continued in `out` (its finished cases kept, its stopped ones
+/// resumed), for callers that hold the text (`capflow study` run again).
+pub(crate) fn continue_sweep(
+    path: &Path,
+    text: &str,
+    out: &Path,
+    opts: &Options,
+    obs: &mut dyn RunObserver,
+) -> Result<SweepReport, Error> {
+    sweep_cases(path, text, out, opts, obs, true)
+}
+
 /// "path = value, ..." of a sweep case.
 fn label(c: &capflow_scenario::Case) -> String {
     let at: Vec<String> = c.values.iter().map(|(p, v)| format!("{p} = {v}")).collect();

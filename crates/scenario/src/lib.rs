@@ -36,6 +36,7 @@ mod error;
 pub mod overrides;
 mod simulation;
 mod spec;
+mod study;
 mod sweep;
 mod theory_case;
 
@@ -45,6 +46,7 @@ pub use simulation::{
     SimulationSpec, KERNEL_DRIFT_WARN, MACH_LIMIT, ROOM_FACTOR, TAU_RANGE, TAU_WARN,
 };
 pub use spec::{CapsuleSpec, Integrator, PlotSpec, RunSpec, Scenario, TheorySpec};
+pub use study::{Study, STUDY_OBSERVABLES};
 pub use sweep::{Case, Sweep, SweepAxis, SweepValue};
 pub use theory_case::{theory_error, TheoryCase};
 
@@ -59,6 +61,9 @@ pub struct ScenarioFile {
     pub base: Scenario,
     /// The sweep, if the file has one.
     pub sweep: Option<Sweep>,
+    /// The study, if the file has one (`[study]`; its `vary` axes are also the
+    /// file's sweep, so `cases` gives the study's choices).
+    pub study: Option<Study>,
     /// The raw table without `[sweep]`, from which sweep cases are made.
     raw: toml::Table,
 }
@@ -102,15 +107,31 @@ impl ScenarioFile {
             )
         })?;
         let sweep_table = raw.remove("sweep");
+        let study_table = raw.remove("study");
         let base = spec::from_table(path, &raw)?;
-        let sweep = match sweep_table {
+        let mut sweep = match sweep_table {
             None => None,
             Some(v) => Some(Sweep::from_value(path, &raw, v)?),
         };
+        let study =
+            match study_table {
+                None => None,
+                Some(_) if sweep.is_some() => return Err(ScenarioError::new(
+                    path,
+                    Some("study".into()),
+                    "a file has a [sweep] or a [study], not both (a study's `vary` is its sweep)",
+                )),
+                Some(v) => {
+                    let (st, axes) = Study::from_value(path, &raw, v)?;
+                    sweep = Some(axes);
+                    Some(st)
+                }
+            };
         Ok(Self {
             path: path.to_path_buf(),
             base,
             sweep,
+            study,
             raw,
         })
     }
