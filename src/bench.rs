@@ -759,6 +759,28 @@ pub struct CoupledBench {
     pub repeat: usize,
 }
 
+/// A stage of [`capflow_engine::StageTimes`], as a field reader.
+type Stage = fn(&capflow_engine::StageTimes) -> f64;
+
+/// `run` stepped `warmup` steps, then `repeat` times `steps` steps with each stage
+/// timed, on `pool`: a function giving the median over the repetitions of a stage's
+/// time per step.
+fn stage_medians(
+    run: &mut capflow_driver::Run,
+    pool: &rayon::ThreadPool,
+    warmup: u64,
+    steps: u64,
+    repeat: usize,
+) -> Result<impl Fn(Stage) -> f64, capflow_driver::Error> {
+    let reps = pool.install(
+        || -> Result<Vec<capflow_engine::StageTimes>, capflow_driver::Error> {
+            run.step_timed(warmup)?;
+            (0..repeat).map(|_| run.step_timed(steps)).collect()
+        },
+    )?;
+    Ok(move |f: Stage| median(reps.iter().map(|t| f(t) / t.steps.max(1) as f64).collect()))
+}
+
 /// The coupled step of a scenario's run by stage (`capflow_engine::StageTimes`):
 /// membrane forces, stencils, spreading, the fluid step, interpolation with the
 /// advection; per step, medians of `repeat` repetitions of `steps` steps after
@@ -782,16 +804,8 @@ pub fn coupled(o: &CoupledBench) -> Result<String, CommandError> {
         )));
     }
     let pool = pool(o.threads)?;
-    let reps = pool.install(
-        || -> Result<Vec<capflow_engine::StageTimes>, CommandError> {
-            run.step_timed(o.warmup)?;
-            (0..o.repeat).map(|_| run.step_timed(o.steps)).collect()
-        },
-    )?;
+    let per = stage_medians(&mut run, &pool, o.warmup, o.steps, o.repeat)?;
     let case = run.case();
-    let per = |f: fn(&capflow_engine::StageTimes) -> f64| {
-        median(reps.iter().map(|t| f(t) / t.steps.max(1) as f64).collect())
-    };
     let stages: [(&str, f64); 5] = [
         ("membrane forces", per(|t| t.membrane)),
         ("stencils", per(|t| t.stencils)),
@@ -918,17 +932,8 @@ pub fn plugins(o: &PluginsBench) -> Result<String, CommandError> {
                     run.case().steps
                 ));
             }
-            let reps = pool
-                .install(
-                    || -> Result<Vec<capflow_engine::StageTimes>, capflow_driver::Error> {
-                        run.step_timed(o.warmup)?;
-                        (0..o.repeat).map(|_| run.step_timed(o.steps)).collect()
-                    },
-                )
+            let per = stage_medians(&mut run, &pool, o.warmup, o.steps, o.repeat)
                 .map_err(|e| e.to_string())?;
-            let per = |f: fn(&capflow_engine::StageTimes) -> f64| {
-                median(reps.iter().map(|t| f(t) / t.steps.max(1) as f64).collect())
-            };
             let sim = run.simulation();
             Ok((
                 per(|t| t.membrane),

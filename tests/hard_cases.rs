@@ -79,6 +79,20 @@ fn run_checked(name: &str, t_end: f64, edits: &[(&str, &str)], drift: f64) -> ru
     r
 }
 
+/// The one-line error of `capflow check` on scenarios/hard/`name`.toml with `edit`
+/// applied, asserting the exit code 2 and the single line.
+fn refused_by_check(name: &str, edit: (&str, &str)) -> String {
+    let (_, file) = shortened(name, 0.1, &[edit]);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_capflow"))
+        .args(["check", file.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{name}");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    err
+}
+
 /// The very soft capsule (capillary 0.78) and the flat one (r2 = 0.3) start without
 /// trouble; over their first 300 steps the volume moves by less than 1e-4 (the whole
 /// runs: docs/hard_cases.md).
@@ -137,18 +151,7 @@ fn f32_at_low_reynolds_number_follows_f64() {
 #[test]
 fn the_tightest_fine_block_runs_and_a_smaller_one_is_refused() {
     run_checked("tight_block", 0.1, &[], 1e-4);
-    let (_, file) = shortened(
-        "tight_block",
-        0.1,
-        &[("fine_block = 4.5", "fine_block = 4.0")],
-    );
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_capflow"))
-        .args(["check", file.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    let err = refused_by_check("tight_block", ("fine_block = 4.5", "fine_block = 4.0"));
     assert!(
         err.contains("simulation.fluid.fine_block") && err.contains("too small"),
         "{err}"
@@ -186,18 +189,7 @@ fn the_stiffest_accepted_membrane_tumbles_like_a_rigid_spheroid() {
         (cross - jeffery).abs() < 0.02 * jeffery,
         "first flip at T = {cross}, Jeffery {jeffery}"
     );
-    let (_, file) = shortened(
-        "stiff",
-        0.1,
-        &[("capillary = 2.2e-4", "capillary = 2.0e-4")],
-    );
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_capflow"))
-        .args(["check", file.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    let err = refused_by_check("stiff", ("capillary = 2.2e-4", "capillary = 2.0e-4"));
     assert!(
         err.contains("membrane number") && err.contains("exceeds 20"),
         "{err}"

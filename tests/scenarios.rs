@@ -400,7 +400,7 @@ fn sweeps_take_plugin_specs_and_tags_as_values() {
         for c in &cases {
             SimulationCase::new(path, &c.scenario).unwrap();
         }
-        let cell = cases[1].values[0].1.csv_cell();
+        let cell = capflow::driver::output::quote(&cases[1].values[0].1.to_string());
         assert!(
             cell == "peskin4" || cell == "\"{ type = \"\"peskin4\"\" }\"",
             "{cell}"

@@ -71,6 +71,17 @@ impl Csv {
     }
 }
 
+/// `cell` as one CSV cell: in double quotes, inner quotes doubled (RFC 4180), where it
+/// holds a comma, a quote or a line break; as it is otherwise. [`csv_cells`] reads it
+/// back.
+pub fn quote(cell: &str) -> String {
+    if cell.contains([',', '"', '\n']) {
+        format!("\"{}\"", cell.replace('"', "\"\""))
+    } else {
+        cell.to_string()
+    }
+}
+
 /// The cells of one CSV line, with RFC 4180 quoting (a cell in double quotes may hold
 /// commas; `""` inside it is one quote): what [`Csv`] writes for the swept values that
 /// are not numbers, e.g. a plugin spec.
@@ -118,5 +129,8 @@ mod tests {
             ]
         );
         assert_eq!(csv_cells("\"failed: x, y\""), ["failed: x, y"]);
+        let spec = "{ type = \"lbm_two_level\", fine_block = 4.5 }";
+        assert_eq!(csv_cells(&quote(spec)), [spec]);
+        assert_eq!(quote("peskin4"), "peskin4");
     }
 }

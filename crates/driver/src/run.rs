@@ -28,7 +28,7 @@
 //! when whole; a write that fails (a full disk, a file-size limit, a directory that
 //! cannot be made) stops the run with one line, the files before it intact.
 
-use crate::output::{csv_cells, num, write_atomic, Csv};
+use crate::output::{csv_cells, num, quote, write_atomic, Csv};
 use crate::vtk;
 use crate::Error;
 use capflow_core::glam::DVec3;
@@ -1362,7 +1362,11 @@ fn sweep_cases(
             name: format!("case_{k:0width$}"),
             text: c.text.clone(),
             label: label(c),
-            values: c.values.iter().map(|(_, v)| v.csv_cell()).collect(),
+            values: c
+                .values
+                .iter()
+                .map(|(_, v)| quote(&v.to_string()))
+                .collect(),
         })
         .collect();
     let taken = jobs.len();

@@ -13,7 +13,7 @@
 //! the three differences do not have one sign (no monotone convergence), there is no
 //! estimate and the errors are taken against the reference only.
 
-use crate::output::{csv_cells, num, write_atomic, Csv};
+use crate::output::{csv_cells, num, quote, write_atomic, Csv};
 use crate::run::{run_sweep, Options, RunObserver, RunSummary};
 use crate::Error;
 use capflow_scenario::ScenarioFile;
@@ -260,13 +260,7 @@ pub fn run_study(
     let mut csv = Csv::new(&h);
     for c in &choices {
         let mut row = vec![c.case.clone()];
-        row.extend(c.values.iter().map(|v| {
-            if v.contains([',', '"']) {
-                format!("\"{}\"", v.replace('"', "\"\""))
-            } else {
-                v.clone()
-            }
-        }));
+        row.extend(c.values.iter().map(|v| quote(v)));
         row.extend([num(c.wall_s), num(c.site_updates)]);
         for j in 0..study.observables.len() {
             row.extend([

@@ -30,20 +30,10 @@ impl SweepValue {
             Self::Other(v) => v.clone(),
         }
     }
-
-    /// A table cell: a number in its shortest round-trip form (`NaN` never occurs: the
-    /// values are finite), a string as it is, anything else as inline TOML; quoted
-    /// (CSV's rule, inner quotes doubled) where it holds a comma or a quote.
-    pub fn csv_cell(&self) -> String {
-        let s = self.to_string();
-        if s.contains([',', '"', '\n']) {
-            format!("\"{}\"", s.replace('"', "\"\""))
-        } else {
-            s
-        }
-    }
 }
 
+/// A number in its shortest round-trip form (the values are finite), a string as it
+/// is, anything else as inline TOML.
 impl std::fmt::Display for SweepValue {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
