@@ -1196,6 +1196,56 @@ fn a_study_scores_resolutions_for_speed_against_error() {
         r.choices.iter().map(|c| c.wall_s).collect()
     };
     assert_eq!(walls(&again), walls(&r), "finished choices are kept");
+    // one factor at a time: the resolution series (box held at 6) is extrapolated as
+    // in the product study above (same cases, same estimate); the box = 7 choice is
+    // scored against it, not put into the extrapolation
+    let oat = text
+        .replace(
+            "vary = { \"simulation.r0_cells\" = [4, 5, 6] }",
+            "design = \"one_at_a_time\"\nvary = { \"simulation.r0_cells\" = [4, 5, 6], \"simulation.box\" = [6, 7] }",
+        )
+        .replace("\"max_volume_drift\"]", "\"max_volume_drift\", \"mean_eta\"]");
+    let o = run::study(&scenario(&dir, &oat), &dir.join("oat"), quiet()).unwrap();
+    assert_eq!(o.choices.len(), 4, "{}", o.text);
+    assert_eq!(o.choices[3].values, ["4", "7"]);
+    let eta: Vec<f64> = o.choices.iter().map(|c| c.observed[2]).collect();
+    let (value, _, _) = capflow::driver::study::richardson(&[4.0, 5.0, 6.0], &eta[..3])
+        .expect("mean_eta converges monotonically here");
+    let e = o
+        .estimates
+        .iter()
+        .find(|e| e.observable == "mean_eta")
+        .unwrap();
+    assert_eq!(e.value, value, "{}", o.text);
+    assert_eq!(o.choices[3].error_estimate[2], (eta[3] - value).abs());
+    assert_eq!(
+        o.estimates
+            .iter()
+            .filter(|e| e.observable != "mean_eta")
+            .count(),
+        r.estimates.len()
+    );
+    // an estimate given in the file scores a study without a resolution series
+    let given = text.replace(
+        "vary = { \"simulation.r0_cells\" = [4, 5, 6] }",
+        "vary = { \"simulation.box\" = [6, 7] }\nestimate = { late_mean_d_xy = [0.25, 0.01] }",
+    );
+    let g = run::study(&scenario(&dir, &given), &dir.join("given"), quiet()).unwrap();
+    assert_eq!(g.estimates.len(), 1);
+    assert!(
+        g.estimates[0].given && g.text.contains("given in the file"),
+        "{}",
+        g.text
+    );
+    for c in &g.choices {
+        assert_eq!(c.error_estimate[0], (c.observed[0] - 0.25).abs());
+    }
+    assert!(
+        g.text
+            .contains("within 2 % of the converged late_mean_d_xy"),
+        "{}",
+        g.text
+    );
     let bad = text.replace("\"max_volume_drift\"", "\"max_drift\"");
     let bad_file = dir.join("bad.toml");
     std::fs::write(&bad_file, bad).unwrap();

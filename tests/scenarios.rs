@@ -422,3 +422,76 @@ fn sweeps_take_plugin_specs_and_tags_as_values() {
         assert!(!e.contains('\n') && e.contains(says), "{sweep}: {e}");
     }
 }
+
+/// `[study] design = "one_at_a_time"`: the file's own set-up first, then each axis's
+/// other values with the rest held at the file's values (1 + 3 + 1 cases for axes of 3
+/// and 2 values whose lists hold the base), every case listing all axes; a varied field
+/// not written in the file, an unknown design and a malformed `estimate` are one line
+/// naming the key.
+#[test]
+fn one_at_a_time_varies_each_factor_alone_around_the_file() {
+    let _ = capflow::builtin_plugin_types();
+    let base = "name = \"k\"\n[capsule]\nr2 = 1.0\ncapillary = 0.05\n[flow]\ntype = \"planar\"\nxi = 1.0\n[run]\nt_end = 0.2\n[simulation]\nr0_cells = 4\nbox = 6\nreynolds = 0.2\ntau = 1.0\nkernel = { type = \"cosine\" }\nmesh = { subdivision = 3 }\n";
+    let path = Path::new("k.toml");
+    let study = "[study]\ndesign = \"one_at_a_time\"\nvary = { \"simulation.box\" = [5, 6, 7, 8], \"simulation.kernel.type\" = [\"cosine\", \"peskin4\"] }\nestimate = { late_mean_d_xy = [0.27, 0.01] }\n";
+    let file = ScenarioFile::parse(path, &format!("{base}{study}")).unwrap();
+    let cases = file.cases().unwrap();
+    assert_eq!(file.sweep.as_ref().unwrap().len(), 5);
+    let got: Vec<String> = cases
+        .iter()
+        .map(|c| {
+            c.values
+                .iter()
+                .map(|(_, v)| v.to_string())
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .collect();
+    assert_eq!(
+        got,
+        ["6 cosine", "5 cosine", "7 cosine", "8 cosine", "6 peskin4"]
+    );
+    assert!(
+        cases[4].text.contains("peskin4")
+            && cases[4].scenario.simulation.as_ref().unwrap().box_r0 == 6.0
+    );
+    assert_eq!(
+        file.study.as_ref().unwrap().estimate,
+        [("late_mean_d_xy".to_string(), 0.27, 0.01)]
+    );
+    // the product of the same axes has 4 x 2 cases
+    let product = ScenarioFile::parse(
+        path,
+        &format!(
+            "{base}{}",
+            study.replace("design = \"one_at_a_time\"\n", "")
+        ),
+    )
+    .unwrap();
+    assert_eq!(product.cases().unwrap().len(), 8);
+    for (bad, says) in [
+        (
+            study.replace("simulation.box", "simulation.tau"),
+            "simulation.tau",
+        ),
+        (study.replace("one_at_a_time", "latin"), "study.design"),
+        (
+            study.replace("[0.27, 0.01]", "0.27"),
+            "study.estimate.late_mean_d_xy",
+        ),
+        (
+            study.replace("[0.27, 0.01]", "[0.27, -1.0]"),
+            "study.estimate",
+        ),
+    ] {
+        let text = if bad.contains("simulation.tau") {
+            format!("{}{bad}", base.replace("tau = 1.0\n", ""))
+        } else {
+            format!("{base}{bad}")
+        };
+        let e = ScenarioFile::parse(path, &text)
+            .expect_err(&bad)
+            .to_string();
+        assert!(!e.contains('\n') && e.contains(says), "{bad}: {e}");
+    }
+}

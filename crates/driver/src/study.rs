@@ -16,7 +16,7 @@
 use crate::output::{csv_cells, num, quote, write_atomic, Csv};
 use crate::run::{run_sweep, Options, RunObserver, RunSummary};
 use crate::Error;
-use capflow_scenario::ScenarioFile;
+use capflow_scenario::{Design, ScenarioFile};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -29,8 +29,11 @@ pub struct Estimate {
     pub value: f64,
     /// Its uncertainty (see the module docs).
     pub uncertainty: f64,
-    /// The observed order of convergence.
+    /// The observed order of convergence (NaN for a given estimate).
     pub order: f64,
+    /// Whether it is the file's `estimate` (from another study) rather than this
+    /// study's own extrapolation.
+    pub given: bool,
 }
 
 /// One scored choice of a study.
@@ -169,7 +172,7 @@ pub fn run_study(
     let runs = out.join(opts.shard.map_or("runs.csv".to_string(), |s| s.table()));
     let body = std::fs::read_to_string(&runs)
         .map_err(|e| Error::Failed(format!("{}: {e}", runs.display())))?;
-    let sweep = file
+    let sweep_axes = file
         .sweep
         .as_ref()
         .map(|s| s.axes.clone())
@@ -178,7 +181,7 @@ pub fn run_study(
     for line in body.lines().skip(1) {
         let cells = csv_cells(line);
         let case = cells[0].clone();
-        let values = cells[1..=sweep.len()].to_vec();
+        let values = cells[1..=sweep_axes.len()].to_vec();
         let Some(s) = RunSummary::read(&out.join(&case)).filter(RunSummary::finished) else {
             continue; // failed or not finished: in runs.csv with its status
         };
@@ -197,25 +200,51 @@ pub fn run_study(
             pareto: false,
         });
     }
-    // the converged estimate, where the resolution is the one axis with >= 3 values
-    let res_axis = sweep.iter().position(|a| a.path == "simulation.r0_cells");
-    let varied = sweep.iter().filter(|a| a.values.len() > 1).count();
+    // the converged estimate: Richardson along the resolution axis, the other axes held
+    // (a product with one varied axis, or one at a time around the file's set-up);
+    // else the estimate the file gives
+    let res_axis = sweep_axes
+        .iter()
+        .position(|a| a.path == "simulation.r0_cells");
+    let held: Option<Vec<String>> = match file.sweep.as_ref().map(|s| &s.design) {
+        Some(Design::OneAtATime { base }) => Some(base.iter().map(|v| v.to_string()).collect()),
+        _ if sweep_axes.iter().filter(|a| a.values.len() > 1).count() == 1 => {
+            Some(sweep_axes.iter().map(|a| a.values[0].to_string()).collect())
+        }
+        _ => None,
+    };
     let mut estimates = Vec::new();
-    if let (Some(k), 1) = (res_axis, varied) {
-        let r0: Vec<f64> = choices
+    if let (Some(k), Some(held)) = (res_axis, held) {
+        let series: Vec<&Choice> = choices
+            .iter()
+            .filter(|c| (0..held.len()).all(|j| j == k || c.values[j] == held[j]))
+            .collect();
+        let r0: Vec<f64> = series
             .iter()
             .map(|c| c.values[k].parse().unwrap_or(f64::NAN))
             .collect();
         for (j, o) in study.observables.iter().enumerate() {
-            let f: Vec<f64> = choices.iter().map(|c| c.observed[j]).collect();
+            let f: Vec<f64> = series.iter().map(|c| c.observed[j]).collect();
             if let Some((value, uncertainty, order)) = richardson(&r0, &f) {
                 estimates.push(Estimate {
                     observable: o.clone(),
                     value,
                     uncertainty,
                     order,
+                    given: false,
                 });
             }
+        }
+    }
+    for (o, value, uncertainty) in &study.estimate {
+        if !estimates.iter().any(|e| &e.observable == o) {
+            estimates.push(Estimate {
+                observable: o.clone(),
+                value: *value,
+                uncertainty: *uncertainty,
+                order: f64::NAN,
+                given: true,
+            });
         }
     }
     for c in &mut choices {
@@ -246,7 +275,7 @@ pub fn run_study(
     }
     // study.csv
     let mut header: Vec<String> = vec!["case".into()];
-    header.extend(sweep.iter().map(|a| a.path.clone()));
+    header.extend(sweep_axes.iter().map(|a| a.path.clone()));
     header.extend(["wall_s".into(), "site_updates".into()]);
     for o in &study.observables {
         header.extend([
@@ -281,7 +310,7 @@ pub fn run_study(
         md,
         "{} choices run ({}), {} scored; observables: {}.\n",
         sweep_report.done + sweep_report.failed,
-        sweep
+        sweep_axes
             .iter()
             .map(|a| a.path.as_str())
             .collect::<Vec<_>>()
@@ -290,11 +319,45 @@ pub fn run_study(
         study.observables.join(", ")
     );
     for e in &estimates {
-        let _ = writeln!(
-            md,
-            "- converged {} = {:.6} +- {:.2e} (Richardson over simulation.r0_cells, observed order {:.2})",
-            e.observable, e.value, e.uncertainty, e.order
-        );
+        if e.given {
+            let _ = writeln!(
+                md,
+                "- converged {} = {:.6} +- {:.2e} (given in the file: from another study)",
+                e.observable, e.value, e.uncertainty
+            );
+        } else {
+            let _ = writeln!(
+                md,
+                "- converged {} = {:.6} +- {:.2e} (Richardson over simulation.r0_cells, observed order {:.2})",
+                e.observable, e.value, e.uncertainty, e.order
+            );
+        }
+    }
+    if let Some(e) = estimates
+        .iter()
+        .find(|e| e.observable == study.observables[0])
+    {
+        let within = choices
+            .iter()
+            .filter(|c| {
+                c.observed[0].is_finite() && (c.observed[0] - e.value).abs() <= 0.02 * e.value.abs()
+            })
+            .min_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
+        let _ = match within {
+            Some(c) => writeln!(
+                md,
+                "- cheapest choice within 2 % of the converged {}: {} ({}) in {:.1} s",
+                e.observable,
+                c.case,
+                c.values.join(", "),
+                c.wall_s
+            ),
+            None => writeln!(
+                md,
+                "- no choice lies within 2 % of the converged {}",
+                e.observable
+            ),
+        };
     }
     for (k, v) in &study.reference {
         let _ = writeln!(md, "- reference {k} = {v}");

@@ -5,11 +5,17 @@
 //! vary = { "simulation.r0_cells" = [4, 5, 6, 8] }      # axes as in [sweep]: any field, any values
 //! observables = ["late_mean_d_xy", "mean_eta"]          # summary.json figures to score
 //! reference = { late_mean_d_xy = 0.29 }                 # optional published values
+//! design = "one_at_a_time"                              # optional; default "product"
+//! estimate = { late_mean_d_xy = [0.268, 0.016] }        # optional: from another study
 //! ```
 //!
 //! The `vary` axes are the file's sweep (every choice is a complete run); `capflow
 //! study` runs them and scores each against the converged estimate (Richardson, where
-//! `simulation.r0_cells` is the one axis with three or more values) and the reference.
+//! `simulation.r0_cells` is an axis with three or more values and the others are held;
+//! else the `estimate` given, value and uncertainty, from a committed resolution study)
+//! and the reference. `design = "product"` runs every combination of the axes;
+//! `"one_at_a_time"` runs the file's own set-up and then each axis's other values with
+//! the rest held at the file's values (every varied field must be written in the file).
 
 use crate::sweep::Sweep;
 use crate::ScenarioError;
@@ -34,6 +40,9 @@ pub struct Study {
     pub observables: Vec<String>,
     /// Published values to score against, by observable.
     pub reference: Vec<(String, f64)>,
+    /// Converged estimates given in the file (value, uncertainty), by observable: used
+    /// where the study has no resolution series of its own.
+    pub estimate: Vec<(String, f64, f64)>,
 }
 
 impl Study {
@@ -56,10 +65,23 @@ impl Study {
                 "is missing: the choices to vary, as in [sweep]".into(),
             )
         })?;
-        let sweep = Sweep::from_value(file, raw, vary).map_err(|e| ScenarioError {
+        let mut sweep = Sweep::from_value(file, raw, vary).map_err(|e| ScenarioError {
             key: e.key.map(|k| k.replacen("sweep", "study.vary", 1)),
             ..e
         })?;
+        match t.remove("design") {
+            None => {}
+            Some(toml::Value::String(d)) if d == "product" => {}
+            Some(toml::Value::String(d)) if d == "one_at_a_time" => {
+                sweep.one_at_a_time(file, raw)?;
+            }
+            Some(d) => {
+                return Err(at(
+                    "design",
+                    format!("`{d}` is not a design (expected \"product\" or \"one_at_a_time\")"),
+                ))
+            }
+        }
         let observables = match t.remove("observables") {
             None => vec!["late_mean_d_xy".to_string()],
             Some(toml::Value::Array(a)) if !a.is_empty() => a
@@ -87,10 +109,8 @@ impl Study {
             None => {}
             Some(toml::Value::Table(r)) => {
                 for (k, v) in r {
-                    let x = match v {
-                        toml::Value::Float(f) => f,
-                        toml::Value::Integer(i) => i as f64,
-                        _ => return Err(at(&format!("reference.{k}"), "must be a number".into())),
+                    let Some(x) = num(&v) else {
+                        return Err(at(&format!("reference.{k}"), "must be a number".into()));
                     };
                     if !observables.contains(&k) || !x.is_finite() {
                         return Err(at(
@@ -103,18 +123,62 @@ impl Study {
             }
             Some(_) => return Err(at("reference", "must be a table of numbers".into())),
         }
+        let mut estimate = Vec::new();
+        match t.remove("estimate") {
+            None => {}
+            Some(toml::Value::Table(r)) => {
+                for (k, v) in r {
+                    let pair = v.as_array().and_then(|a| match a.as_slice() {
+                        [x, u] => Some((num(x)?, num(u)?)),
+                        _ => None,
+                    });
+                    match pair {
+                        Some((x, u))
+                            if observables.contains(&k)
+                                && x.is_finite()
+                                && u.is_finite()
+                                && u >= 0.0 =>
+                        {
+                            estimate.push((k, x, u))
+                        }
+                        _ => {
+                            return Err(at(
+                                &format!("estimate.{k}"),
+                                "must be [value, uncertainty] (finite, the uncertainty >= 0) of one of the study's observables".into(),
+                            ))
+                        }
+                    }
+                }
+            }
+            Some(_) => {
+                return Err(at(
+                    "estimate",
+                    "must be a table of [value, uncertainty] pairs".into(),
+                ))
+            }
+        }
         if let Some(k) = t.keys().next() {
             return Err(at(
                 k,
-                "unknown key (expected vary, observables, reference)".into(),
+                "unknown key (expected vary, observables, reference, design, estimate)".into(),
             ));
         }
         Ok((
             Self {
                 observables,
                 reference,
+                estimate,
             },
             sweep,
         ))
+    }
+}
+
+/// A TOML number as f64.
+fn num(v: &toml::Value) -> Option<f64> {
+    match v {
+        toml::Value::Float(f) => Some(*f),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
     }
 }

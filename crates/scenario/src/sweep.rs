@@ -70,6 +70,24 @@ pub const MAX_CASES: usize = 100_000;
 pub struct Sweep {
     /// The axes.
     pub axes: Vec<SweepAxis>,
+    /// How the axes combine into cases.
+    pub design: Design,
+}
+
+/// How a sweep's axes combine into cases.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Design {
+    /// Every combination of the axes' values (the last axis fastest): `[sweep]`, and a
+    /// `[study]` by default.
+    Product,
+    /// One factor at a time around a base set-up: first the file's own scenario, then
+    /// each axis's values that differ from the file's own value, the other axes held at
+    /// theirs (a `[study]` with `design = "one_at_a_time"`). `base` holds the file's
+    /// value of each axis, in the axes' order.
+    OneAtATime {
+        /// The file's own value at each axis's path.
+        base: Vec<SweepValue>,
+    },
 }
 
 /// One case of a sweep.
@@ -85,9 +103,90 @@ pub struct Case {
 }
 
 impl Sweep {
-    /// Number of cases (the product of the axes' lengths).
+    /// Number of cases (the product of the axes' lengths; one at a time, the base and
+    /// every value that differs from it).
     pub fn len(&self) -> usize {
-        self.axes.iter().map(|a| a.values.len()).product()
+        match &self.design {
+            Design::Product => self.axes.iter().map(|a| a.values.len()).product(),
+            Design::OneAtATime { base } => {
+                1 + self
+                    .axes
+                    .iter()
+                    .zip(base)
+                    .map(|(a, b)| a.values.iter().filter(|v| *v != b).count())
+                    .sum::<usize>()
+            }
+        }
+    }
+
+    /// The value index of every axis, case by case (values not in an axis's list, the
+    /// one-at-a-time base, are `None`).
+    fn index_rows(&self) -> Vec<Vec<Option<usize>>> {
+        match &self.design {
+            Design::Product => {
+                let n = self.len();
+                let mut rows = Vec::with_capacity(n);
+                let mut idx = vec![0usize; self.axes.len()];
+                for _ in 0..n {
+                    rows.push(idx.iter().map(|&i| Some(i)).collect());
+                    // odometer: last axis fastest
+                    for k in (0..idx.len()).rev() {
+                        idx[k] += 1;
+                        if idx[k] < self.axes[k].values.len() {
+                            break;
+                        }
+                        idx[k] = 0;
+                    }
+                }
+                rows
+            }
+            Design::OneAtATime { base } => {
+                let mut rows = vec![vec![None; self.axes.len()]];
+                for (k, (a, b)) in self.axes.iter().zip(base).enumerate() {
+                    for (i, v) in a.values.iter().enumerate() {
+                        if v != b {
+                            let mut row = vec![None; self.axes.len()];
+                            row[k] = Some(i);
+                            rows.push(row);
+                        }
+                    }
+                }
+                rows
+            }
+        }
+    }
+
+    /// The file's own value of axis `k` (one at a time), or its first value.
+    fn held(&self, k: usize) -> &SweepValue {
+        match &self.design {
+            Design::OneAtATime { base } => &base[k],
+            Design::Product => &self.axes[k].values[0],
+        }
+    }
+
+    /// Make this sweep one-at-a-time around the values of `raw` (a study's `design =
+    /// "one_at_a_time"`): every axis's path must have a value in the file.
+    pub(crate) fn one_at_a_time(
+        &mut self,
+        file: &Path,
+        raw: &toml::Table,
+    ) -> Result<(), ScenarioError> {
+        let mut base = Vec::with_capacity(self.axes.len());
+        for a in &self.axes {
+            let v = get_path(raw, &a.path).ok_or_else(|| {
+                ScenarioError::at(
+                    file,
+                    &format!("study.vary.\"{}\"", a.path),
+                    "one at a time needs the base value of every varied field written in the file (it is the set-up the others are varied around)",
+                )
+            })?;
+            base.push(match number(v) {
+                Some(x) => SweepValue::Number(x),
+                None => SweepValue::Other(v.clone()),
+            });
+        }
+        self.design = Design::OneAtATime { base };
+        Ok(())
     }
 
     /// Whether the sweep has no case (never true for a parsed sweep).
@@ -135,18 +234,23 @@ impl Sweep {
             }
             axes.push(SweepAxis { path, values });
         }
-        Ok(Self { axes })
+        Ok(Self {
+            axes,
+            design: Design::Product,
+        })
     }
 
     pub(crate) fn cases(&self, file: &Path, raw: &toml::Table) -> Result<Vec<Case>, ScenarioError> {
-        let n = self.len();
-        let mut out = Vec::with_capacity(n);
-        let mut idx = vec![0usize; self.axes.len()];
-        for _ in 0..n {
+        let rows = self.index_rows();
+        let mut out = Vec::with_capacity(rows.len());
+        for idx in rows {
             let mut table = raw.clone();
             let mut values = Vec::with_capacity(self.axes.len());
-            for (a, &i) in self.axes.iter().zip(&idx) {
-                let v = a.values[i].clone();
+            for (k, (a, i)) in self.axes.iter().zip(&idx).enumerate() {
+                let v = match i {
+                    Some(i) => a.values[*i].clone(),
+                    None => self.held(k).clone(),
+                };
                 set_path(&mut table, &a.path, &v)
                     .map_err(|r| ScenarioError::at(file, &a.path, r))?;
                 values.push((a.path.clone(), v));
@@ -166,14 +270,6 @@ impl Sweep {
                 scenario,
                 text,
             });
-            // odometer: last axis fastest
-            for k in (0..idx.len()).rev() {
-                idx[k] += 1;
-                if idx[k] < self.axes[k].values.len() {
-                    break;
-                }
-                idx[k] = 0;
-            }
         }
         Ok(out)
     }
@@ -255,6 +351,16 @@ fn parse_values(
         return Err(bad("values must be finite"));
     }
     Ok(values.into_iter().map(SweepValue::Number).collect())
+}
+
+/// The value at the dotted `path`, if the table has one.
+fn get_path<'a>(table: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
+    let mut parts = path.split('.');
+    let mut v = table.get(parts.next()?)?;
+    for p in parts {
+        v = v.as_table()?.get(p)?;
+    }
+    Some(v)
 }
 
 /// Put `v` at the dotted `path`, creating missing tables on the way.
