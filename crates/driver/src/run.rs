@@ -222,6 +222,12 @@ pub struct RunSummary {
     /// otherwise.
     #[serde(default = "nan", deserialize_with = "null_as_nan")]
     pub mean_eta: f64,
+    /// D_xy averaged as [`RunSummary::mean_eta`] is (whole deformation periods in the
+    /// second half where D_xy(T) is periodic, the second half otherwise): the steady
+    /// deformation of a shape that oscillates, free of the phase at which the run ends
+    /// (the mesh's pattern turning with the membrane makes D_xy oscillate slightly).
+    #[serde(default = "nan", deserialize_with = "null_as_nan")]
+    pub period_mean_d_xy: f64,
     /// Where the averaging window of [`RunSummary::mean_eta`] starts (the seed's T;
     /// it ends at the last row).
     #[serde(default = "nan", deserialize_with = "null_as_nan")]
@@ -901,6 +907,7 @@ impl Run {
         let period = deformation_period(&t, &d);
         let eta: Vec<f64> = s.iter().map(|x| x.eta).collect();
         let (mean_eta, eta_from) = period_mean(&t, &eta, period);
+        let (period_mean_d_xy, _) = period_mean(&t, &d, period);
         RunSummary {
             scenario: self.name.clone(),
             regime: label,
@@ -908,6 +915,7 @@ impl Run {
             tumbling_rate: dth / (dth + dph),
             deformation_period: period,
             mean_eta,
+            period_mean_d_xy,
             eta_from,
             min_angle: s.iter().map(|x| x.min_angle).fold(f64::INFINITY, f64::min),
             max_area_change: s.iter().map(|x| x.max_area_change).fold(0.0, f64::max),

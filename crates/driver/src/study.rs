@@ -75,6 +75,7 @@ pub struct StudyReport {
 fn observable(s: &RunSummary, name: &str) -> f64 {
     match name {
         "late_mean_d_xy" => s.late_mean_d_xy,
+        "period_mean_d_xy" => s.period_mean_d_xy,
         "mean_eta" => s.mean_eta,
         "deformation_period" => s.deformation_period,
         "tumbling_rate" => s.tumbling_rate,

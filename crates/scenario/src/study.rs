@@ -22,8 +22,9 @@ use crate::ScenarioError;
 use std::path::Path;
 
 /// The figures of a run's summary.json a study can score.
-pub const STUDY_OBSERVABLES: [&str; 8] = [
+pub const STUDY_OBSERVABLES: [&str; 9] = [
     "late_mean_d_xy",
+    "period_mean_d_xy",
     "mean_eta",
     "deformation_period",
     "tumbling_rate",
