@@ -129,9 +129,10 @@ fn a_kernel_wider_than_the_solvers_take_is_refused() {
     );
 }
 
-/// A pulsating planar flow, u = a(t) ((s + w) x2, (s - w) x1, 0) with
-/// a(t) = 1 + 0.5 sin(2 s t) (t in the run's steps, s per step, so one period is pi
-/// units of T), registered by this test binary only: unsteady, planar.
+/// A pulsating planar flow, u = a(T) ((s + w) x2, (s - w) x1, 0) with
+/// a(T) = 1 + 0.5 sin(T) (T the scenario's time, as every flow is asked: one period is
+/// 2 pi units of T on any lattice), registered by this test binary only: unsteady,
+/// planar.
 #[derive(Debug, serde::Serialize, serde::Deserialize)]
 struct PulsatingSpec {
     xi: f64,
@@ -158,7 +159,7 @@ struct Pulsating {
 
 impl capflow::core::FlowField for Pulsating {
     fn velocity(&self, x: capflow::core::glam::DVec3, t: f64) -> capflow::core::glam::DVec3 {
-        let a = 1.0 + 0.5 * (2.0 * self.s * t).sin();
+        let a = 1.0 + 0.5 * t.sin();
         capflow::core::glam::DVec3::new(
             a * (self.s + self.w) * x.y,
             a * (self.s - self.w) * x.x,
@@ -167,7 +168,7 @@ impl capflow::core::FlowField for Pulsating {
     }
     fn gradient(&self, _: capflow::core::glam::DVec3, t: f64) -> capflow::core::glam::DMat3 {
         use capflow::core::glam::{DMat3, DVec3};
-        let a = 1.0 + 0.5 * (2.0 * self.s * t).sin();
+        let a = 1.0 + 0.5 * t.sin();
         DMat3::from_cols(
             DVec3::new(0.0, a * (self.s - self.w), 0.0),
             DVec3::new(a * (self.s + self.w), 0.0, 0.0),

@@ -93,11 +93,14 @@ pub trait FlowSpec: std::fmt::Debug + Send + Sync {
 
 /// An imposed (undisturbed) velocity field u^0(x, t).
 ///
-/// Units: the run's (the fluid's lattice units of the coupling grid: lengths in its
-/// spacings, time in its steps, velocities per step; `BuildContext::strain_rate` is s
-/// per step, so a time-dependent flow converts its clock with it: T = 2 s t). A fluid
-/// block of another spacing sees the field through a wrapper that rescales lengths,
-/// times and velocities.
+/// Units: lengths and velocities in the run's (the fluid's lattice units of the
+/// coupling grid: lengths in its spacings, velocities per step; `BuildContext::
+/// strain_rate` is s per step); **time in the scenario's unit**, the seed's T = 2 s t
+/// (the `T` of timeseries.csv and of `run.t_end`), whatever solver asks: a solver that
+/// counts its own steps converts them with [`InSteps`], so that an unsteady flow's
+/// period in T does not depend on the lattice, the Reynolds number or tau. A fluid
+/// block of another spacing sees the field through a wrapper that rescales lengths and
+/// velocities.
 ///
 /// Contract, checked for every registered flow by the conformance tests:
 /// the field is divergence free, [`FlowField::gradient`] is the derivative of
@@ -108,10 +111,11 @@ pub trait FlowSpec: std::fmt::Debug + Send + Sync {
 /// only from a flow that is steady and planar (an unsteady or non-planar flow is
 /// refused by `capflow theory` with one line).
 pub trait FlowField: std::fmt::Debug + Send + Sync {
-    /// Velocity at position `x` and time `t`.
+    /// Velocity at position `x` and time `t` (the scenario's T).
     fn velocity(&self, x: DVec3, t: f64) -> DVec3;
 
-    /// Velocity gradient at `x` and `t`, with `col(j)[i] = d u_i / d x_j`.
+    /// Velocity gradient at `x` and time `t` (the scenario's T), with
+    /// `col(j)[i] = d u_i / d x_j`.
     fn gradient(&self, x: DVec3, t: f64) -> DMat3;
 
     /// Whether the field is the same at every time. Required (no default), so that an
@@ -122,8 +126,81 @@ pub trait FlowField: std::fmt::Debug + Send + Sync {
     /// Eq. (3) at every time (the reduced-order model's assumption). Required.
     fn planar(&self) -> bool;
 
-    /// Strain rate and vorticity at the origin at time `t` (Eq. 1-2).
+    /// Strain rate and vorticity at the origin at time `t` (the scenario's T; Eq. 1-2).
     fn planar_rates(&self, t: f64) -> Result<PlanarRates, CoreError> {
         PlanarRates::from_gradient(self.gradient(DVec3::ZERO, t))
+    }
+}
+
+/// A flow field asked at a solver's step count instead of the scenario's time: step n
+/// is T = n dT with dT = 2 s (s the strain rate per step of the run's
+/// [`BuildContext`]). Grid solvers wrap the imposed flow in it once, at build, and keep
+/// counting steps.
+#[derive(Debug)]
+pub struct InSteps {
+    flow: Box<dyn FlowField>,
+    t_per_step: f64,
+}
+
+impl InSteps {
+    /// `flow` seen at step counts of a run with `ctx`.
+    pub fn new(flow: Box<dyn FlowField>, ctx: &BuildContext) -> Self {
+        Self {
+            flow,
+            t_per_step: 2.0 * ctx.strain_rate,
+        }
+    }
+}
+
+impl FlowField for InSteps {
+    fn velocity(&self, x: DVec3, steps: f64) -> DVec3 {
+        self.flow.velocity(x, steps * self.t_per_step)
+    }
+    fn gradient(&self, x: DVec3, steps: f64) -> DMat3 {
+        self.flow.gradient(x, steps * self.t_per_step)
+    }
+    fn steady(&self) -> bool {
+        self.flow.steady()
+    }
+    fn planar(&self) -> bool {
+        self.flow.planar()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A flow whose velocity is its time, to see which time it is asked at.
+    #[derive(Debug)]
+    struct Clock;
+
+    impl FlowField for Clock {
+        fn velocity(&self, _: DVec3, t: f64) -> DVec3 {
+            DVec3::new(t, 0.0, 0.0)
+        }
+        fn gradient(&self, _: DVec3, _: f64) -> DMat3 {
+            DMat3::ZERO
+        }
+        fn steady(&self) -> bool {
+            false
+        }
+        fn planar(&self) -> bool {
+            false
+        }
+    }
+
+    /// Step n of a run with strain rate s per step is the scenario's T = 2 s n (the
+    /// seed's unit 1/(2s)); steadiness and planarity pass through.
+    #[test]
+    fn in_steps_asks_the_flow_at_the_scenarios_time() {
+        let ctx = BuildContext {
+            strain_rate: 1.25e-3,
+            modulus: 1.0,
+        };
+        let f = InSteps::new(Box::new(Clock), &ctx);
+        assert_eq!(f.velocity(DVec3::ZERO, 400.0).x, 1.0);
+        assert_eq!(f.velocity(DVec3::ZERO, 0.0).x, 0.0);
+        assert!(!f.steady() && !f.planar());
     }
 }

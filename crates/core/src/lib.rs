@@ -48,7 +48,7 @@ pub mod stencil;
 pub use advection::Advection;
 pub use bending::{BendingContext, BendingModel, BendingSpec};
 pub use error::CoreError;
-pub use flow::{BuildContext, FlowField, FlowSpec, PlanarRates};
+pub use flow::{BuildContext, FlowField, FlowSpec, InSteps, PlanarRates};
 pub use fluid::{
     BlockLayout, FluidDiagnostics, FluidLayout, FluidSolver, FluidSpec, GridGeometry, GridSetup,
     Stencils, VelocityDemand,

@@ -79,6 +79,13 @@ pub struct SimulationSpec {
     pub guard: GuardSpec,
     /// Output intervals.
     pub output: OutputSpec,
+    /// The accuracy a question needs: the largest relative error of the steady D_xy
+    /// against its converged estimate, e.g. 0.05. Where given, `capflow check` and
+    /// `capflow run` choose the numerical set-up the file leaves out (R0, lattice,
+    /// precision, Re, tau, box, kernel) as the cheapest one an error model fitted to
+    /// committed studies predicts to meet it (capflow-driver's `target` module). In
+    /// (0, 1); default none.
+    pub target_error: Option<f64>,
 }
 
 impl Default for SimulationSpec {
@@ -94,6 +101,7 @@ impl Default for SimulationSpec {
             advection: Advection::default(),
             guard: GuardSpec::default(),
             output: OutputSpec::default(),
+            target_error: None,
         }
     }
 }
@@ -222,6 +230,14 @@ impl SimulationSpec {
                 "simulation.tau",
                 format!("must be in ({lo}, {hi}] (got {}); see `capflow check`'s documentation of the limits", self.tau),
             );
+        }
+        if let Some(t) = self.target_error {
+            if !(t > 0.0 && t < 1.0) {
+                return err(
+                    "simulation.target_error",
+                    format!("must be a relative error in (0, 1), e.g. 0.05 (got {t})"),
+                );
+            }
         }
         if !(1..=7).contains(&self.mesh.subdivision) {
             return err(
@@ -393,7 +409,7 @@ impl SimulationCase {
             .build(&ctx)
             .map_err(|e| core_error(file, "flow", e))?;
         let steps = (sc.run.t_end / two_s).ceil() as u64;
-        let corner_mach = corner_mach(&*flow, n, steps);
+        let corner_mach = corner_mach(&*flow, n, steps as f64 * two_s);
         // Euler's volume factor per step for the imposed flow, det(I + dt G) (dt = 1)
         let g = flow.gradient(capflow_core::glam::DVec3::ZERO, 0.0);
         let euler_leak_per_t =
@@ -689,14 +705,15 @@ where
     })
 }
 
-/// Largest Mach number of `flow` over the corners of an n^3 box centred on its origin.
-fn corner_mach(flow: &dyn FlowField, n: usize, steps: u64) -> f64 {
+/// Largest Mach number of `flow` over the corners of an n^3 box centred on its origin,
+/// over the run's time 0 to `t_end` (the scenario's T).
+fn corner_mach(flow: &dyn FlowField, n: usize, t_end: f64) -> f64 {
     let h = (n as f64 - 1.0) / 2.0;
-    // a steady flow once; an unsteady one at 257 times over the run (its steps)
+    // a steady flow once; an unsteady one at 257 times over the run
     let times: Vec<f64> = if flow.steady() {
         vec![0.0]
     } else {
-        (0..=256).map(|k| k as f64 * steps as f64 / 256.0).collect()
+        (0..=256).map(|k| k as f64 * t_end / 256.0).collect()
     };
     let mut m: f64 = 0.0;
     for &t in &times {

@@ -164,11 +164,13 @@ impl Choices {
 impl FluidSpec for UniformLbmSpec {
     fn build(
         &self,
-        _ctx: &BuildContext,
+        ctx: &BuildContext,
         grid: &GridSetup,
         flow: Box<dyn FlowField>,
     ) -> Result<Box<dyn FluidSolver>, CoreError> {
         let c = self.choices(grid)?;
+        // the blocks count steps; the flow is asked at the scenario's T
+        let flow: Box<dyn FlowField> = Box::new(capflow_core::InSteps::new(flow, ctx));
         // in place (the AA pattern: the same populations, faster; with the vector
         // kernel only, the portable one being slower than the row passes)
         let (collision, boundary) = (c.collision, c.boundary);
@@ -386,7 +388,9 @@ pub struct UniformSolver<S: Storage, B: Lattice = UniformBlock<S>> {
 
 impl<S: Storage> UniformSolver<S> {
     /// A block of `grid.dims` sites with its centre at the flow's origin, initialised to
-    /// the imposed flow (velocity, gradient and steady pressure).
+    /// the imposed flow (velocity, gradient and steady pressure). The block asks `flow`
+    /// at its step count: a flow in the scenario's time goes in through
+    /// [`capflow_core::InSteps`] (as the `lbm_uniform` spec's build does).
     pub fn new(
         grid: &GridSetup,
         collision: Collision,

@@ -77,7 +77,8 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 /// The imposed flow seen from a grid whose lattice units are `scale` coupling-grid units
-/// in length and in time.
+/// in length and in time (the wrapped flow counts coupling-grid steps: [`capflow_core::
+/// InSteps`]).
 #[derive(Debug)]
 struct Scaled {
     flow: Arc<dyn FlowField>,
@@ -1031,11 +1032,13 @@ impl TwoLevelLbmSpec {
 impl FluidSpec for TwoLevelLbmSpec {
     fn build(
         &self,
-        _ctx: &BuildContext,
+        ctx: &BuildContext,
         grid: &GridSetup,
         flow: Box<dyn FlowField>,
     ) -> Result<Box<dyn FluidSolver>, CoreError> {
         let (c, nc, k) = self.plan(grid)?;
+        // the blocks count (fine) steps; the flow is asked at the scenario's T
+        let flow: Box<dyn FlowField> = Box::new(capflow_core::InSteps::new(flow, ctx));
         Ok(if c.single {
             let mut s = TwoLevelSolver::<f32>::new(nc, k, grid.tau, c.collision, c.boundary, flow)?;
             s.set_mass_correction(self.mass_correction);
