@@ -155,8 +155,10 @@ impl FluidLayout {
 #[typetag::serde(tag = "type")]
 pub trait FluidSpec: std::fmt::Debug + Send + Sync {
     /// Build the solver on `grid`, initialised to the imposed flow `flow` (which also
-    /// drives the velocity boundaries). The flow is in lattice units
-    /// (`ctx.strain_rate` per time step) with its origin at the block's centre.
+    /// drives the velocity boundaries). The flow's lengths and velocities are in
+    /// lattice units (`ctx.strain_rate` per time step) with its origin at the block's
+    /// centre; it is asked at the scenario's time T (a solver that counts steps wraps it
+    /// in [`crate::InSteps`]).
     fn build(
         &self,
         ctx: &BuildContext,
