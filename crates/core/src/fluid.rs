@@ -183,8 +183,8 @@ pub enum VelocityDemand {
     /// the field) is served from what the step computed.
     #[default]
     Everywhere,
-    /// Only where [`FluidSolver::interpolate_stencils`] after the step reads it: at the
-    /// sites of the stencils spread before the step (the coupled step's own read). A
+    /// Only where [`FluidSolver::interpolate_coupled`] after the step reads it: near the
+    /// coupling points spread on before the step (the coupled step's own read). A
     /// solver may then skip storing the rest; a whole-field read after such a step is
     /// still correct but may recompute the velocities from the fluid's state (slower,
     /// and not necessarily the same bits). A driver sets `Everywhere` before the steps
@@ -194,11 +194,17 @@ pub enum VelocityDemand {
 
 /// A fluid solver advanced one (fine) time step at a time.
 ///
-/// Lifecycle per step, as driven by the engine (docs/capsule.md, "One time step"):
-/// [`FluidSolver::clear_forces`], [`FluidSolver::spread`] of the membrane forces
-/// (seed Eq. 22), [`FluidSolver::step`] (collision with forcing, Eq. 26, streaming,
-/// boundaries), then [`FluidSolver::interpolate`] of the half-force-corrected velocity
-/// (Eq. 25, 27) at the membrane nodes. Results must not depend on the thread count.
+/// What any fluid solver does for a capsule run, grid or not: it takes the membrane
+/// nodes as coupling points, point forces there, and gives velocities there; it steps,
+/// checkpoints and reports diagnostics. Lifecycle per step, as driven by the engine
+/// (docs/capsule.md, "One time step"): [`FluidSolver::couple`] at the nodes,
+/// [`FluidSolver::clear_forces`], [`FluidSolver::spread_coupled`] of the membrane
+/// forces (seed Eq. 22), [`FluidSolver::step`] (for the LBM: collision with forcing,
+/// Eq. 26, streaming, boundaries), then [`FluidSolver::interpolate_coupled`] of the
+/// half-force-corrected velocity (Eq. 25, 27) at the nodes. The grid-based
+/// immersed-boundary transfers that grid solvers use for this (stencils, spreading,
+/// interpolation, the kernel-width contract) are the separate [`crate::stencil`]
+/// module, not part of this trait. Results must not depend on the thread count.
 ///
 /// Contract, checked for every registered solver by the conformance tests: an imposed
 /// linear flow stays that flow, mass is conserved, and a known decaying flow decays at
@@ -212,28 +218,32 @@ pub trait FluidSolver: Send {
     fn dt(&self) -> f64;
     /// Zero the body-force field.
     fn clear_forces(&mut self);
-    /// The stencils of `points` with `kernel` on this solver's coupling grid, written
-    /// to `out` (cleared first). Sites outside a non-periodic block are left out.
-    fn stencils(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut Stencils);
-    /// Add point forces `forces[k]` at the points of `stencils` to the body-force
-    /// density (Eq. 22), in point order (deterministic).
-    fn spread_stencils(&mut self, stencils: &Stencils, forces: &[DVec3]);
-    /// Velocity (half-force corrected, Eq. 27) at the points of `stencils`,
-    /// interpolated (Eq. 25), written to `out`.
-    fn interpolate_stencils(&self, stencils: &Stencils, out: &mut [DVec3]);
-    /// [`FluidSolver::spread_stencils`] with stencils computed on the fly.
+    /// Take `points` as the coupling points of the coming step, with the delta
+    /// `kernel`: [`FluidSolver::spread_coupled`] puts forces there and
+    /// [`FluidSolver::interpolate_coupled`] reads velocities there, until the next call.
+    /// What a solver keeps is its own: a grid solver the kernel stencils
+    /// ([`crate::stencil::UniformGrid::stencils`], computed once, so that spreading and
+    /// interpolation are exact adjoints); a boundary-integral or GPU solver the points
+    /// in its own form. The points lie within [`FluidSolver::geometry`]'s region (the
+    /// engine stops a run whose node leaves it); a grid solver leaves out the stencil
+    /// sites beyond a non-periodic face.
+    fn couple(&mut self, kernel: &dyn DeltaKernel, points: &[DVec3]);
+    /// Add the point forces `forces[k]` at the coupled points to the fluid's body force
+    /// (Eq. 22), in point order (deterministic).
+    fn spread_coupled(&mut self, forces: &[DVec3]);
+    /// Velocity (half-force corrected, Eq. 27) at the coupled points (Eq. 25), written
+    /// to `out`.
+    fn interpolate_coupled(&self, out: &mut [DVec3]);
+    /// Spread point forces at `points` (coupling them first: the points replace the
+    /// coupled ones).
     fn spread(&mut self, kernel: &dyn DeltaKernel, points: &[DVec3], forces: &[DVec3]) {
-        let mut st = Stencils::default();
-        self.stencils(kernel, points, &mut st);
-        self.spread_stencils(&st, forces);
+        self.couple(kernel, points);
+        self.spread_coupled(forces);
     }
-    /// [`FluidSolver::interpolate_stencils`] with stencils computed on the fly (a solver
-    /// may fuse the two and keep no stencil: the same values bit for bit).
-    fn interpolate(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut [DVec3]) {
-        let mut st = Stencils::default();
-        self.stencils(kernel, points, &mut st);
-        self.interpolate_stencils(&st, out);
-    }
+    /// Velocity at any `points` with `kernel`, leaving the coupled points as they are
+    /// (Heun's predictor, output slices): the values [`FluidSolver::interpolate_coupled`]
+    /// gives at the same points, bit for bit.
+    fn interpolate(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut [DVec3]);
     /// Advance one time step.
     fn step(&mut self) -> Result<(), CoreError>;
     /// Where the following steps must store the velocity ([`VelocityDemand`]); a solver

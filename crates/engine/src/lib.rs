@@ -28,9 +28,7 @@ pub mod regime;
 pub use observe::{Observer, Sample};
 
 use capflow_core::glam::DVec3;
-use capflow_core::{
-    Advection, BendingModel, ConstitutiveLaw, CoreError, DeltaKernel, FluidSolver, Stencils,
-};
+use capflow_core::{Advection, BendingModel, ConstitutiveLaw, CoreError, DeltaKernel, FluidSolver};
 use capflow_membrane::{Membrane, Mesh, Parallelism, ShapeMeasures};
 
 /// A capsule: its reference mesh, the membrane mechanics and the current node state.
@@ -190,8 +188,6 @@ pub struct Simulation {
     pub parallelism: Parallelism,
     /// How the nodes are advected (stage 5).
     pub advection: Advection,
-    /// The nodes' kernel stencils of the current step (reused allocation).
-    stencils: Stencils,
     /// Heun's predicted positions and their velocities (reused allocations).
     predicted: Vec<DVec3>,
     predicted_velocities: Vec<DVec3>,
@@ -212,7 +208,6 @@ impl Simulation {
             steps: 0,
             parallelism: Parallelism::Rayon,
             advection: Advection::default(),
-            stencils: Stencils::default(),
             predicted: Vec::new(),
             predicted_velocities: Vec::new(),
         }
@@ -248,17 +243,16 @@ impl Simulation {
             b.add_forces(&c.positions, &mut c.forces);
         }
         mark(&mut times, |t| &mut t.membrane);
-        // One stencil per node per step, shared by spreading and interpolation.
-        self.fluid
-            .stencils(&*self.kernel, &c.positions, &mut self.stencils);
+        // The nodes as this step's coupling points (a grid solver's stencils, shared
+        // by spreading and interpolation).
+        self.fluid.couple(&*self.kernel, &c.positions);
         mark(&mut times, |t| &mut t.stencils);
         self.fluid.clear_forces();
-        self.fluid.spread_stencils(&self.stencils, &c.forces);
+        self.fluid.spread_coupled(&c.forces);
         mark(&mut times, |t| &mut t.spread);
         self.fluid.step()?;
         mark(&mut times, |t| &mut t.fluid);
-        self.fluid
-            .interpolate_stencils(&self.stencils, &mut c.velocities);
+        self.fluid.interpolate_coupled(&mut c.velocities);
         let dt = self.fluid.dt();
         let g = self.fluid.geometry();
         let hi = g.origin

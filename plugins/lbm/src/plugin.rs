@@ -384,6 +384,8 @@ pub struct UniformSolver<S: Storage, B: Lattice = UniformBlock<S>> {
     /// last step stored (None: every row). A read outside them recomputes the
     /// velocities from the populations.
     stored: Option<crate::block::RowRanges>,
+    /// The coupling points' kernel stencils ([`FluidSolver::couple`]).
+    coupled: Stencils,
 }
 
 impl<S: Storage> UniformSolver<S> {
@@ -441,6 +443,7 @@ impl<S: Storage, B: Lattice> UniformSolver<S, B> {
             hold: None,
             demand: VelocityDemand::Everywhere,
             stored: None,
+            coupled: Stencils::default(),
         }
         .with_face_mass_correction(true)
     }
@@ -483,6 +486,41 @@ impl<S: Storage, B: Lattice> UniformSolver<S, B> {
     }
 }
 
+impl<S: Storage, B: Lattice> UniformSolver<S, B> {
+    /// Spread `forces` at the points of `stencils`, tracking the rows touched.
+    fn spread_stencils(&mut self, stencils: &Stencils, forces: &[DVec3]) {
+        let [nx, ny, _] = self.block.dims();
+        // The rows touched: a stencil's sites run z-major, so (without periodic
+        // wrapping, where this tracking is off) its first and last sites bound them.
+        let periodic = self.block.boundaries().contains(&AxisBoundary::Periodic);
+        self.touched = match self.touched.take() {
+            Some((mut zr, mut yr)) if !periodic => {
+                let zy = |s: u32| (s as usize / (nx * ny), (s as usize / nx) % ny);
+                for k in 0..stencils.len() {
+                    let (sites, _) = stencils.point(k);
+                    let (Some(&a), Some(&b)) = (sites.first(), sites.last()) else {
+                        continue;
+                    };
+                    let ((za, ya), (zb, yb)) = (zy(a), zy(b));
+                    if zr.is_empty() {
+                        (zr, yr) = (za..zb + 1, ya..yb + 1);
+                    } else {
+                        zr = zr.start.min(za)..zr.end.max(zb + 1);
+                        yr = yr.start.min(ya)..yr.end.max(yb + 1);
+                    }
+                }
+                Some((zr, yr))
+            }
+            _ => None,
+        };
+        let field = match &self.touched {
+            Some((z, y)) => self.block.force_field_in_rows_mut(z.clone(), y.clone()),
+            None => self.block.force_field_mut(),
+        };
+        capflow_core::stencil::spread(stencils, forces, field);
+    }
+}
+
 impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
     fn geometry(&self) -> GridGeometry {
         GridGeometry {
@@ -521,40 +559,16 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
         self.touched = Some((0..0, 0..0));
     }
 
-    fn stencils(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut Stencils) {
-        self.grid().stencils(kernel, points, out);
+    fn couple(&mut self, kernel: &dyn DeltaKernel, points: &[DVec3]) {
+        let mut st = std::mem::take(&mut self.coupled);
+        self.grid().stencils(kernel, points, &mut st);
+        self.coupled = st;
     }
 
-    fn spread_stencils(&mut self, stencils: &Stencils, forces: &[DVec3]) {
-        let [nx, ny, _] = self.block.dims();
-        // The rows touched: a stencil's sites run z-major, so (without periodic
-        // wrapping, where this tracking is off) its first and last sites bound them.
-        let periodic = self.block.boundaries().contains(&AxisBoundary::Periodic);
-        self.touched = match self.touched.take() {
-            Some((mut zr, mut yr)) if !periodic => {
-                let zy = |s: u32| (s as usize / (nx * ny), (s as usize / nx) % ny);
-                for k in 0..stencils.len() {
-                    let (sites, _) = stencils.point(k);
-                    let (Some(&a), Some(&b)) = (sites.first(), sites.last()) else {
-                        continue;
-                    };
-                    let ((za, ya), (zb, yb)) = (zy(a), zy(b));
-                    if zr.is_empty() {
-                        (zr, yr) = (za..zb + 1, ya..yb + 1);
-                    } else {
-                        zr = zr.start.min(za)..zr.end.max(zb + 1);
-                        yr = yr.start.min(ya)..yr.end.max(yb + 1);
-                    }
-                }
-                Some((zr, yr))
-            }
-            _ => None,
-        };
-        let field = match &self.touched {
-            Some((z, y)) => self.block.force_field_in_rows_mut(z.clone(), y.clone()),
-            None => self.block.force_field_mut(),
-        };
-        capflow_core::stencil::spread(stencils, forces, field);
+    fn spread_coupled(&mut self, forces: &[DVec3]) {
+        let stencils = std::mem::take(&mut self.coupled);
+        self.spread_stencils(&stencils, forces);
+        self.coupled = stencils;
     }
 
     fn step(&mut self) -> Result<(), CoreError> {
@@ -589,7 +603,8 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
         Ok(())
     }
 
-    fn interpolate_stencils(&self, stencils: &Stencils, out: &mut [DVec3]) {
+    fn interpolate_coupled(&self, out: &mut [DVec3]) {
+        let stencils = &self.coupled;
         if self.stored_covers(stencils) {
             capflow_core::stencil::interpolate(stencils, self.block.velocity_field(), out);
         } else {
@@ -1103,12 +1118,11 @@ mod tests {
                     .collect();
                 let (mut ua, mut ub) = (vec![DVec3::ZERO; 24], vec![DVec3::ZERO; 24]);
                 for (s, u) in [(&mut a, &mut ua), (&mut b, &mut ub)] {
-                    let mut st = Stencils::default();
-                    s.stencils(&*k, &points, &mut st);
+                    s.couple(&*k, &points);
                     s.clear_forces();
-                    s.spread_stencils(&st, &forces);
+                    s.spread_coupled(&forces);
                     s.step().unwrap();
-                    s.interpolate_stencils(&st, u);
+                    s.interpolate_coupled(u);
                 }
                 assert_eq!(bits(&ua), bits(&ub), "{name}, step {step}: stencils");
                 // a predictor's positions: moved, by more than a node moves in a step,

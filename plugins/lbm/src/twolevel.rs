@@ -69,8 +69,7 @@ use crate::plugin::{default_magic, Choices, CollisionChoice, Faces, Precision, U
 use capflow_core::glam::{DMat3, DVec3};
 use capflow_core::{
     BlockLayout, BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics,
-    FluidLayout, FluidSolver, FluidSpec, GridGeometry, GridSetup, PluginDescriptor, Stencils,
-    VelocityDemand,
+    FluidLayout, FluidSolver, FluidSpec, GridGeometry, GridSetup, PluginDescriptor, VelocityDemand,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -733,16 +732,16 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
         self.fine.clear_forces();
     }
 
-    fn stencils(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut Stencils) {
-        self.fine.stencils(kernel, points, out);
+    fn couple(&mut self, kernel: &dyn DeltaKernel, points: &[DVec3]) {
+        self.fine.couple(kernel, points);
     }
 
-    fn spread_stencils(&mut self, stencils: &Stencils, forces: &[DVec3]) {
-        self.fine.spread_stencils(stencils, forces);
+    fn spread_coupled(&mut self, forces: &[DVec3]) {
+        self.fine.spread_coupled(forces);
     }
 
-    fn interpolate_stencils(&self, stencils: &Stencils, out: &mut [DVec3]) {
-        self.fine.interpolate_stencils(stencils, out);
+    fn interpolate_coupled(&self, out: &mut [DVec3]) {
+        self.fine.interpolate_coupled(out);
     }
 
     fn interpolate(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut [DVec3]) {
