@@ -972,3 +972,180 @@ pub fn plugins(o: &PluginsBench) -> Result<String, CommandError> {
     );
     Ok(out)
 }
+
+/// Options of `capflow bench kernel-limit`.
+#[derive(Clone, Debug)]
+pub struct KernelLimitBench {
+    /// The kernel: a tag or an inline spec.
+    pub kernel: String,
+    /// Steps a run must survive to count as stable.
+    pub steps: u64,
+    /// Membrane mesh subdivision level (3: 512 elements).
+    pub mesh: u32,
+    /// Geometric bisections between the last stable and the first unstable number.
+    pub refine: u32,
+}
+
+/// Whether a spherical neo-Hookean capsule at membrane number `number` survives
+/// `steps` steps with `kernel`; `Some(step)` where it fails. The set-up of
+/// docs/capsule.md's measurement: R0 = 4 at the centre of a 24^3 box with Zou-He
+/// faces carrying simple shear, TRT 3/16, tau = 1, 2s = 2.08e-3 per step.
+fn unstable_after(
+    kernel: &dyn capflow_core::KernelSpec,
+    number: f64,
+    steps: u64,
+    mesh: u32,
+) -> Result<Option<u64>, CommandError> {
+    use capflow_core::{FlowSpec, FluidSpec, GridSetup};
+    let (tau, s, r0) = (1.0, 1.0416666666666667e-3, 4.0);
+    let mu = (tau - 0.5) / 3.0;
+    let ctx = BuildContext {
+        strain_rate: s,
+        modulus: number * mu,
+    };
+    let failed = |e: capflow_core::CoreError| CommandError::Failed(e.to_string());
+    let flow = capflow_flows::PlanarFlowSpec { xi: 1.0 }
+        .build(&ctx)
+        .map_err(failed)?;
+    let grid = GridSetup {
+        dims: [24, 24, 24],
+        tau,
+        r0_cells: r0,
+    };
+    let fluid = capflow_lbm::UniformLbmSpec {
+        collision: capflow_lbm::CollisionChoice::Trt,
+        magic: 3.0 / 16.0,
+        precision: capflow_lbm::Precision::F64,
+        boundary: capflow_lbm::Faces::ZouHe,
+        face_mass_correction: true,
+    }
+    .build(&ctx, &grid, flow)
+    .map_err(failed)?;
+    let law = capflow_laws::NeoHookeanSpec {}
+        .build(&ctx)
+        .map_err(failed)?;
+    let capsule = capflow_engine::Capsule::new(Mesh::capsule(mesh, r0, 1.0, 1.0, 0.0), law);
+    let mut sim =
+        capflow_engine::Simulation::new(fluid, kernel.build(&ctx).map_err(failed)?, capsule);
+    for _ in 0..steps {
+        if sim.step().is_err() {
+            return Ok(Some(sim.steps));
+        }
+    }
+    Ok(None)
+}
+
+/// A kernel's measured membrane-number bracket ([`kernel_limit`]).
+#[derive(Clone, Debug)]
+pub struct KernelLimit {
+    /// The kernel's declared `membrane_number_limit`.
+    pub declared: f64,
+    /// The largest number that survived (None: even 1/16 failed).
+    pub stable: Option<f64>,
+    /// The smallest number that failed (None: stable up to 4096).
+    pub unstable: Option<f64>,
+    /// One line per probe.
+    pub probes: Vec<String>,
+}
+
+/// Measure the bracket of the kernel `spec` (a tag or an inline spec): the membrane
+/// number doubled from 1/16 until the capsule leaves the grid within `o.steps` steps,
+/// then `o.refine` geometric bisections.
+pub fn measure_kernel_limit(o: &KernelLimitBench) -> Result<KernelLimit, CommandError> {
+    if o.steps == 0 || !(1..=6).contains(&o.mesh) {
+        return Err(CommandError::Input(
+            "bench kernel-limit: --steps must be >= 1 and --mesh 1 to 6".into(),
+        ));
+    }
+    let _ = crate::builtin_plugin_types();
+    let example = capflow_core::plugin::registry()
+        .into_iter()
+        .find(|d| d.tag == o.kernel && d.family == capflow_core::plugin::Family::Kernel)
+        .map(|d| d.example);
+    let kernel: Box<dyn capflow_core::KernelSpec> = inline_spec("--kernel", &o.kernel, example)?;
+    let declared = kernel
+        .build(&BuildContext::default())
+        .map_err(|e| CommandError::Input(format!("--kernel {}: {e}", o.kernel)))?
+        .properties()
+        .membrane_number_limit;
+    let mut probes = Vec::new();
+    let mut probe = |n: f64| -> Result<bool, CommandError> {
+        let r = unstable_after(kernel.as_ref(), n, o.steps, o.mesh)?;
+        probes.push(format!(
+            "  membrane number {n:10.4}: {}",
+            r.map_or("stable".to_string(), |k| format!("unstable at step {k}"))
+        ));
+        Ok(r.is_none())
+    };
+    let (mut stable, mut unstable) = (None, None);
+    let mut n = 1.0 / 16.0;
+    while n <= 4096.0 {
+        if probe(n)? {
+            stable = Some(n);
+            n *= 2.0;
+        } else {
+            unstable = Some(n);
+            break;
+        }
+    }
+    if let (Some(a), Some(b)) = (&mut stable, &mut unstable) {
+        for _ in 0..o.refine {
+            let m = (*a * *b).sqrt();
+            if probe(m)? {
+                *a = m;
+            } else {
+                *b = m;
+            }
+        }
+    }
+    Ok(KernelLimit {
+        declared,
+        stable,
+        unstable,
+        probes,
+    })
+}
+
+/// `capflow bench kernel-limit`: a kernel's membrane-number limit measured the way
+/// docs/capsule.md did by hand ([`measure_kernel_limit`]); the accepted limit is half
+/// the largest stable number, set against the kernel's declared
+/// `membrane_number_limit`. Last line `MEMBRANE_NUMBER_LIMIT <accepted>`.
+pub fn kernel_limit(o: &KernelLimitBench) -> Result<String, CommandError> {
+    let m = measure_kernel_limit(o)?;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "kernel {}: spherical neo-Hookean capsule, R0 = 4, 24^3 box, simple shear, tau = 1, 2s = 2.08e-3 per step, mesh level {}; stable = {} steps survived",
+        o.kernel, o.mesh, o.steps
+    );
+    for p in &m.probes {
+        let _ = writeln!(out, "{p}");
+    }
+    let (Some(a), Some(b)) = (m.stable, m.unstable) else {
+        let _ = writeln!(
+            out,
+            "no bracket: {}",
+            if m.stable.is_none() {
+                "unstable already at 1/16"
+            } else {
+                "stable up to 4096"
+            }
+        );
+        return Ok(out);
+    };
+    let accepted = 0.5 * a;
+    let declared = m.declared;
+    let _ = writeln!(
+        out,
+        "largest stable {a:.4}, smallest unstable {b:.4}: accepted limit {accepted:.4} (half the largest stable); the kernel declares {declared}{}",
+        if declared >= b {
+            " - AT OR ABOVE the measured onset: lower it"
+        } else if declared > accepted {
+            " (between the accepted limit and the onset)"
+        } else {
+            ""
+        }
+    );
+    let _ = writeln!(out, "MEMBRANE_NUMBER_LIMIT {accepted:.4}");
+    Ok(out)
+}

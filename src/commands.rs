@@ -57,22 +57,32 @@ pub fn plugins(tag: Option<&str>) -> Result<String, CommandError> {
 }
 
 /// The scenario file to use for `path` changed by `--set` `settings`
-/// ([`capflow_scenario::overrides`]): `path` itself without settings; otherwise the
-/// changed text written to `out/input.toml` (the run's own directory, so that the
-/// scenario that ran stays beside its outputs) or, for `check`, which has no
-/// directory, to a file in the system's temporary directory.
+/// ([`capflow_scenario::overrides`]) and, where its `[simulation]` has a
+/// `target_error`, with the set-up that target chose written in
+/// ([`capflow::driver::target`]; the choice is returned for printing): `path` itself
+/// without either; otherwise the changed text written to `out/input.toml` (the run's
+/// own directory, so that the scenario that ran stays beside its outputs) or, for
+/// `check`, which has no directory, to a file in the system's temporary directory.
 pub fn with_settings(
     path: &Path,
     settings: &[capflow_scenario::overrides::Setting],
     out: Option<&Path>,
-) -> Result<PathBuf, CommandError> {
-    if settings.is_empty() {
-        return Ok(path.to_path_buf());
-    }
+) -> Result<(PathBuf, Option<capflow_driver::target::Chosen>), CommandError> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         CommandError::Input(format!("{}: cannot read the file: {e}", path.display()))
     })?;
-    let changed = capflow_scenario::overrides::apply(path, &text, settings)?;
+    let mut changed = if settings.is_empty() {
+        None
+    } else {
+        Some(capflow_scenario::overrides::apply(path, &text, settings)?)
+    };
+    let chosen = capflow_driver::target::choose(path, changed.as_deref().unwrap_or(&text))?;
+    if let Some(c) = &chosen {
+        changed = Some(c.text.clone());
+    }
+    let Some(changed) = changed else {
+        return Ok((path.to_path_buf(), None));
+    };
     let target = match out {
         Some(dir) => {
             std::fs::create_dir_all(dir)
@@ -87,7 +97,7 @@ pub fn with_settings(
         )),
     };
     write_atomic(&target, changed.as_bytes())?;
-    Ok(target)
+    Ok((target, chosen))
 }
 
 /// `capflow check FILE`: validate every case and print the derived quantities.

@@ -271,6 +271,24 @@ enum BenchTarget {
         #[arg(long, default_value_t = 48)]
         fluid_n: usize,
     },
+    /// A delta kernel's membrane-number limit, measured: the number E dt / (mu dx)
+    /// raised until a small capsule in shear leaves the grid (docs/capsule.md), the
+    /// accepted limit half the largest stable one, against the kernel's declared
+    /// limit; the last line is `MEMBRANE_NUMBER_LIMIT <accepted>`.
+    KernelLimit {
+        /// Kernel plugin: a tag (its documented example) or an inline spec.
+        #[arg(long, default_value = "cosine")]
+        kernel: String,
+        /// Steps a run must survive to count as stable.
+        #[arg(long, default_value_t = 960)]
+        steps: u64,
+        /// Membrane mesh subdivision level (3: 512 elements).
+        #[arg(long, default_value_t = 3)]
+        mesh: u32,
+        /// Geometric bisections between the last stable and the first unstable number.
+        #[arg(long, default_value_t = 3)]
+        refine: u32,
+    },
     /// Every registered plugin's cost on one scenario's coupled step, its example
     /// put in its family's place; a plugin registered later is measured too.
     Plugins {
@@ -348,10 +366,13 @@ fn run(cli: Cli) -> Result<(), CommandError> {
     match cli.command {
         Command::Plugins { tag } => print!("{}", commands::plugins(tag.as_deref())?),
         Command::Check { file, set } => {
-            let used = commands::with_settings(&file, &set, None)?;
+            let (used, chosen) = commands::with_settings(&file, &set, None)?;
             let report = commands::check(&used);
             if used != file {
                 let _ = std::fs::remove_file(&used);
+            }
+            if let Some(c) = chosen {
+                println!("{}", c.describe());
             }
             print!("{}", report?)
         }
@@ -361,7 +382,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
             threads,
             set,
         } => {
-            let file = commands::with_settings(&file, &set, Some(&out))?;
+            let (file, _) = commands::with_settings(&file, &set, Some(&out))?;
             let opts = TheoryOptions {
                 threads,
                 progress: std::io::stderr().is_terminal(),
@@ -383,7 +404,13 @@ fn run(cli: Cli) -> Result<(), CommandError> {
             cases_at_once,
         } => {
             let file = match (&file, &out) {
-                (Some(f), Some(o)) => Some(commands::with_settings(f, &set, Some(o))?),
+                (Some(f), Some(o)) => {
+                    let (used, chosen) = commands::with_settings(f, &set, Some(o))?;
+                    if let Some(c) = chosen {
+                        eprintln!("{}", c.describe());
+                    }
+                    Some(used)
+                }
                 _ => file,
             };
             let opts = RunOptions {
@@ -444,7 +471,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
             threads,
             set,
         } => {
-            let file = commands::with_settings(&file, &set, Some(&out))?;
+            let (file, _) = commands::with_settings(&file, &set, Some(&out))?;
             let opts = RunOptions {
                 threads,
                 progress: std::io::stderr().is_terminal(),
@@ -543,6 +570,20 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                     })?
                 )
             }
+            BenchTarget::KernelLimit {
+                kernel,
+                steps,
+                mesh,
+                refine,
+            } => print!(
+                "{}",
+                bench::kernel_limit(&bench::KernelLimitBench {
+                    kernel,
+                    steps,
+                    mesh,
+                    refine
+                })?
+            ),
             BenchTarget::Membrane {
                 n,
                 law,

@@ -630,12 +630,29 @@ pub fn study(
                 c.error_reference[0]
             };
             let names = file.sweep.as_ref().map(|s| &s.axes[..]).unwrap_or(&[]);
+            // one at a time: only the value that differs from the base ("base" for it)
+            let base: Option<Vec<String>> = match file.sweep.as_ref().map(|s| &s.design) {
+                Some(capflow_scenario::Design::OneAtATime { base }) => {
+                    Some(base.iter().map(|v| v.to_string()).collect())
+                }
+                _ => None,
+            };
             let label: Vec<String> = names
                 .iter()
                 .zip(&c.values)
-                .map(|(a, v)| format!("{} = {v}", a.path.rsplit('.').next().unwrap_or(&a.path)))
+                .enumerate()
+                .filter(|(j, (_, v))| base.as_ref().is_none_or(|b| &b[*j] != *v))
+                .map(|(_, (a, v))| {
+                    let name = a.path.strip_prefix("simulation.").unwrap_or(&a.path);
+                    format!("{name} = {}", short_value(v))
+                })
                 .collect();
-            (c.wall_s, e, label.join(", "))
+            let label = if label.is_empty() {
+                "base".to_string()
+            } else {
+                label.join(", ")
+            };
+            (c.wall_s, e, label)
         })
         .collect();
     let front: Vec<bool> = report.choices.iter().map(|c| c.pareto).collect();
@@ -650,4 +667,16 @@ pub fn study(
     .map_err(|e| CommandError::Failed(format!("{}: {e}", png.display())))?;
     report.files.push(png);
     Ok(report)
+}
+
+/// A plugin spec as a plot label: its values without the key names' quoting
+/// (`{ type = "lbm_two_level", precision = "f32" }` -> `lbm_two_level, precision f32`).
+fn short_value(v: &str) -> String {
+    if !v.starts_with('{') {
+        return v.to_string();
+    }
+    v.trim_matches(|c| c == '{' || c == '}' || c == ' ')
+        .replace("type = ", "")
+        .replace(" = ", " ")
+        .replace('"', "")
 }

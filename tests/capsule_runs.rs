@@ -1262,3 +1262,83 @@ fn a_study_scores_resolutions_for_speed_against_error() {
         "{err}"
     );
 }
+
+/// `[simulation] target_error`: `capflow check` names the set-up the committed studies'
+/// error model chooses (the fields the file leaves out), its predicted error and cost;
+/// `capflow run` runs that set-up (DIR/input.toml) and lands within the target of the
+/// converged estimate. Loose target (12 %) and a short run (T = 3: the steady D_xy is
+/// reached to within 0.3 % by then, docs/capsule.md's Ca = 0.05 run) so that the test
+/// stays small; the tight-target run is in docs/study.md. A scene outside the model, a
+/// target on a sweep and a fixed choice the model has no data for are one line with
+/// exit code 2.
+#[test]
+fn an_error_target_chooses_a_set_up_that_meets_it() {
+    let dir = tmp("target");
+    let text = "name = \"target\"\n[capsule]\nr2 = 1.0\ncapillary = 0.05\n[flow]\ntype = \"planar\"\nxi = 1.0\n[run]\nt_end = 3.0\n[simulation]\ntarget_error = 0.12\nmesh = { subdivision = 5 }\noutput = { timeseries_dt = 0.1, vtk_dt = 0.0 }\n";
+    let file = scenario(&dir, text);
+    let f = file.to_str().unwrap();
+    let o = capflow(&["check", f]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        out.contains("target    steady D_xy within 12.0 %") && out.contains("predicted error"),
+        "{out}"
+    );
+    let chosen = capflow::driver::target::choose(&file, text)
+        .unwrap()
+        .unwrap();
+    assert!(chosen.predicted_error <= 0.12 && chosen.site_updates > 0.0);
+    assert!(chosen
+        .chosen
+        .iter()
+        .any(|c| c.starts_with("simulation.r0_cells")));
+    let run_dir = dir.join("run");
+    let o = capflow(&[
+        "run",
+        f,
+        "--out",
+        run_dir.to_str().unwrap(),
+        "--threads",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(read(&run_dir.join("input.toml")), chosen.text);
+    let s = capflow::driver::RunSummary::read(&run_dir).unwrap();
+    let err = (s.late_mean_d_xy - chosen.estimate.0).abs() / chosen.estimate.0;
+    assert!(
+        err <= 0.12,
+        "D_xy {} against {}: {err} ({})",
+        s.late_mean_d_xy,
+        chosen.estimate.0,
+        chosen.describe()
+    );
+    for (bad, says) in [
+        (text.replace("r2 = 1.0", "r2 = 0.5"), "outside it"),
+        (
+            text.replace("capillary = 0.05", "capillary = 0.9"),
+            "capillary = 0.9",
+        ),
+        (
+            text.replace("target_error = 0.12", "target_error = 0.12\nbox = 20"),
+            "no data for simulation.box = 20",
+        ),
+        (
+            format!("{text}[sweep]\n\"flow.xi\" = [1.0, 1.0]\n"),
+            "one case",
+        ),
+        (
+            text.replace("target_error = 0.12", "target_error = 1.5"),
+            "(0, 1)",
+        ),
+    ] {
+        let p = dir.join("bad.toml");
+        std::fs::write(&p, &bad).unwrap();
+        let o = capflow(&["check", p.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {err}");
+        assert!(
+            err.lines().count() == 1 && err.contains(says),
+            "{bad}: {err}"
+        );
+    }
+}

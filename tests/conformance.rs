@@ -702,3 +702,34 @@ fn fluid_conformance() {
         }
     }
 }
+
+/// Kernels: the declared `membrane_number_limit` lies below the measured onset of the
+/// explicit coupling's instability (`capflow bench kernel-limit`'s measurement, here
+/// with 200 steps per probe and no bisection: a kernel that claims more than it can
+/// take fails here, so a new kernel's limit is measured, not guessed).
+#[test]
+fn every_kernel_declares_a_membrane_number_below_its_measured_onset() {
+    let _ = capflow::builtin_plugin_types();
+    for d in registry()
+        .into_iter()
+        .filter(|d| d.family == Family::Kernel)
+    {
+        let m = capflow::bench::measure_kernel_limit(&capflow::bench::KernelLimitBench {
+            kernel: d.example.to_string(),
+            steps: 200,
+            mesh: 3,
+            refine: 0,
+        })
+        .unwrap();
+        let onset = m
+            .unstable
+            .unwrap_or_else(|| panic!("{}: no onset up to 4096: {:?}", d.tag, m.probes));
+        assert!(
+            m.declared < onset,
+            "{}: declares {} at or above the measured onset {onset}: {:?}",
+            d.tag,
+            m.declared,
+            m.probes
+        );
+    }
+}

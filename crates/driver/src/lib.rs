@@ -15,6 +15,7 @@ pub mod error;
 pub mod output;
 pub mod run;
 pub mod study;
+pub mod target;
 pub mod vtk;
 
 pub use error::Error;

@@ -136,6 +136,12 @@ impl ScenarioFile {
         })
     }
 
+    /// The file's TOML table without `[sweep]` and `[study]` (what it writes, before
+    /// defaults: which fields a file leaves out).
+    pub fn raw(&self) -> &toml::Table {
+        &self.raw
+    }
+
     /// The cases of this file: the sweep's Cartesian product, or the base scenario alone.
     pub fn cases(&self) -> Result<Vec<Case>, ScenarioError> {
         match &self.sweep {

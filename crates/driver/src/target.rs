@@ -1,0 +1,709 @@
+//! `[simulation] target_error`: the cheapest numerical set-up predicted to meet an
+//! accuracy, from an error model fitted to committed studies.
+//!
+//! **The studies** (docs/studies/*.csv, the `study.csv` of `capflow study` for the
+//! scenario files of the same name in scenarios/study/, compiled in): per capillary
+//! number a resolution study (`simulation.r0_cells` varied on the base set-up; its
+//! `period_mean_d_xy` where it has one, else `late_mean_d_xy`) and,
+//! where one was run, a one-at-a-time study of the other choices around that base at
+//! R0 = 8 (Reynolds number, tau, box, kernel, lattice and precision).
+//!
+//! **The model**, per studied Ca: the converged steady D_xy `f0` is the resolution
+//! study's Richardson estimate ([`crate::study::richardson`]) with observed order p;
+//! the relative bias of a set-up is the resolution term `b(R0) = b1 (R1 / R0)^p` (b1 the
+//! finest run's relative bias, the same power law the extrapolation assumes) plus, for
+//! every other choice that differs from the base, its measured relative shift (its
+//! D_xy minus the base's, over f0), linearly interpolated between studied numeric
+//! values (the Reynolds number in its logarithm). The shifts are added (first order:
+//! the choices are taken as independent). Between two studied capillary numbers the
+//! bias is interpolated linearly in log Ca; a choice one of them lacks takes the
+//! other's shift. The predicted error is the bias's magnitude; the estimate's own
+//! uncertainty is printed beside it, not added.
+//!
+//! **The cost**: the set-up's site updates ([`capflow_scenario::SimulationCase`],
+//! exact) times the seconds per site update measured in the studies for its lattice and
+//! precision (the fastest of their runs: runs shared the cores with others, and the
+//! least disturbed one is the machine's speed; one core per run, on the machine that ran
+//! them).
+//!
+//! **The choice**: the fields the file writes are kept; the others range over the
+//! studied values (R0 over the resolution study's coarsest value to 24), every
+//! combination that `capflow run` accepts (Mach, fine-block and membrane-number limits)
+//! and whose predicted error is within the target is costed, and the cheapest wins.
+//! The model covers what was studied: an initially spherical neo-Hookean capsule of
+//! viscosity ratio 1 in simple shear (Xi = 1) on the studies' mesh, between the
+//! smallest and largest studied Ca; any other scene is refused with one line.
+
+use crate::output::csv_cells;
+use crate::study::richardson;
+use crate::Error;
+use capflow_scenario::{ScenarioFile, SimulationCase};
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The committed studies: (scenario file name, its text, its study.csv).
+const STUDIES: [(&str, &str, &str); 5] = [
+    (
+        "ca00125_resolution",
+        include_str!("../../../scenarios/study/ca00125_resolution.toml"),
+        include_str!("../../../docs/studies/ca00125_resolution.csv"),
+    ),
+    (
+        "ca005_resolution",
+        include_str!("../../../scenarios/study/ca005_resolution.toml"),
+        include_str!("../../../docs/studies/ca005_resolution.csv"),
+    ),
+    (
+        "ca005_factors",
+        include_str!("../../../scenarios/study/ca005_factors.toml"),
+        include_str!("../../../docs/studies/ca005_factors.csv"),
+    ),
+    (
+        "ca02_resolution",
+        include_str!("../../../scenarios/study/ca02_resolution.toml"),
+        include_str!("../../../docs/studies/ca02_resolution.csv"),
+    ),
+    (
+        "ca02_factors",
+        include_str!("../../../scenarios/study/ca02_factors.toml"),
+        include_str!("../../../docs/studies/ca02_factors.csv"),
+    ),
+];
+
+/// The numerical choices the model knows beside the resolution (the factor studies'
+/// axes).
+const MODELLED: [&str; 5] = [
+    "simulation.reynolds",
+    "simulation.tau",
+    "simulation.box",
+    "simulation.kernel.type",
+    "simulation.fluid",
+];
+
+/// The largest R0 a target may choose.
+pub const MAX_R0: u32 = 24;
+
+/// One studied choice of a factor: its value and its relative shift of D_xy.
+#[derive(Clone, Debug)]
+struct Point {
+    value: toml::Value,
+    shift: f64,
+}
+
+/// One factor of a one-at-a-time study.
+#[derive(Clone, Debug)]
+struct Factor {
+    path: String,
+    base: toml::Value,
+    points: Vec<Point>,
+}
+
+/// The model at one studied capillary number.
+#[derive(Clone, Debug)]
+struct Entry {
+    ca: f64,
+    study: &'static str,
+    /// The base set-up (the resolution study's scenario table).
+    base: toml::Table,
+    estimate: f64,
+    uncertainty: f64,
+    order: f64,
+    /// Finest resolution and its relative bias.
+    finest: (f64, f64),
+    coarsest: f64,
+    factors: Vec<Factor>,
+}
+
+impl Entry {
+    fn bias(&self, r0: f64) -> f64 {
+        self.finest.1 * (self.finest.0 / r0).powf(self.order)
+    }
+}
+
+/// The error model: the entries by capillary number, the cost rates by lattice.
+#[derive(Clone, Debug)]
+pub struct ErrorModel {
+    entries: Vec<Entry>,
+    /// (fluid type, precision) -> seconds per site update.
+    rates: Vec<((String, String), f64)>,
+}
+
+/// A CSV cell of a study as the TOML value it was (a bare word is a string).
+fn cell_value(cell: &str) -> toml::Value {
+    toml::from_str::<toml::Table>(&format!("v = {cell}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(cell.to_string()))
+}
+
+fn as_num(v: &toml::Value) -> Option<f64> {
+    match v {
+        toml::Value::Float(f) => Some(*f),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    }
+}
+
+/// Whether two values are the same choice: numbers by value, plugin specs by what
+/// they deserialise to (a field left at its default is the same as one written with
+/// it: `{ type = "lbm_two_level", fine_block = 4.0 }` is the f64 one).
+fn same(a: &toml::Value, b: &toml::Value) -> bool {
+    match (as_num(a), as_num(b)) {
+        (Some(x), Some(y)) => x == y,
+        _ if a.is_table() && b.is_table() => {
+            let spec = |v: &toml::Value| {
+                v.clone()
+                    .try_into::<Box<dyn capflow_core::FluidSpec>>()
+                    .ok()
+                    .map(|s| format!("{s:?}"))
+            };
+            match (spec(a), spec(b)) {
+                (Some(x), Some(y)) => x == y,
+                _ => a == b,
+            }
+        }
+        _ => a == b,
+    }
+}
+
+fn get<'a>(t: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
+    let mut parts = path.split('.');
+    let mut v = t.get(parts.next()?)?;
+    for p in parts {
+        v = v.as_table()?.get(p)?;
+    }
+    Some(v)
+}
+
+fn set(t: &mut toml::Table, path: &str, v: toml::Value) {
+    let parts: Vec<&str> = path.split('.').collect();
+    let mut cur = t;
+    for p in &parts[..parts.len() - 1] {
+        cur = cur
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            .as_table_mut()
+            .expect("a table on the path");
+    }
+    cur.insert(parts[parts.len() - 1].to_string(), v);
+}
+
+/// The lattice kind of a fluid spec: (type, precision).
+fn kind(fluid: Option<&toml::Value>) -> (String, String) {
+    let t = fluid.and_then(toml::Value::as_table);
+    let s = |k: &str, d: &str| {
+        t.and_then(|t| t.get(k))
+            .and_then(toml::Value::as_str)
+            .unwrap_or(d)
+            .to_string()
+    };
+    (s("type", "lbm_uniform"), s("precision", "f64"))
+}
+
+/// The rows of a study.csv: header and cells.
+fn rows(csv: &str) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut lines = csv.lines();
+    let header = lines.next().map(csv_cells).unwrap_or_default();
+    (header, lines.map(csv_cells).collect())
+}
+
+fn column(header: &[String], name: &str) -> Option<usize> {
+    header.iter().position(|h| h == name)
+}
+
+impl ErrorModel {
+    /// The model of the committed studies.
+    pub fn committed() -> Result<Self, Error> {
+        let bad = |name: &str, r: String| Error::Failed(format!("error model, study {name}: {r}"));
+        let mut entries: Vec<Entry> = Vec::new();
+        let mut samples: Vec<((String, String), f64)> = Vec::new();
+        for (name, text, csv) in STUDIES.iter().filter(|s| s.0.ends_with("_resolution")) {
+            let file =
+                ScenarioFile::parse(Path::new(name), text).map_err(|e| bad(name, e.to_string()))?;
+            let ca = file
+                .base
+                .capsule
+                .capillary
+                .ok_or_else(|| bad(name, "no capillary number".into()))?;
+            let (h, r) = rows(csv);
+            // the period mean where the study has it (a slightly oscillating D_xy)
+            let (Some(kr), Some(kd), Some(kw), Some(ku)) = (
+                column(&h, "simulation.r0_cells"),
+                column(&h, "period_mean_d_xy").or(column(&h, "late_mean_d_xy")),
+                column(&h, "wall_s"),
+                column(&h, "site_updates"),
+            ) else {
+                return Err(bad(name, "study.csv lacks a column".into()));
+            };
+            let num = |c: &str| c.parse::<f64>().unwrap_or(f64::NAN);
+            let r0: Vec<f64> = r.iter().map(|c| num(&c[kr])).collect();
+            let d: Vec<f64> = r.iter().map(|c| num(&c[kd])).collect();
+            let fluid_kind = kind(get(file.raw(), "simulation.fluid"));
+            for c in &r {
+                samples.push((fluid_kind.clone(), num(&c[kw]) / num(&c[ku])));
+            }
+            // no monotone convergence (no estimate): this Ca is not modelled
+            let Some((estimate, uncertainty, order)) = richardson(&r0, &d) else {
+                continue;
+            };
+            let (i, _) = r0
+                .iter()
+                .enumerate()
+                .max_by(|a, b| a.1.total_cmp(b.1))
+                .expect("rows");
+            let finest = (r0[i], (d[i] - estimate) / estimate);
+            let coarsest = r0.iter().copied().fold(f64::INFINITY, f64::min);
+            entries.push(Entry {
+                ca,
+                study: name,
+                base: file.raw().clone(),
+                estimate,
+                uncertainty,
+                order,
+                finest,
+                coarsest,
+                factors: Vec::new(),
+            });
+        }
+        for (name, text, csv) in STUDIES.iter().filter(|s| s.0.ends_with("_factors")) {
+            let file =
+                ScenarioFile::parse(Path::new(name), text).map_err(|e| bad(name, e.to_string()))?;
+            let ca = file.base.capsule.capillary.unwrap_or(f64::NAN);
+            let (h, r) = rows(csv);
+            let (Some(kd), Some(kw), Some(ku)) = (
+                column(&h, "late_mean_d_xy"),
+                column(&h, "wall_s"),
+                column(&h, "site_updates"),
+            ) else {
+                return Err(bad(name, "study.csv lacks a column".into()));
+            };
+            let axes: Vec<String> = h[1..kw].to_vec();
+            let Some(base_row) = r.first() else {
+                continue; // a study with no finished choice adds nothing
+            };
+            let num = |c: &str| c.parse::<f64>().unwrap_or(f64::NAN);
+            let d_base = num(&base_row[kd]);
+            let mut factors: Vec<Factor> = axes
+                .iter()
+                .enumerate()
+                .map(|(j, p)| Factor {
+                    path: p.clone(),
+                    base: cell_value(&base_row[1 + j]),
+                    points: Vec::new(),
+                })
+                .collect();
+            let kf = axes.iter().position(|a| a == "simulation.fluid");
+            let Some(entry) = entries.iter_mut().find(|e| e.ca == ca) else {
+                continue; // no converged estimate at this Ca
+            };
+            for c in &r {
+                let fluid = kf.map(|k| cell_value(&c[1 + k]));
+                let fluid = fluid.as_ref().or(get(file.raw(), "simulation.fluid"));
+                samples.push((kind(fluid), num(&c[kw]) / num(&c[ku])));
+                let differs: Vec<usize> = (0..axes.len())
+                    .filter(|&j| c[1 + j] != base_row[1 + j])
+                    .collect();
+                if let [j] = differs[..] {
+                    factors[j].points.push(Point {
+                        value: cell_value(&c[1 + j]),
+                        shift: (num(&c[kd]) - d_base) / entry.estimate,
+                    });
+                }
+            }
+            entry.factors = factors;
+        }
+        entries.sort_by(|a, b| a.ca.total_cmp(&b.ca));
+        let mut rates: Vec<((String, String), f64)> = Vec::new();
+        for (k, _) in &samples {
+            if rates.iter().any(|(r, _)| r == k) {
+                continue;
+            }
+            let mut v: Vec<f64> = samples
+                .iter()
+                .filter(|(s, x)| s == k && x.is_finite())
+                .map(|(_, x)| *x)
+                .collect();
+            v.sort_by(f64::total_cmp);
+            if !v.is_empty() {
+                rates.push((k.clone(), v[0])); // the least disturbed run
+            }
+        }
+        if entries.is_empty() {
+            return Err(Error::Failed(
+                "error model: no committed study has a converged estimate".into(),
+            ));
+        }
+        Ok(Self { entries, rates })
+    }
+
+    /// The studied range of capillary numbers.
+    pub fn capillary_range(&self) -> (f64, f64) {
+        (self.entries[0].ca, self.entries[self.entries.len() - 1].ca)
+    }
+
+    /// The two entries around `ca` and the weight of the second (log Ca).
+    fn around(&self, ca: f64) -> Option<(&Entry, &Entry, f64)> {
+        let (lo, hi) = self.capillary_range();
+        if !(ca >= lo * (1.0 - 1e-9) && ca <= hi * (1.0 + 1e-9)) {
+            return None;
+        }
+        let i = self
+            .entries
+            .iter()
+            .rposition(|e| e.ca <= ca * (1.0 + 1e-9))
+            .unwrap_or(0);
+        let a = &self.entries[i];
+        let b = self.entries.get(i + 1).unwrap_or(a);
+        let w = if b.ca > a.ca {
+            ((ca.ln() - a.ca.ln()) / (b.ca.ln() - a.ca.ln())).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        Some((a, b, w))
+    }
+}
+
+/// The relative shift of `value` on `factor` (Ok(None): no data at this value).
+fn shift(f: &Factor, value: &toml::Value) -> Option<f64> {
+    if same(value, &f.base) {
+        return Some(0.0);
+    }
+    if let Some(p) = f.points.iter().find(|p| same(&p.value, value)) {
+        return Some(p.shift);
+    }
+    // numeric: interpolate between the studied values (the base included)
+    let x = as_num(value)?;
+    let log = f.path == "simulation.reynolds";
+    let tr = |v: f64| if log { v.ln() } else { v };
+    let mut pts: Vec<(f64, f64)> = std::iter::once((as_num(&f.base)?, 0.0))
+        .chain(
+            f.points
+                .iter()
+                .filter_map(|p| Some((as_num(&p.value)?, p.shift))),
+        )
+        .map(|(v, s)| (tr(v), s))
+        .collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let x = tr(x);
+    pts.windows(2).find_map(|w| {
+        let ((x0, s0), (x1, s1)) = (w[0], w[1]);
+        (x >= x0 && x <= x1 && x1 > x0).then(|| s0 + (s1 - s0) * (x - x0) / (x1 - x0))
+    })
+}
+
+/// The set-up a target chose, with what the model predicts for it.
+#[derive(Clone, Debug)]
+pub struct Chosen {
+    /// The scenario with the chosen set-up written in (TOML; the target kept).
+    pub text: String,
+    /// The chosen values of the fields the file left out, as `path = value`.
+    pub chosen: Vec<String>,
+    /// The target (relative error of the steady D_xy).
+    pub target: f64,
+    /// The predicted relative error of the chosen set-up.
+    pub predicted_error: f64,
+    /// Its predicted wall time, seconds on one core of the studies' machine.
+    pub predicted_wall_s: f64,
+    /// Its site updates.
+    pub site_updates: f64,
+    /// The converged D_xy the error is taken against, and its uncertainty.
+    pub estimate: (f64, f64),
+    /// The studies the model used at this capillary number.
+    pub studies: String,
+    /// Set-ups considered, and how many of them were predicted to meet the target.
+    pub considered: (usize, usize),
+}
+
+impl Chosen {
+    /// What `capflow check` prints.
+    pub fn describe(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "target    steady D_xy within {:.1} % of the converged {:.4} +- {:.4} (error model of {})",
+            100.0 * self.target,
+            self.estimate.0,
+            self.estimate.1,
+            self.studies
+        );
+        let _ = writeln!(
+            s,
+            "  chose   {}",
+            if self.chosen.is_empty() {
+                "nothing (the file fixes every modelled choice)".to_string()
+            } else {
+                self.chosen.join(", ")
+            }
+        );
+        let _ = write!(
+            s,
+            "  predicted error {:.2} %, cost {:.3e} site updates, about {:.0} s on one core of the studies' machine ({} of {} set-ups considered meet the target)",
+            100.0 * self.predicted_error,
+            self.site_updates,
+            self.predicted_wall_s,
+            self.considered.1,
+            self.considered.0
+        );
+        s
+    }
+}
+
+/// A modelled path in a target's search: whether the file leaves it free, and its
+/// candidate values with their relative shifts of D_xy.
+type Axis = (String, bool, Vec<(toml::Value, f64)>);
+
+/// The paths the model chooses, beside `simulation.r0_cells`, each with whether the
+/// file leaves it free.
+fn free_paths(model_paths: &[String], raw: &toml::Table) -> Vec<(String, bool)> {
+    model_paths
+        .iter()
+        .map(|p| {
+            // a plugin's sub-field is fixed when the file writes the plugin
+            let written = p
+                .strip_suffix(".type")
+                .map_or_else(|| get(raw, p).is_some(), |t| get(raw, t).is_some());
+            (p.clone(), !written)
+        })
+        .collect()
+}
+
+/// The set-up chosen for the file `path` with `text`, if its `[simulation]` has a
+/// `target_error` (the module docs); `Ok(None)` without one.
+pub fn choose(path: &Path, text: &str) -> Result<Option<Chosen>, Error> {
+    let file = ScenarioFile::parse(path, text).map_err(|e| Error::Input(e.to_string()))?;
+    let Some(target) = file.base.simulation.as_ref().and_then(|s| s.target_error) else {
+        return Ok(None);
+    };
+    let refuse =
+        |r: String| Error::Input(format!("{}: simulation.target_error: {r}", path.display()));
+    if file.sweep.is_some() {
+        return Err(refuse(
+            "applies to one case, not to a [sweep] or [study] (they choose their set-ups themselves)".into(),
+        ));
+    }
+    let model = ErrorModel::committed()?;
+    let (lo, hi) = model.capillary_range();
+    let scope = format!(
+        "the error model covers an initially spherical neo-Hookean capsule of viscosity ratio 1 in simple shear (flow.xi = 1) at {lo} <= capillary <= {hi} (committed studies, docs/study.md)"
+    );
+    let raw = file.raw();
+    let c = &file.base.capsule;
+    let law_ok = get(raw, "capsule.law").is_none_or(|l| {
+        l.as_table().is_some_and(|t| {
+            t.len() == 1 && t.get("type").and_then(toml::Value::as_str) == Some("neo_hookean")
+        })
+    });
+    let flow_ok = get(raw, "flow.type").and_then(toml::Value::as_str) == Some("planar")
+        && get(raw, "flow.xi").and_then(as_num) == Some(1.0)
+        && raw
+            .get("flow")
+            .and_then(toml::Value::as_table)
+            .is_some_and(|t| t.len() == 2);
+    if !(c.r2 == 1.0
+        && c.r3 == 1.0
+        && c.viscosity_ratio == 1.0
+        && law_ok
+        && c.bending.is_none()
+        && flow_ok)
+    {
+        return Err(refuse(format!("this scene is outside it: {scope}")));
+    }
+    let Some(ca) = c.capillary else {
+        return Err(refuse(format!("give capsule.capillary: {scope}")));
+    };
+    let Some((a, b, w)) = model.around(ca) else {
+        return Err(refuse(format!("capillary = {ca} is outside it: {scope}")));
+    };
+    let near = if w < 0.5 { a } else { b };
+    // the studies' mesh
+    let mesh = |t: &toml::Table| get(t, "simulation.mesh").cloned();
+    if mesh(raw).is_some() && mesh(raw) != mesh(&near.base) {
+        return Err(refuse(format!(
+            "the studies used simulation.mesh = {}; the model has no data for another mesh",
+            mesh(&near.base).map_or("the default".into(), |m| m.to_string())
+        )));
+    }
+    if get(raw, "simulation.advection").is_some_and(|v| v.as_str() != Some("heun")) {
+        return Err(refuse(
+            "the studies advect the membrane with Heun's method; the model has no data for another simulation.advection".into(),
+        ));
+    }
+    let factor = |e: &Entry, path: &str, v: &toml::Value| -> Option<f64> {
+        e.factors
+            .iter()
+            .find(|f| f.path == path)
+            .and_then(|f| shift(f, v))
+    };
+    // a choice one entry lacks takes the other's shift
+    let shift_at = |path: &str, v: &toml::Value| -> Option<f64> {
+        match (factor(a, path, v), factor(b, path, v)) {
+            (Some(x), Some(y)) => Some((1.0 - w) * x + w * y),
+            (Some(x), None) | (None, Some(x)) => Some(x),
+            (None, None) => None,
+        }
+    };
+    let bias_r0 = |r0: f64| (1.0 - w) * a.bias(r0) + w * b.bias(r0);
+    let other = if std::ptr::eq(near, a) { b } else { a };
+    let source = |p: &str| -> Option<&Factor> {
+        near.factors
+            .iter()
+            .chain(&other.factors)
+            .find(|f| f.path == p)
+    };
+    let paths = free_paths(&MODELLED.map(String::from), raw);
+    // every modelled path: its candidate values (the file's one where written)
+    let mut axes: Vec<Axis> = Vec::new();
+    for (p, free) in &paths {
+        let written = || {
+            get(raw, p).cloned().unwrap_or_else(|| {
+                // a plugin written without the sub-field: no tag to match
+                toml::Value::String(String::new())
+            })
+        };
+        let Some(f) = source(p) else {
+            // no study varied it: the resolution study's own value, and only that
+            let base = get(&near.base, p).cloned().or_else(|| {
+                (p == "simulation.kernel.type").then(|| toml::Value::String("cosine".into()))
+            });
+            match (free, base) {
+                (true, Some(b)) => axes.push((p.clone(), true, vec![(b, 0.0)])),
+                (true, None) => {} // the study's default is the file's
+                (false, Some(b)) if same(&b, &written()) => {
+                    axes.push((p.clone(), false, vec![(b, 0.0)]))
+                }
+                (false, b) => {
+                    return Err(refuse(format!(
+                        "the model has no data for {p} = {} (scenarios/study/{} uses {})",
+                        written(),
+                        near.study,
+                        b.map_or("the default".into(), |b| b.to_string())
+                    )))
+                }
+            }
+            continue;
+        };
+        let values: Vec<toml::Value> = if *free {
+            std::iter::once(f.base.clone())
+                .chain(f.points.iter().map(|q| q.value.clone()))
+                .collect()
+        } else {
+            vec![written()]
+        };
+        let mut with = Vec::new();
+        for v in values {
+            match shift_at(p, &v) {
+                Some(s) => with.push((v, s)),
+                None if !*free => {
+                    return Err(refuse(format!(
+                    "the model has no data for {p} = {v} (the committed studies vary it over {})",
+                    std::iter::once(f.base.to_string())
+                        .chain(f.points.iter().map(|q| q.value.to_string()))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )))
+                }
+                None => {}
+            }
+        }
+        axes.push((p.clone(), *free, with));
+    }
+    let r0_fixed = get(raw, "simulation.r0_cells").and_then(as_num);
+    let r0_lo = a.coarsest.max(b.coarsest);
+    if let Some(r) = r0_fixed {
+        if r < r0_lo {
+            return Err(refuse(format!(
+                "simulation.r0_cells = {r} is below the studies' coarsest resolution {r0_lo} (the model does not extrapolate below it)"
+            )));
+        }
+    }
+    let r0s: Vec<f64> = match r0_fixed {
+        Some(r) => vec![r],
+        None => (r0_lo.ceil() as u32..=MAX_R0).map(f64::from).collect(),
+    };
+    let mut considered = 0usize;
+    let mut meeting = 0usize;
+    let mut uncosted = 0usize;
+    let mut best: Option<(f64, f64, f64, toml::Table, Vec<String>)> = None;
+    let n: usize = axes.iter().map(|a| a.2.len()).product();
+    for &r0 in &r0s {
+        let rb = bias_r0(r0);
+        for k in 0..n {
+            considered += 1;
+            let mut idx = k;
+            let mut bias = rb;
+            let mut pick = Vec::with_capacity(axes.len());
+            for (_, _, vals) in &axes {
+                let (v, s) = &vals[idx % vals.len()];
+                idx /= vals.len();
+                bias += s;
+                pick.push(v);
+            }
+            if bias.abs() > target {
+                continue;
+            }
+            meeting += 1;
+            let mut t = raw.clone();
+            let mut chosen = Vec::new();
+            if r0_fixed.is_none() {
+                set(
+                    &mut t,
+                    "simulation.r0_cells",
+                    toml::Value::Integer(r0 as i64),
+                );
+                chosen.push(format!("simulation.r0_cells = {r0}"));
+            }
+            for ((p, free, _), v) in axes.iter().zip(&pick) {
+                if *free {
+                    set(&mut t, p, (*v).clone());
+                    chosen.push(format!("{p} = {v}"));
+                }
+            }
+            let Ok(text) = toml::to_string(&t) else {
+                continue;
+            };
+            let Ok(f) = ScenarioFile::parse(path, &text) else {
+                continue;
+            };
+            let Ok(case) = SimulationCase::new(path, &f.base) else {
+                continue; // refused by `capflow run`: not a candidate
+            };
+            let updates = case.steps as f64 * case.updates_per_step();
+            let k = kind(get(&t, "simulation.fluid"));
+            let Some(rate) = model.rates.iter().find(|(r, _)| *r == k).map(|r| r.1) else {
+                uncosted += 1;
+                continue; // no study measured this lattice's speed
+            };
+            let wall = updates * rate;
+            if best.as_ref().is_none_or(|b| wall < b.0) {
+                best = Some((wall, bias.abs(), updates, t, chosen));
+            }
+        }
+    }
+    let studies = if a.study == b.study || w == 0.0 {
+        format!("scenarios/study/{}", a.study)
+    } else if w == 1.0 {
+        format!("scenarios/study/{}", b.study)
+    } else {
+        format!("scenarios/study/{} and {}", a.study, b.study)
+    };
+    let Some((wall, err, updates, t, chosen)) = best else {
+        return Err(refuse(format!(
+            "no set-up the model knows is predicted to meet {target} ({meeting} of {considered} predicted to; of those {uncosted} on a lattice no study timed, the rest refused by `capflow run`); loosen the target or leave more of the set-up to it"
+        )));
+    };
+    let text = toml::to_string(&t).map_err(|e| Error::Failed(format!("{e}")))?;
+    Ok(Some(Chosen {
+        text,
+        chosen,
+        target,
+        predicted_error: err,
+        predicted_wall_s: wall,
+        site_updates: updates,
+        estimate: (
+            (1.0 - w) * a.estimate + w * b.estimate,
+            (1.0 - w) * a.uncertainty + w * b.uncertainty,
+        ),
+        studies,
+        considered: (considered, meeting),
+    }))
+}
