@@ -363,7 +363,7 @@ impl ErrorModel {
     }
 }
 
-/// The relative shift of `value` on `factor` (Ok(None): no data at this value).
+/// The relative shift of `value` on the factor `f` (None: no data at this value).
 fn shift(f: &Factor, value: &toml::Value) -> Option<f64> {
     if same(value, &f.base) {
         return Some(0.0);
