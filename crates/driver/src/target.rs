@@ -37,7 +37,7 @@
 use crate::output::csv_cells;
 use crate::study::richardson;
 use crate::Error;
-use capflow_scenario::{ScenarioFile, SimulationCase};
+use capflow_scenario::{get_path, set_path, toml_number, ScenarioFile, SimulationCase, SweepValue};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -136,19 +136,11 @@ fn cell_value(cell: &str) -> toml::Value {
         .unwrap_or_else(|| toml::Value::String(cell.to_string()))
 }
 
-fn as_num(v: &toml::Value) -> Option<f64> {
-    match v {
-        toml::Value::Float(f) => Some(*f),
-        toml::Value::Integer(i) => Some(*i as f64),
-        _ => None,
-    }
-}
-
 /// Whether two values are the same choice: numbers by value, plugin specs by what
 /// they deserialise to (a field left at its default is the same as one written with
 /// it: `{ type = "lbm_two_level", fine_block = 4.0 }` is the f64 one).
 fn same(a: &toml::Value, b: &toml::Value) -> bool {
-    match (as_num(a), as_num(b)) {
+    match (toml_number(a), toml_number(b)) {
         (Some(x), Some(y)) => x == y,
         _ if a.is_table() && b.is_table() => {
             let spec = |v: &toml::Value| {
@@ -164,28 +156,6 @@ fn same(a: &toml::Value, b: &toml::Value) -> bool {
         }
         _ => a == b,
     }
-}
-
-fn get<'a>(t: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
-    let mut parts = path.split('.');
-    let mut v = t.get(parts.next()?)?;
-    for p in parts {
-        v = v.as_table()?.get(p)?;
-    }
-    Some(v)
-}
-
-fn set(t: &mut toml::Table, path: &str, v: toml::Value) {
-    let parts: Vec<&str> = path.split('.').collect();
-    let mut cur = t;
-    for p in &parts[..parts.len() - 1] {
-        cur = cur
-            .entry(p.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-            .as_table_mut()
-            .expect("a table on the path");
-    }
-    cur.insert(parts[parts.len() - 1].to_string(), v);
 }
 
 /// The lattice kind of a fluid spec: (type, precision).
@@ -238,7 +208,7 @@ impl ErrorModel {
             let num = |c: &str| c.parse::<f64>().unwrap_or(f64::NAN);
             let r0: Vec<f64> = r.iter().map(|c| num(&c[kr])).collect();
             let d: Vec<f64> = r.iter().map(|c| num(&c[kd])).collect();
-            let fluid_kind = kind(get(file.raw(), "simulation.fluid"));
+            let fluid_kind = kind(get_path(file.raw(), "simulation.fluid"));
             for c in &r {
                 samples.push((fluid_kind.clone(), num(&c[kw]) / num(&c[ku])));
             }
@@ -298,7 +268,7 @@ impl ErrorModel {
             };
             for c in &r {
                 let fluid = kf.map(|k| cell_value(&c[1 + k]));
-                let fluid = fluid.as_ref().or(get(file.raw(), "simulation.fluid"));
+                let fluid = fluid.as_ref().or(get_path(file.raw(), "simulation.fluid"));
                 samples.push((kind(fluid), num(&c[kw]) / num(&c[ku])));
                 let differs: Vec<usize> = (0..axes.len())
                     .filter(|&j| c[1 + j] != base_row[1 + j])
@@ -372,14 +342,14 @@ fn shift(f: &Factor, value: &toml::Value) -> Option<f64> {
         return Some(p.shift);
     }
     // numeric: interpolate between the studied values (the base included)
-    let x = as_num(value)?;
+    let x = toml_number(value)?;
     let log = f.path == "simulation.reynolds";
     let tr = |v: f64| if log { v.ln() } else { v };
-    let mut pts: Vec<(f64, f64)> = std::iter::once((as_num(&f.base)?, 0.0))
+    let mut pts: Vec<(f64, f64)> = std::iter::once((toml_number(&f.base)?, 0.0))
         .chain(
             f.points
                 .iter()
-                .filter_map(|p| Some((as_num(&p.value)?, p.shift))),
+                .filter_map(|p| Some((toml_number(&p.value)?, p.shift))),
         )
         .map(|(v, s)| (tr(v), s))
         .collect();
@@ -459,9 +429,10 @@ fn free_paths(model_paths: &[String], raw: &toml::Table) -> Vec<(String, bool)> 
         .iter()
         .map(|p| {
             // a plugin's sub-field is fixed when the file writes the plugin
-            let written = p
-                .strip_suffix(".type")
-                .map_or_else(|| get(raw, p).is_some(), |t| get(raw, t).is_some());
+            let written = p.strip_suffix(".type").map_or_else(
+                || get_path(raw, p).is_some(),
+                |t| get_path(raw, t).is_some(),
+            );
             (p.clone(), !written)
         })
         .collect()
@@ -488,13 +459,13 @@ pub fn choose(path: &Path, text: &str) -> Result<Option<Chosen>, Error> {
     );
     let raw = file.raw();
     let c = &file.base.capsule;
-    let law_ok = get(raw, "capsule.law").is_none_or(|l| {
+    let law_ok = get_path(raw, "capsule.law").is_none_or(|l| {
         l.as_table().is_some_and(|t| {
             t.len() == 1 && t.get("type").and_then(toml::Value::as_str) == Some("neo_hookean")
         })
     });
-    let flow_ok = get(raw, "flow.type").and_then(toml::Value::as_str) == Some("planar")
-        && get(raw, "flow.xi").and_then(as_num) == Some(1.0)
+    let flow_ok = get_path(raw, "flow.type").and_then(toml::Value::as_str) == Some("planar")
+        && get_path(raw, "flow.xi").and_then(toml_number) == Some(1.0)
         && raw
             .get("flow")
             .and_then(toml::Value::as_table)
@@ -516,14 +487,14 @@ pub fn choose(path: &Path, text: &str) -> Result<Option<Chosen>, Error> {
     };
     let near = if w < 0.5 { a } else { b };
     // the studies' mesh
-    let mesh = |t: &toml::Table| get(t, "simulation.mesh").cloned();
+    let mesh = |t: &toml::Table| get_path(t, "simulation.mesh").cloned();
     if mesh(raw).is_some() && mesh(raw) != mesh(&near.base) {
         return Err(refuse(format!(
             "the studies used simulation.mesh = {}; the model has no data for another mesh",
             mesh(&near.base).map_or("the default".into(), |m| m.to_string())
         )));
     }
-    if get(raw, "simulation.advection").is_some_and(|v| v.as_str() != Some("heun")) {
+    if get_path(raw, "simulation.advection").is_some_and(|v| v.as_str() != Some("heun")) {
         return Err(refuse(
             "the studies advect the membrane with Heun's method; the model has no data for another simulation.advection".into(),
         ));
@@ -555,14 +526,14 @@ pub fn choose(path: &Path, text: &str) -> Result<Option<Chosen>, Error> {
     let mut axes: Vec<Axis> = Vec::new();
     for (p, free) in &paths {
         let written = || {
-            get(raw, p).cloned().unwrap_or_else(|| {
+            get_path(raw, p).cloned().unwrap_or_else(|| {
                 // a plugin written without the sub-field: no tag to match
                 toml::Value::String(String::new())
             })
         };
         let Some(f) = source(p) else {
             // no study varied it: the resolution study's own value, and only that
-            let base = get(&near.base, p).cloned().or_else(|| {
+            let base = get_path(&near.base, p).cloned().or_else(|| {
                 (p == "simulation.kernel.type").then(|| toml::Value::String("cosine".into()))
             });
             match (free, base) {
@@ -607,7 +578,7 @@ pub fn choose(path: &Path, text: &str) -> Result<Option<Chosen>, Error> {
         }
         axes.push((p.clone(), *free, with));
     }
-    let r0_fixed = get(raw, "simulation.r0_cells").and_then(as_num);
+    let r0_fixed = get_path(raw, "simulation.r0_cells").and_then(toml_number);
     let r0_lo = a.coarsest.max(b.coarsest);
     if let Some(r) = r0_fixed {
         if r < r0_lo {
@@ -627,7 +598,7 @@ pub fn choose(path: &Path, text: &str) -> Result<Option<Chosen>, Error> {
     let n: usize = axes.iter().map(|a| a.2.len()).product();
     for &r0 in &r0s {
         let rb = bias_r0(r0);
-        for k in 0..n {
+        'candidates: for k in 0..n {
             considered += 1;
             let mut idx = k;
             let mut bias = rb;
@@ -645,16 +616,17 @@ pub fn choose(path: &Path, text: &str) -> Result<Option<Chosen>, Error> {
             let mut t = raw.clone();
             let mut chosen = Vec::new();
             if r0_fixed.is_none() {
-                set(
-                    &mut t,
-                    "simulation.r0_cells",
-                    toml::Value::Integer(r0 as i64),
-                );
+                let r = SweepValue::Other(toml::Value::Integer(r0 as i64));
+                if set_path(&mut t, "simulation.r0_cells", &r).is_err() {
+                    continue;
+                }
                 chosen.push(format!("simulation.r0_cells = {r0}"));
             }
             for ((p, free, _), v) in axes.iter().zip(&pick) {
                 if *free {
-                    set(&mut t, p, (*v).clone());
+                    if set_path(&mut t, p, &SweepValue::Other((*v).clone())).is_err() {
+                        continue 'candidates;
+                    }
                     chosen.push(format!("{p} = {v}"));
                 }
             }
@@ -668,7 +640,7 @@ pub fn choose(path: &Path, text: &str) -> Result<Option<Chosen>, Error> {
                 continue; // refused by `capflow run`: not a candidate
             };
             let updates = case.steps as f64 * case.updates_per_step();
-            let k = kind(get(&t, "simulation.fluid"));
+            let k = kind(get_path(&t, "simulation.fluid"));
             let Some(rate) = model.rates.iter().find(|(r, _)| *r == k).map(|r| r.1) else {
                 uncosted += 1;
                 continue; // no study measured this lattice's speed

@@ -47,7 +47,7 @@ pub use simulation::{
 };
 pub use spec::{CapsuleSpec, Integrator, PlotSpec, RunSpec, Scenario, TheorySpec};
 pub use study::{Study, STUDY_OBSERVABLES};
-pub use sweep::{Case, Design, Sweep, SweepAxis, SweepValue};
+pub use sweep::{get_path, set_path, toml_number, Case, Design, Sweep, SweepAxis, SweepValue};
 pub use theory_case::{theory_error, TheoryCase};
 
 use std::path::{Path, PathBuf};

@@ -17,7 +17,7 @@
 //! `"one_at_a_time"` runs the file's own set-up and then each axis's other values with
 //! the rest held at the file's values (every varied field must be written in the file).
 
-use crate::sweep::Sweep;
+use crate::sweep::{toml_number, Sweep};
 use crate::ScenarioError;
 use std::path::Path;
 
@@ -110,7 +110,7 @@ impl Study {
             None => {}
             Some(toml::Value::Table(r)) => {
                 for (k, v) in r {
-                    let Some(x) = num(&v) else {
+                    let Some(x) = toml_number(&v) else {
                         return Err(at(&format!("reference.{k}"), "must be a number".into()));
                     };
                     if !observables.contains(&k) || !x.is_finite() {
@@ -130,7 +130,7 @@ impl Study {
             Some(toml::Value::Table(r)) => {
                 for (k, v) in r {
                     let pair = v.as_array().and_then(|a| match a.as_slice() {
-                        [x, u] => Some((num(x)?, num(u)?)),
+                        [x, u] => Some((toml_number(x)?, toml_number(u)?)),
                         _ => None,
                     });
                     match pair {
@@ -172,14 +172,5 @@ impl Study {
             },
             sweep,
         ))
-    }
-}
-
-/// A TOML number as f64.
-fn num(v: &toml::Value) -> Option<f64> {
-    match v {
-        toml::Value::Float(f) => Some(*f),
-        toml::Value::Integer(i) => Some(*i as f64),
-        _ => None,
     }
 }

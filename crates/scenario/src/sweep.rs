@@ -180,7 +180,7 @@ impl Sweep {
                     "one at a time needs the base value of every varied field written in the file (it is the set-up the others are varied around)",
                 )
             })?;
-            base.push(match number(v) {
+            base.push(match toml_number(v) {
                 Some(x) => SweepValue::Number(x),
                 None => SweepValue::Other(v.clone()),
             });
@@ -275,7 +275,8 @@ impl Sweep {
     }
 }
 
-fn number(v: &toml::Value) -> Option<f64> {
+/// A TOML integer or float as f64 (None for anything else).
+pub fn toml_number(v: &toml::Value) -> Option<f64> {
     match v {
         toml::Value::Float(f) => Some(*f),
         toml::Value::Integer(i) => Some(*i as f64),
@@ -296,7 +297,7 @@ fn parse_values(
             }
             let values: Vec<SweepValue> = items
                 .iter()
-                .map(|v| match number(v) {
+                .map(|v| match toml_number(v) {
                     Some(x) => SweepValue::Number(x),
                     None => SweepValue::Other(v.clone()),
                 })
@@ -319,7 +320,7 @@ fn parse_values(
             }
             let get = |k: &str| {
                 t.get(k)
-                    .and_then(number)
+                    .and_then(toml_number)
                     .ok_or_else(|| bad(&format!("needs a numeric `{k}`")))
             };
             let (from, to) = (get("from")?, get("to")?);
@@ -353,8 +354,8 @@ fn parse_values(
     Ok(values.into_iter().map(SweepValue::Number).collect())
 }
 
-/// The value at the dotted `path`, if the table has one.
-fn get_path<'a>(table: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
+/// The value at the dotted `path` (e.g. `simulation.kernel.type`), if the table has one.
+pub fn get_path<'a>(table: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
     let mut parts = path.split('.');
     let mut v = table.get(parts.next()?)?;
     for p in parts {
@@ -363,8 +364,9 @@ fn get_path<'a>(table: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
     Some(v)
 }
 
-/// Put `v` at the dotted `path`, creating missing tables on the way.
-fn set_path(table: &mut toml::Table, path: &str, v: &SweepValue) -> Result<(), String> {
+/// Put `v` at the dotted `path`, creating missing tables on the way; refused where a
+/// step of the path is not a table, or a number would replace a field that is not one.
+pub fn set_path(table: &mut toml::Table, path: &str, v: &SweepValue) -> Result<(), String> {
     let parts: Vec<&str> = path.split('.').collect();
     if parts.iter().any(|p| p.is_empty()) {
         return Err("is not a dotted path of field names".into());
@@ -381,7 +383,7 @@ fn set_path(table: &mut toml::Table, path: &str, v: &SweepValue) -> Result<(), S
     }
     let last = parts[parts.len() - 1];
     if let (Some(old), SweepValue::Number(_)) = (t.get(last), v) {
-        if number(old).is_none() {
+        if toml_number(old).is_none() {
             return Err("is not a numeric field".into());
         }
     }
