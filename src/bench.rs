@@ -54,6 +54,9 @@ pub struct LbmBench {
     pub pattern: Option<Pattern>,
     /// The widest instruction set the kernel may use (None: the widest detected).
     pub isa: Option<BenchIsa>,
+    /// Store every site's velocity every step (false: none, the blocks'
+    /// `set_velocity_rows` with no rows).
+    pub velocity_field: bool,
 }
 
 /// Names shared by the command line and the report.
@@ -239,26 +242,32 @@ fn run_lbm<S: Storage>(
     let pattern = o
         .pattern
         .unwrap_or(if vector { Pattern::Aa } else { Pattern::Ab });
+    // the rows whose velocities the steps store: every row, or none
+    let rows = (!o.velocity_field).then_some((0..0, 0..0));
     let mut lat: Box<dyn FnMut() + Send> = if pattern == Pattern::Aa && o.faces == BenchFaces::ZouHe
     {
         let mut b = zou_he_in_place::<S>(o.n, collision).with_sweep(kernel);
+        b.set_velocity_rows(rows);
         Box::new(move || b.step())
     } else if pattern == Pattern::Aa {
         let mut b = InPlaceBlock::<S>::new([o.n; 3], 0.8, collision).with_sweep(kernel);
         b.initialise(benchmark_state(o.n));
+        b.set_velocity_rows(rows);
         Box::new(move || b.step())
     } else if o.faces == BenchFaces::ZouHe {
         let mut b = zou_he_block::<S>(o.n, collision).with_sweep(kernel);
+        b.set_velocity_rows(rows);
         Box::new(move || b.step())
     } else {
         let mut b = benchmark_block::<S>(o.n, collision).with_sweep(kernel);
+        b.set_velocity_rows(rows);
         Box::new(move || b.step())
     };
     let sites = (o.n * o.n * o.n) as f64;
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "lbm: {}^3, {} faces, D3Q19 {}, {}, pattern {} ({}{}), kernel {} ({}), {} thread(s), {} steps x {} repetitions",
+        "lbm: {}^3, {} faces, D3Q19 {}, {}, pattern {} ({}{}), kernel {} ({}), velocity field {}, {} thread(s), {} steps x {} repetitions",
         o.n,
         o.faces,
         o.collision,
@@ -271,6 +280,11 @@ fn run_lbm<S: Storage>(
             (Sweep::FusedSimd, capflow_lbm::kernel::Isa::Portable) => "no vector build here: portable",
             (Sweep::FusedSimd, isa) => isa.name(),
             _ => "portable",
+        },
+        if o.velocity_field {
+            "stored every step"
+        } else {
+            "not stored"
         },
         pool.current_num_threads(),
         o.steps,
@@ -289,17 +303,23 @@ fn run_lbm<S: Storage>(
     let m = median(rates);
     let _ = writeln!(out, "one step: {:.3} ms", sites / m / 1e3);
     // two arrays: each update reads 19 populations, writes 19 (plus the read for
-    // ownership of the written line); in place: reads and writes 19; both write the
-    // site's velocity (3 f64, with its read for ownership)
+    // ownership of the written line); in place: reads and writes 19; with the field,
+    // the site's velocity (3 f64, with its read for ownership)
     let per = if pattern == Pattern::Aa { 2 } else { 3 };
-    let bytes = (per * 19 * std::mem::size_of::<S>() + 2 * 24) as f64;
+    let field = if o.velocity_field { 2 * 24 } else { 0 };
+    let bytes = (per * 19 * std::mem::size_of::<S>() + field) as f64;
     let _ = writeln!(
         out,
-        "memory traffic: {bytes:.0} B per update ({}, velocity field): {:.1} GB/s",
+        "memory traffic: {bytes:.0} B per update ({}{}): {:.1} GB/s",
         if pattern == Pattern::Aa {
             "in place"
         } else {
             "two arrays with write-allocate"
+        },
+        if o.velocity_field {
+            ", velocity field"
+        } else {
+            ""
         },
         m * 1e6 * bytes / 1e9
     );

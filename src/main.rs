@@ -181,6 +181,11 @@ enum BenchTarget {
         /// portable (default: the widest this CPU has), to compare the builds.
         #[arg(long, value_enum)]
         isa: Option<bench::BenchIsa>,
+        /// Store every site's velocity every step (what a run pays on the steps it
+        /// samples or writes fluid slices); default: none, as a fluid step stores where
+        /// nothing reads them.
+        #[arg(long)]
+        velocity_field: bool,
     },
     /// This machine's memory bandwidth (a STREAM-like probe: copy and in-place update of
     /// large arrays) and the D3Q19 roofline it implies for two arrays and for one in
@@ -492,6 +497,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                 faces,
                 pattern,
                 isa,
+                velocity_field,
             } => {
                 print!(
                     "{}",
@@ -506,6 +512,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                         faces,
                         pattern,
                         isa,
+                        velocity_field,
                     })?
                 )
             }

@@ -670,7 +670,10 @@ impl<S: Storage> UniformBlock<S> {
                         scratch.resize(nx, [0.0; 3]);
                         for y in (0..ny).filter(|&y| !skip(1, y, ny)) {
                             let frow = row_force(force, force_rows.as_ref(), [nx, ny], y, z);
-                            let vrow = if keeps(velocity_rows.as_ref(), y, z) {
+                            // the vector kernels store a row's velocities only where they
+                            // are kept; the portable ones write the others to the scratch row
+                            let kept = keeps(velocity_rows.as_ref(), y, z);
+                            let vrow = if kept {
                                 &mut vel[y * nx..(y + 1) * nx]
                             } else {
                                 &mut scratch[..nx]
@@ -685,7 +688,16 @@ impl<S: Storage> UniformBlock<S> {
                                     time,
                                     tau,
                                 };
-                                fast_row(&ctx, out, vrow, frow, [y, z], [omega, omega_odd], simd);
+                                fast_row(
+                                    &ctx,
+                                    out,
+                                    vrow,
+                                    kept,
+                                    frow,
+                                    [y, z],
+                                    [omega, omega_odd],
+                                    simd,
+                                );
                                 continue;
                             }
                             // pull the 19 rows
@@ -766,7 +778,7 @@ impl<S: Storage> UniformBlock<S> {
                                     }),
                                     out: &mut *out,
                                     to: std::array::from_fn(|i| (i * ny + y) * nx),
-                                    vel: &mut *vrow,
+                                    vel: if kept { &mut *vrow } else { &mut [] },
                                     nx,
                                     wrap: false,
                                     force: frow,
@@ -1120,12 +1132,14 @@ fn pull_site<S: Storage>(c: &SiteCtx<'_, S>, [x, y, z]: [usize; 3]) -> [f64; Q] 
 /// face, by the fused kernel ([`kernel`]; the vector build where `simd`), its two end
 /// sites by the same kernel with the periodic wrap, or by the general rules (x walls,
 /// Zou-He faces). `out` is the plane's output slice, `vel` the row's velocities,
-/// `force` the row's body force where it carries one.
+/// `force` the row's body force where it carries one; the vector kernel stores the
+/// velocities only where `kept` (the portable one always: `vel` may be scratch).
 #[allow(clippy::too_many_arguments)]
 fn fast_row<S: Storage>(
     c: &SiteCtx<'_, S>,
     out: &mut [S],
     vel: &mut [[f64; 3]],
+    kept: bool,
     force: Option<&[[f64; 3]]>,
     [y, z]: [usize; 2],
     [omega, omega_odd]: [f64; 2],
@@ -1143,17 +1157,30 @@ fn fast_row<S: Storage>(
         ((zs * Q + i) * ny + ys) * nx
     });
     let to: [usize; Q] = std::array::from_fn(|i| (i * ny + y) * nx);
-    let mut row = kernel::Row {
-        src: c.src,
-        from,
-        out: &mut *out,
-        to,
-        vel: &mut *vel,
-        nx,
-        wrap: periodic_x,
-        force,
+    let vector = simd && nx >= 4 && {
+        let mut row = kernel::Row {
+            src: c.src,
+            from,
+            out: &mut *out,
+            to,
+            vel: if kept { &mut *vel } else { &mut [] },
+            nx,
+            wrap: periodic_x,
+            force,
+        };
+        S::row_simd(&mut row, omega, omega_odd)
     };
-    if !(simd && nx >= 4 && S::row_simd(&mut row, omega, omega_odd)) {
+    if !vector {
+        let mut row = kernel::Row {
+            src: c.src,
+            from,
+            out: &mut *out,
+            to,
+            vel: &mut *vel,
+            nx,
+            wrap: periodic_x,
+            force,
+        };
         kernel::row_portable(&mut row, omega, omega_odd);
     }
     if !periodic_x {

@@ -574,7 +574,10 @@ impl<S: Storage> InPlaceBlock<S> {
                                 unsafe { *base.ptr().add(src(i, x)) = S::store(f[i], W[i]) };
                             }
                         };
-                        let vrow = if keeps(velocity_rows.as_ref(), y, z) {
+                        // the vector kernels store a row's velocities only where they are
+                        // kept; the portable sites write the others to the scratch row
+                        let kept = keeps(velocity_rows.as_ref(), y, z);
+                        let vrow = if kept {
                             &mut vel[y * nx..(y + 1) * nx]
                         } else {
                             &mut scratch[..nx]
@@ -640,7 +643,8 @@ impl<S: Storage> InPlaceBlock<S> {
                                 } else {
                                     S::inplace_simd::<1>
                                 };
-                                pattern(base.ptr(), &from, &to, vrow, frow, nx, omega, omega_odd)
+                                let v: &mut [[f64; 3]] = if kept { &mut *vrow } else { &mut [] };
+                                pattern(base.ptr(), &from, &to, v, frow, nx, omega, omega_odd)
                             }
                         } else {
                             0
@@ -867,6 +871,10 @@ mod tests {
                 }
             }
             let [nx, ny, nz] = n;
+            // the same blocks storing no velocities: the same populations bit for bit
+            let (mut ab_bare, mut aa_bare) = (ab.clone(), aa.clone());
+            ab_bare.set_velocity_rows(Some((0..0, 0..0)));
+            aa_bare.set_velocity_rows(Some((0..0, 0..0)));
             // f32 storage with the vector kernel computes in f32 on eight-site groups,
             // which the two blocks place differently at the row ends (two arrays: the
             // last group overlaps; in place: the rest one by one in f64): there the two
@@ -887,10 +895,13 @@ mod tests {
             for step in 1..=5 {
                 ab.step();
                 aa.step();
+                ab_bare.step();
+                aa_bare.step();
                 let what = format!(
                     "{} {n:?} {bounds:?} {collision:?} forced {forced} {sweep:?} step {step}",
                     S::NAME
                 );
+                let bits = |f: [f64; Q]| f.map(f64::to_bits);
                 for z in 0..nz {
                     for y in 0..ny {
                         for x in 0..nx {
@@ -898,6 +909,12 @@ mod tests {
                             assert!(
                                 p.iter().zip(&q).all(|(a, b)| same(*a, *b)),
                                 "populations differ at {:?}: {what}",
+                                [x, y, z]
+                            );
+                            assert!(
+                                bits(p) == bits(ab_bare.site(x, y, z))
+                                    && bits(q) == bits(aa_bare.site(x, y, z)),
+                                "storing no velocities changes the populations at {:?}: {what}",
                                 [x, y, z]
                             );
                         }

@@ -188,7 +188,8 @@ pub struct Row<'a, T, U = T> {
     pub out: &'a mut [T],
     /// Index in `out` of each population's destination row.
     pub to: [usize; Q],
-    /// The row's velocities (nx entries).
+    /// The row's velocities (nx entries); empty: none stored (the vector builds only,
+    /// [`row_portable`] needs the nx entries).
     pub vel: &'a mut [[f64; 3]],
     /// Sites in the row (at least 4).
     pub nx: usize,
@@ -204,7 +205,7 @@ impl<T, U> Row<'_, T, U> {
     pub(crate) fn in_bounds(&self) -> bool {
         let nx = self.nx;
         nx >= 4
-            && self.vel.len() >= nx
+            && (self.vel.is_empty() || self.vel.len() >= nx)
             && (0..Q).all(|i| {
                 let lo = self.from[i] as isize - E[i][0] as isize;
                 lo >= 0

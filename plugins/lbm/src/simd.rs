@@ -516,7 +516,7 @@ struct Ctx<L, U, T> {
 /// 64-byte lines for four-lane groups).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn chunk<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8>(
+unsafe fn chunk<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, const VEL: bool>(
     k: &Ctx<L, U, T>,
     x: usize,
     first: bool,
@@ -633,7 +633,9 @@ unsafe fn chunk<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8>(
     let uz = mz.add(k.half.mul(gz)).mul(inv);
     let uu = ux.mul(ux).add(uy.mul(uy)).add(uz.mul(uz));
     let uf = ux.mul(gx).add(uy.mul(gy)).add(uz.mul(gz));
-    L::store_xyz(ux, uy, uz, vel[x..x + n].as_mut_ptr() as *mut f64);
+    if VEL {
+        L::store_xyz(ux, uy, uz, vel[x..x + n].as_mut_ptr() as *mut f64);
+    }
     let uu15 = k.c15.mul(uu);
     // the rest population: f0 - omega (f0 - w0 rho (1 - 1.5 u.u)), or on the
     // deviations d0 - omega (d0 - w0 (drho - 1.5 rho u.u)); Guo's source
@@ -765,7 +767,7 @@ unsafe fn chunk<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8>(
 /// slots).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn core<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8>(
+unsafe fn core<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, const VEL: bool>(
     sp: *const U,
     from: &[usize; Q],
     op: *mut T,
@@ -814,7 +816,7 @@ unsafe fn core<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8>(
     let mut stash = [c!(0.0); Q];
     macro_rules! group {
         ($x:expr, $first:expr, $last:expr, $mode:expr) => {
-            chunk::<L, U, T, FORCED, P>(&k, $x, $first, $last, $mode, &mut stash, vel, force)
+            chunk::<L, U, T, FORCED, P, VEL>(&k, $x, $first, $last, $mode, &mut stash, vel, force)
         };
     }
     if P == 0 {
@@ -894,7 +896,7 @@ macro_rules! build {
         /// The CPU has the instruction set; the rows as [`core`] requires.
         #[target_feature(enable = $features)]
         #[allow(clippy::too_many_arguments)]
-        pub(crate) unsafe fn $name<const FORCED: bool, const P: u8>(
+        pub(crate) unsafe fn $name<const FORCED: bool, const P: u8, const VEL: bool>(
             sp: *const $u,
             from: &[usize; Q],
             op: *mut $t,
@@ -907,7 +909,7 @@ macro_rules! build {
             omega_odd: f64,
             x0: usize,
         ) -> usize {
-            super::core::<$l, $u, $t, FORCED, P>(
+            super::core::<$l, $u, $t, FORCED, P, VEL>(
                 sp, from, op, to, vel, force, nx, wrap, omega, omega_odd, x0,
             )
         }
@@ -968,7 +970,21 @@ fn pick(nx: usize, wide: usize, narrow: usize) -> Pick {
     }
 }
 
-/// Two-array row (pattern 0) of f64 storage; false where no vector build runs.
+/// `$f::<FORCED, P, VEL>(args..)` with FORCED where the row carries a force and VEL
+/// where it has velocities to store (a non-empty `vel`).
+macro_rules! forced_vel {
+    ($($f:ident)::+, $p:tt, $force:expr, $vel:expr, ($($a:expr),* $(,)?)) => {
+        match ($force.is_some(), !$vel.is_empty()) {
+            (true, true) => $($f)::+::<true, $p, true>($($a),*),
+            (true, false) => $($f)::+::<true, $p, false>($($a),*),
+            (false, true) => $($f)::+::<false, $p, true>($($a),*),
+            (false, false) => $($f)::+::<false, $p, false>($($a),*),
+        }
+    };
+}
+
+/// Two-array row (pattern 0) of f64 storage; false where no vector build runs. An
+/// empty `row.vel` stores no velocities.
 pub(crate) fn f64_row(row: &mut Row<'_, f64>, omega: f64, omega_odd: f64) -> bool {
     let p = pick(row.nx, 8, 4);
     if p == Pick::None {
@@ -978,22 +994,26 @@ pub(crate) fn f64_row(row: &mut Row<'_, f64>, omega: f64, omega_odd: f64) -> boo
     let (sp, op) = (row.src.as_ptr(), row.out.as_mut_ptr());
     let (from, to, nx, wrap, force) = (row.from, row.to, row.nx, row.wrap, row.force);
     let vel = &mut *row.vel;
+    let (o, oo) = (omega, omega_odd);
     // SAFETY: the CPU has the build's instruction set (`pick`); the row's indices are
     // checked (`in_bounds`), and the two arrays are distinct
     unsafe {
-        match (p, force.is_some()) {
-            (Pick::Avx512, true) => avx512::f64_core::<true, 0>(
-                sp, &from, op, &to, vel, force, nx, wrap, omega, omega_odd, 0,
-            ),
-            (Pick::Avx512, false) => avx512::f64_core::<false, 0>(
-                sp, &from, op, &to, vel, force, nx, wrap, omega, omega_odd, 0,
-            ),
-            (_, true) => avx2::f64_core::<true, 0>(
-                sp, &from, op, &to, vel, force, nx, wrap, omega, omega_odd, 0,
-            ),
-            (_, false) => avx2::f64_core::<false, 0>(
-                sp, &from, op, &to, vel, force, nx, wrap, omega, omega_odd, 0,
-            ),
+        if p == Pick::Avx512 {
+            forced_vel!(
+                avx512::f64_core,
+                0,
+                force,
+                vel,
+                (sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+            )
+        } else {
+            forced_vel!(
+                avx2::f64_core,
+                0,
+                force,
+                vel,
+                (sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+            )
         };
     }
     true
@@ -1001,6 +1021,7 @@ pub(crate) fn f64_row(row: &mut Row<'_, f64>, omega: f64, omega_odd: f64) -> boo
 
 /// Two-array row (pattern 0) of f32 storage: f32 arithmetic in groups of 16 or 8,
 /// f64 arithmetic in groups of 4 for a shorter row; false where no vector build runs.
+/// An empty `row.vel` stores no velocities.
 pub(crate) fn f32_row(row: &mut Row<'_, f32>, omega: f64, omega_odd: f64) -> bool {
     let p = pick(row.nx, 16, 4);
     if p == Pick::None {
@@ -1013,32 +1034,35 @@ pub(crate) fn f32_row(row: &mut Row<'_, f32>, omega: f64, omega_odd: f64) -> boo
     let (o, oo) = (omega, omega_odd);
     // SAFETY: as for `f64_row`
     unsafe {
-        match (p, nx >= 8, force.is_some()) {
-            (Pick::Avx512, _, true) => {
-                avx512::f32x16_core::<true, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
-            }
-            (Pick::Avx512, _, false) => {
-                avx512::f32x16_core::<false, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
-            }
-            (_, true, true) => {
-                avx2::f32x8_core::<true, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
-            }
-            (_, true, false) => {
-                avx2::f32x8_core::<false, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
-            }
-            (_, false, true) => {
-                avx2::f32_core::<true, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
-            }
-            (_, false, false) => {
-                avx2::f32_core::<false, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
-            }
+        match (p, nx >= 8) {
+            (Pick::Avx512, _) => forced_vel!(
+                avx512::f32x16_core,
+                0,
+                force,
+                vel,
+                (sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+            ),
+            (_, true) => forced_vel!(
+                avx2::f32x8_core,
+                0,
+                force,
+                vel,
+                (sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+            ),
+            (_, false) => forced_vel!(
+                avx2::f32_core,
+                0,
+                force,
+                vel,
+                (sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+            ),
         };
     }
     true
 }
 
 /// f32 storage from a row of already pulled f64 populations (f64 arithmetic, four
-/// lanes); false where no vector build runs.
+/// lanes); false where no vector build runs. An empty `row.vel` stores no velocities.
 pub(crate) fn f32_pulled_row(row: &mut Row<'_, f32, f64>, omega: f64, omega_odd: f64) -> bool {
     if pick(row.nx, usize::MAX, 4) == Pick::None {
         return false;
@@ -1050,18 +1074,20 @@ pub(crate) fn f32_pulled_row(row: &mut Row<'_, f32, f64>, omega: f64, omega_odd:
     let vel = &mut *row.vel;
     // SAFETY: as for `f64_row`
     unsafe {
-        if force.is_some() {
-            avx2::f32_pulled_core::<true, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
-        } else {
-            avx2::f32_pulled_core::<false, 0>(sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
-        };
+        forced_vel!(
+            avx2::f32_pulled_core,
+            0,
+            force,
+            vel,
+            (sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+        );
     }
     true
 }
 
 /// An in-place (AA) row kernel of one storage type, pattern `P` (1 or 2): the wide
 /// build's groups from site 0, then the narrow build's on the rest; returns the first
-/// site left to the caller.
+/// site left to the caller. An empty `vel` stores no velocities.
 macro_rules! in_place {
     ($(#[$doc:meta])* $name:ident, $t:ty, $wide:ident, $wn:expr, $narrow:ident, $nn:expr) => {
         $(#[$doc])*
@@ -1082,18 +1108,12 @@ macro_rules! in_place {
             let (o, oo) = (omega, omega_odd);
             let mut done = 0;
             if pick(nx, $wn, usize::MAX) == Pick::Avx512 {
-                done = if force.is_some() {
-                    avx512::$wide::<true, P>(a, from, a, to, vel, force, nx, true, o, oo, 0)
-                } else {
-                    avx512::$wide::<false, P>(a, from, a, to, vel, force, nx, true, o, oo, 0)
-                };
+                done = forced_vel!(avx512::$wide, P, force, vel,
+                    (a, from, a, to, vel, force, nx, true, o, oo, 0));
             }
             if pick(nx, usize::MAX, $nn) == Pick::Avx2 && nx - done >= $nn {
-                done = if force.is_some() {
-                    avx2::$narrow::<true, P>(a, from, a, to, vel, force, nx, true, o, oo, done)
-                } else {
-                    avx2::$narrow::<false, P>(a, from, a, to, vel, force, nx, true, o, oo, done)
-                };
+                done = forced_vel!(avx2::$narrow, P, force, vel,
+                    (a, from, a, to, vel, force, nx, true, o, oo, done));
             }
             done
         }
@@ -1234,10 +1254,10 @@ mod tests {
                     let what = format!("nx {nx} wrap {wrap} forced {forced} omega {omega}");
                     let forced_core = |wide: bool| -> F64Core {
                         match (wide, forced) {
-                            (false, false) => avx2::f64_core::<false, 0>,
-                            (false, true) => avx2::f64_core::<true, 0>,
-                            (true, false) => avx512::f64_core::<false, 0>,
-                            (true, true) => avx512::f64_core::<true, 0>,
+                            (false, false) => avx2::f64_core::<false, 0, true>,
+                            (false, true) => avx2::f64_core::<true, 0, true>,
+                            (true, false) => avx512::f64_core::<false, 0, true>,
+                            (true, true) => avx512::f64_core::<true, 0, true>,
                         }
                     };
                     if avx2 {
@@ -1265,16 +1285,16 @@ mod tests {
                             // SAFETY: as above
                             unsafe {
                                 match (wide, forced) {
-                                    (false, false) => avx2::f32x8_core::<false, 0>(
+                                    (false, false) => avx2::f32x8_core::<false, 0, true>(
                                         sp, &from, op, &to, &mut vel, force, nx, wrap, o, oo, 0,
                                     ),
-                                    (false, true) => avx2::f32x8_core::<true, 0>(
+                                    (false, true) => avx2::f32x8_core::<true, 0, true>(
                                         sp, &from, op, &to, &mut vel, force, nx, wrap, o, oo, 0,
                                     ),
-                                    (true, false) => avx512::f32x16_core::<false, 0>(
+                                    (true, false) => avx512::f32x16_core::<false, 0, true>(
                                         sp, &from, op, &to, &mut vel, force, nx, wrap, o, oo, 0,
                                     ),
-                                    (true, true) => avx512::f32x16_core::<true, 0>(
+                                    (true, true) => avx512::f32x16_core::<true, 0, true>(
                                         sp, &from, op, &to, &mut vel, force, nx, wrap, o, oo, 0,
                                     ),
                                 };
@@ -1314,31 +1334,52 @@ mod tests {
                 macro_rules! both {
                     ($s:ty, $init:expr, $narrow:ident, $wide:ident, $p:literal, $f:literal) => {{
                         let start: Vec<$s> = populations(len, 31 * nx, $init);
-                        let run = |wide: bool| {
+                        // `stored`: with the velocities stored (VEL), or none
+                        let run = |wide: bool, stored: bool| {
                             let mut a = start.clone();
-                            let mut vel = vec![[0.0; 3]; nx];
+                            let mut vel = vec![[0.0; 3]; if stored { nx } else { 0 }];
                             let p = a.as_mut_ptr();
                             // SAFETY: the builds' instruction sets are detected; the
                             // rows padded, each site reading and writing its own slots
                             let done = unsafe {
                                 let mut done = 0;
-                                if wide {
-                                    done = avx512::$wide::<$f, $p>(
+                                if wide && stored {
+                                    done = avx512::$wide::<$f, $p, true>(
+                                        p, &from, p, &to, &mut vel, force, nx, true, o, oo, 0,
+                                    );
+                                } else if wide {
+                                    done = avx512::$wide::<$f, $p, false>(
                                         p, &from, p, &to, &mut vel, force, nx, true, o, oo, 0,
                                     );
                                 }
-                                avx2::$narrow::<$f, $p>(
-                                    p, &from, p, &to, &mut vel, force, nx, true, o, oo, done,
-                                )
+                                if stored {
+                                    avx2::$narrow::<$f, $p, true>(
+                                        p, &from, p, &to, &mut vel, force, nx, true, o, oo, done,
+                                    )
+                                } else {
+                                    avx2::$narrow::<$f, $p, false>(
+                                        p, &from, p, &to, &mut vel, force, nx, true, o, oo, done,
+                                    )
+                                }
                             };
                             let bits: Vec<u64> = a.iter().map(|v| (*v as f64).to_bits()).collect();
-                            let vb: Vec<u64> =
-                                vel[..done].iter().flatten().map(|v| v.to_bits()).collect();
+                            let vb: Vec<u64> = vel[..done.min(vel.len())]
+                                .iter()
+                                .flatten()
+                                .map(|v| v.to_bits())
+                                .collect();
                             (done, bits, vb)
                         };
                         let what =
                             format!("{} nx {nx} forced {forced} pattern {}", stringify!($s), $p);
-                        assert!(run(false) == run(true), "{what}");
+                        let both = run(true, true);
+                        assert!(run(false, true) == both, "{what}");
+                        // storing no velocities changes no population
+                        let bare = run(true, false);
+                        assert!(
+                            bare.0 == both.0 && bare.1 == both.1,
+                            "{what}, no velocities"
+                        );
                     }};
                 }
                 for p in [1u8, 2] {
