@@ -715,7 +715,9 @@ pub fn two_level(o: &TwoLevelBench) -> Result<String, CommandError> {
         }
         (inside, outside)
     };
+    two.take_times();
     let t_two = median(time(&mut two)?);
+    let parts = two.take_times();
     let t_uni = median(time(&mut uni)?);
     let m = 2 * k[0] + 1;
     let up_two = (m * m * m) as f64 + 0.5 * (nc[0] * nc[1] * nc[2]) as f64;
@@ -760,6 +762,31 @@ pub fn two_level(o: &TwoLevelBench) -> Result<String, CommandError> {
         o.repeat,
         o.steps
     );
+    // the two-level step by part, per fine step over every timed repetition
+    let per = |t: f64| t / parts.steps.max(1) as f64;
+    let coarse_updates = 0.5 * (nc[0] * nc[1] * nc[2]) as f64;
+    let fine_updates = (m * m * m) as f64;
+    let _ = writeln!(
+        out,
+        "two-level step by part (ms per fine step, share, rate):"
+    );
+    for (name, t, updates) in [
+        ("coarse block", parts.coarse, Some(coarse_updates)),
+        ("fine block", parts.fine, Some(fine_updates)),
+        ("interface (faces, surface)", parts.interface, None),
+        ("restriction", parts.restrict, None),
+        ("mass bookkeeping", parts.mass, None),
+    ] {
+        let rate = updates.map_or(String::new(), |u| {
+            format!("  {:.1} MLUPS", u / per(t) * 1e-6)
+        });
+        let _ = writeln!(
+            out,
+            "  {name:<28} {:>8.3} ms  {:>5.1} %{rate}",
+            per(t) * 1e3,
+            100.0 * t / parts.total()
+        );
+    }
     let _ = writeln!(out, "SPEEDUP {:.2}", t_uni / t_two);
     Ok(out)
 }

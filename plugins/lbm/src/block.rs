@@ -468,17 +468,42 @@ impl<S: Storage> UniformBlock<S> {
     /// body force there (its stored velocity becomes momentum / density): how a
     /// multi-block solver imposes the interface values of a block.
     pub fn set_site(&mut self, x: usize, y: usize, z: usize, f: &[f64; Q]) {
-        let (mut rho, mut m) = (0.0, [0.0; 3]);
-        for (i, fi) in f.iter().enumerate() {
-            let k = self.index(i, x, y, z);
-            self.f[k] = S::store(*fi, W[i]);
-            rho += fi;
-            for a in 0..3 {
-                m[a] += fi * E[i][a] as f64;
-            }
-        }
-        let s = (z * self.n[1] + y) * self.n[0] + x;
-        self.velocity[s] = m.map(|v| v / rho);
+        let [nx, ny, _] = self.n;
+        let (plane, velocity) = (Q * nx * ny, nx * ny);
+        set_in_plane(
+            &mut self.f[z * plane..(z + 1) * plane],
+            &mut self.velocity[z * velocity..(z + 1) * velocity],
+            [nx, ny],
+            [x, y],
+            f,
+        );
+    }
+
+    /// [`UniformBlock::set_site`] for each site of `sites` (ordered by z) with the
+    /// populations of `values`, the z planes in parallel: the same result as one call
+    /// per site in any order.
+    pub fn set_sites(&mut self, sites: &[[usize; 3]], values: &[[f64; Q]]) {
+        let [nx, ny, nz] = self.n;
+        assert!(
+            sites.len() == values.len()
+                && sites.windows(2).all(|w| w[0][2] <= w[1][2])
+                && sites.iter().all(|p| p[0] < nx && p[1] < ny && p[2] < nz),
+            "set_sites: one value per site, the sites inside the block and ordered by z"
+        );
+        let (plane, velocity) = (Q * nx * ny, nx * ny);
+        self.f
+            .par_chunks_mut(plane)
+            .zip(self.velocity.par_chunks_mut(velocity))
+            .enumerate()
+            .for_each(|(z, (f, v))| {
+                let (lo, hi) = (
+                    sites.partition_point(|p| p[2] < z),
+                    sites.partition_point(|p| p[2] <= z),
+                );
+                for (p, pop) in sites[lo..hi].iter().zip(&values[lo..hi]) {
+                    set_in_plane(f, v, [nx, ny], [p[0], p[1]], pop);
+                }
+            });
     }
 
     /// Recompute the stored velocity field from the populations.
@@ -809,6 +834,26 @@ impl<S: Storage> UniformBlock<S> {
         std::mem::swap(&mut self.f, &mut self.g);
         self.steps += 1;
     }
+}
+
+/// [`UniformBlock::set_site`] on the site (x, y) of one z plane: `f` the plane's
+/// populations, `velocity` its velocities.
+fn set_in_plane<S: Storage>(
+    f: &mut [S],
+    velocity: &mut [[f64; 3]],
+    [nx, ny]: [usize; 2],
+    [x, y]: [usize; 2],
+    pop: &[f64; Q],
+) {
+    let (mut rho, mut m) = (0.0, [0.0; 3]);
+    for (i, fi) in pop.iter().enumerate() {
+        f[(i * ny + y) * nx + x] = S::store(*fi, W[i]);
+        rho += fi;
+        for a in 0..3 {
+            m[a] += fi * E[i][a] as f64;
+        }
+    }
+    velocity[y * nx + x] = m.map(|v| v / rho);
 }
 
 /// A block's complete state as little-endian bytes: `tag`, the storage's name, the step

@@ -39,4 +39,4 @@ pub use block::{AxisBoundary, Collision, Storage, Sweep, UniformBlock};
 pub use facemass::FaceMass;
 pub use inplace::InPlaceBlock;
 pub use plugin::{CollisionChoice, Faces, Precision, UniformLbmSpec, UniformSolver};
-pub use twolevel::{TwoLevelLbmSpec, TwoLevelSolver};
+pub use twolevel::{TwoLevelLbmSpec, TwoLevelSolver, TwoLevelTimes};

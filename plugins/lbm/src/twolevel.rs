@@ -175,6 +175,33 @@ fn cube_index(c0: [usize; 3], k: [usize; 3], c: [usize; 3]) -> usize {
     (d[2] * (k[1] + 3) + d[1]) * (k[0] + 3) + d[0]
 }
 
+/// Wall time the two-level steps spent in each part since [`TwoLevelSolver::take_times`]
+/// last read them (seconds), for `capflow bench two-level`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TwoLevelTimes {
+    /// Fine steps timed.
+    pub steps: u64,
+    /// The coarse block's steps (every other fine step).
+    pub coarse: f64,
+    /// The fine block's steps.
+    pub fine: f64,
+    /// The interface: the coarse state on the block's faces at the next level, and the
+    /// fine surface nodes set from it (time and space interpolation).
+    pub interface: f64,
+    /// The coarse nodes inside the block set from the fine ones (restriction).
+    pub restrict: f64,
+    /// Mass bookkeeping: the coarse and fine link defects, their reflux and the face
+    /// correction.
+    pub mass: f64,
+}
+
+impl TwoLevelTimes {
+    /// The sum of the parts.
+    pub fn total(&self) -> f64 {
+        self.coarse + self.fine + self.interface + self.restrict + self.mass
+    }
+}
+
 /// The coarse and fine block of the two-level lattice, in the coupling grid's (fine)
 /// lattice units.
 #[derive(Debug)]
@@ -218,6 +245,22 @@ pub struct TwoLevelSolver<S: Storage> {
     /// the coarse block's face sites, each standing for 8 fine cells); `None` with
     /// periodic faces or with the correction off.
     hold: Option<(FaceMass, Vec<usize>)>,
+    /// Wall time by part ([`TwoLevelTimes`]); not state.
+    times: TwoLevelTimes,
+    /// The interpolation onto each surface node, fixed by the geometry: the taps
+    /// (index into the interface cube, weight) of surface node `s` are
+    /// `taps[tap_start[s]..tap_start[s + 1]]`, in the order they are summed.
+    taps: Vec<(u32, f64)>,
+    tap_start: Vec<usize>,
+    /// The interface cube's entries on the block's face planes (the only ones set and
+    /// read).
+    is_face: Vec<bool>,
+    /// The interface state interpolated onto the surface nodes (the taps applied to
+    /// `now` and to `next`): once per coarse step, blended in time between them.
+    surf_now: Vec<Macro>,
+    surf_next: Vec<Macro>,
+    /// The coarse nodes strictly inside the block (`c0 + inner`), ordered by z.
+    inner_coarse: Vec<[usize; 3]>,
 }
 
 impl<S: Storage> TwoLevelSolver<S> {
@@ -306,9 +349,18 @@ impl<S: Storage> TwoLevelSolver<S> {
             coarse_surface: Vec::new(),
             surface_volume: 0.0,
             hold: None,
+            times: TwoLevelTimes::default(),
+            taps: Vec::new(),
+            tap_start: Vec::new(),
+            is_face: Vec::new(),
+            surf_now: Vec::new(),
+            surf_next: Vec::new(),
+            inner_coarse: Vec::new(),
         };
+        s.plan_interface();
         s.links();
         s.refresh_interface(false);
+        s.refresh_surface(false);
         s.set_surface(0.0);
         s.set_face_mass_correction(true);
         Ok(s)
@@ -331,6 +383,7 @@ impl<S: Storage> TwoLevelSolver<S> {
         });
         self.phase = 0;
         self.refresh_interface(false);
+        self.refresh_surface(false);
         self.set_surface(0.0);
     }
 
@@ -374,6 +427,11 @@ impl<S: Storage> TwoLevelSolver<S> {
             self.coarse.add_rest_density(&slots, drho);
         }
         self.hold = Some((hold, slots));
+    }
+
+    /// The wall time by part since the last call, and the count restarted.
+    pub fn take_times(&mut self) -> TwoLevelTimes {
+        std::mem::take(&mut self.times)
     }
 
     /// The fine block (the coupling grid).
@@ -426,20 +484,80 @@ impl<S: Storage> TwoLevelSolver<S> {
             Macro::from_populations(&pre)
         };
         let side = k.map(|v| v + 3);
+        let is_face = &self.is_face;
         out.par_iter_mut()
             .enumerate()
             .with_min_len(256)
             .for_each(|(j, m)| {
-                let d = [
-                    j % side[0],
-                    (j / side[0]) % side[1],
-                    j / (side[0] * side[1]),
-                ];
-                let c = [0, 1, 2].map(|a| c0[a] + d[a] - 1);
-                if (0..3).any(|a| c[a] == c0[a] || c[a] == c0[a] + k[a]) {
-                    *m = one(c);
+                if is_face[j] {
+                    let d = [
+                        j % side[0],
+                        (j / side[0]) % side[1],
+                        j / (side[0] * side[1]),
+                    ];
+                    *m = one([0, 1, 2].map(|a| c0[a] + d[a] - 1));
                 }
             });
+    }
+
+    /// The fixed parts of the interface work, found once: each surface node's taps,
+    /// the cube's face entries, the inner coarse nodes.
+    fn plan_interface(&mut self) {
+        let (c0, k) = (self.c0, self.k);
+        let side = k.map(|v| v + 3);
+        let cube = side.iter().product();
+        let node = |j: usize| {
+            let d = [
+                j % side[0],
+                (j / side[0]) % side[1],
+                j / (side[0] * side[1]),
+            ];
+            [0, 1, 2].map(|a| c0[a] + d[a] - 1)
+        };
+        self.is_face = (0..cube)
+            .map(|j| {
+                let c = node(j);
+                (0..3).any(|a| c[a] == c0[a] || c[a] == c0[a] + k[a])
+            })
+            .collect();
+        self.taps.clear();
+        self.tap_start.clear();
+        for p in &self.surface {
+            self.tap_start.push(self.taps.len());
+            // coarse nodes along each axis: the coincident one (even fine index), or
+            // the four around the midpoint with cubic weights (odd)
+            let nb = [0, 1, 2].map(|a| {
+                let h = c0[a] + p[a] / 2;
+                if p[a] % 2 == 0 {
+                    (1, [(h, 1.0); 4])
+                } else {
+                    (
+                        4,
+                        [
+                            (h - 1, -MID),
+                            (h, 0.5 + MID),
+                            (h + 1, 0.5 + MID),
+                            (h + 2, -MID),
+                        ],
+                    )
+                }
+            });
+            for &(cz, wz) in &nb[2].1[..nb[2].0] {
+                for &(cy, wy) in &nb[1].1[..nb[1].0] {
+                    for &(cx, wx) in &nb[0].1[..nb[0].0] {
+                        let j = cube_index(c0, k, [cx, cy, cz]);
+                        debug_assert!(self.is_face[j]);
+                        self.taps.push((j as u32, wx * wy * wz));
+                    }
+                }
+            }
+        }
+        self.tap_start.push(self.taps.len());
+        self.inner_coarse = self
+            .inner
+            .iter()
+            .map(|d| [0, 1, 2].map(|a| c0[a] + d[a]))
+            .collect();
     }
 
     /// [`TwoLevelSolver::interface_into`] the current (`now`) or the next level.
@@ -447,6 +565,34 @@ impl<S: Storage> TwoLevelSolver<S> {
         let mut buf = std::mem::take(if next { &mut self.next } else { &mut self.now });
         self.interface_into(&mut buf);
         *(if next { &mut self.next } else { &mut self.now }) = buf;
+    }
+
+    /// The interface state on the surface nodes (`surf_now` or `surf_next`) from the
+    /// cube's (`now` or `next`): each node's taps summed in their order.
+    fn refresh_surface(&mut self, next: bool) {
+        let mut out = std::mem::take(if next {
+            &mut self.surf_next
+        } else {
+            &mut self.surf_now
+        });
+        let src = if next { &self.next } else { &self.now };
+        let (taps, start) = (&self.taps, &self.tap_start);
+        out.resize(self.surface.len(), Macro::default());
+        out.par_iter_mut()
+            .enumerate()
+            .with_min_len(64)
+            .for_each(|(s, m)| {
+                let mut acc = Macro::default();
+                for &(j, w) in &taps[start[s]..start[s + 1]] {
+                    acc.add(&src[j as usize], w);
+                }
+                *m = acc;
+            });
+        *(if next {
+            &mut self.surf_next
+        } else {
+            &mut self.surf_now
+        }) = out;
     }
 
     /// Set the fine surface nodes from the interface state at the time fraction `theta`
@@ -463,62 +609,38 @@ impl<S: Storage> TwoLevelSolver<S> {
                 (f.tau_odd() - 1.0) / (2.0 * c.tau_odd()),
             ]
         };
-        let (c0, k) = (self.c0, self.k);
         let src: &[Macro] = if theta == 0.0 {
-            &self.now
+            &self.surf_now
         } else {
+            // the surface nodes' states blended in time
             self.blend.clear();
-            self.blend
-                .extend(self.now.iter().zip(&self.next).map(|(a, b)| {
-                    let mut m = Macro::default();
-                    m.add(a, 1.0 - theta);
-                    m.add(b, theta);
-                    m
-                }));
+            self.blend.par_extend(
+                self.surf_now
+                    .par_iter()
+                    .zip(self.surf_next.par_iter())
+                    .with_min_len(64)
+                    .map(|(a, b)| {
+                        let mut m = Macro::default();
+                        m.add(a, 1.0 - theta);
+                        m.add(b, theta);
+                        m
+                    }),
+            );
             &self.blend
         };
         self.buf.resize(self.surface.len(), [0.0; Q]);
         self.buf
             .par_iter_mut()
-            .zip(self.surface.par_iter())
+            .zip(src.par_iter())
             .with_min_len(64)
-            .for_each(|(out, p)| {
-                // coarse nodes along each axis: the coincident one (even fine index), or
-                // the four around the midpoint with cubic weights (odd)
-                let nb = [0, 1, 2].map(|a| {
-                    let h = c0[a] + p[a] / 2;
-                    if p[a] % 2 == 0 {
-                        (1, [(h, 1.0); 4])
-                    } else {
-                        (
-                            4,
-                            [
-                                (h - 1, -MID),
-                                (h, 0.5 + MID),
-                                (h + 1, 0.5 + MID),
-                                (h + 2, -MID),
-                            ],
-                        )
-                    }
-                });
-                let mut m = Macro::default();
-                for &(cz, wz) in &nb[2].1[..nb[2].0] {
-                    for &(cy, wy) in &nb[1].1[..nb[1].0] {
-                        for &(cx, wx) in &nb[0].1[..nb[0].0] {
-                            m.add(&src[cube_index(c0, k, [cx, cy, cz])], wx * wy * wz);
-                        }
-                    }
-                }
+            .for_each(|(out, m)| {
                 *out = std::array::from_fn(|i| {
                     let j = OPP[i];
                     let (even, odd) = (0.5 * (m.neq[i] + m.neq[j]), 0.5 * (m.neq[i] - m.neq[j]));
                     equilibrium(i, m.rho, m.u) + scale[0] * even + scale[1] * odd
                 });
             });
-        let block = self.fine.block_mut();
-        for (p, f) in self.surface.iter().zip(&self.buf) {
-            block.set_site(p[0], p[1], p[2], f);
-        }
+        self.fine.block_mut().set_sites(&self.surface, &self.buf);
     }
 
     /// Set every coarse node strictly inside the fine block from its coincident fine
@@ -550,10 +672,7 @@ impl<S: Storage> TwoLevelSolver<S> {
                     equilibrium(i, rho, u) + (old[i] - equilibrium(i, rc, uc))
                 });
             });
-        for (d, f) in self.inner.iter().zip(&self.buf) {
-            self.coarse
-                .set_site(c0[0] + d[0], c0[1] + d[1], c0[2] + d[2], f);
-        }
+        self.coarse.set_sites(&self.inner_coarse, &self.buf);
     }
 
     /// Volume (in fine cells) that coarse node `c` stands for: its cell of 2^3 fine
@@ -661,11 +780,14 @@ impl<S: Storage> TwoLevelSolver<S> {
     /// rest populations (mass only; the same density change on every surface node).
     fn reflux(&mut self) {
         let drho = std::mem::take(&mut self.defect) / self.surface_volume;
-        for &c in &self.coarse_surface {
-            let mut f = self.coarse.site(c[0], c[1], c[2]);
+        let coarse = &self.coarse;
+        self.buf.clear();
+        self.buf.par_extend(self.coarse_surface.par_iter().map(|c| {
+            let mut f = coarse.site(c[0], c[1], c[2]);
             f[0] -= drho;
-            self.coarse.set_site(c[0], c[1], c[2], &f);
-        }
+            f
+        }));
+        self.coarse.set_sites(&self.coarse_surface, &self.buf);
     }
 
     /// The largest deviation |u - u_ref| of the velocity from `reference` (positions and
@@ -770,33 +892,57 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
         }
         // The fine surface is set right after each fine step, for the next one, so that
         // between steps the fine block (its velocity field included) is complete.
+        let mut clock = std::time::Instant::now();
+        // the time since the last lap, added to one part
+        let mut lap = |part: &mut f64| {
+            let now = std::time::Instant::now();
+            *part += (now - clock).as_secs_f64();
+            clock = now;
+        };
+        let mut t = self.times;
         if self.phase == 0 {
             if self.reflux {
                 self.coarse_defect();
             }
+            lap(&mut t.mass);
             self.coarse.step();
+            lap(&mut t.coarse);
             self.refresh_interface(true);
+            self.refresh_surface(true);
+            lap(&mut t.interface);
             if self.reflux {
                 self.fine_defect();
             }
+            lap(&mut t.mass);
             self.fine.step()?;
+            lap(&mut t.fine);
             self.set_surface(0.5);
+            lap(&mut t.interface);
             self.phase = 1;
         } else {
             if self.reflux {
                 self.fine_defect();
             }
+            lap(&mut t.mass);
             self.fine.step()?;
+            lap(&mut t.fine);
             if self.reflux {
                 self.reflux();
             }
+            lap(&mut t.mass);
             self.restrict();
+            lap(&mut t.restrict);
             // the interface state at t + 1 starts the next coarse step
             std::mem::swap(&mut self.now, &mut self.next);
+            std::mem::swap(&mut self.surf_now, &mut self.surf_next);
             self.set_surface(0.0);
+            lap(&mut t.interface);
             self.phase = 0;
             self.hold_mass();
+            lap(&mut t.mass);
         }
+        t.steps += 1;
+        self.times = t;
         Ok(())
     }
 
@@ -938,6 +1084,11 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
             *held = h;
         }
         self.phase = tag[7];
+        // the surface states follow from the cube's, as the steps computed them
+        self.refresh_surface(false);
+        if self.phase == 1 {
+            self.refresh_surface(true);
+        }
         Ok(())
     }
 }
