@@ -291,6 +291,8 @@ thread_local! {
     /// write them here, in L1, instead of to the field (no memory traffic); never read.
     pub(crate) static VEL_SCRATCH: RefCell<Vec<[f64; 3]>> = const { RefCell::new(Vec::new()) };
     static ROW: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
+    /// The prescribed velocities of a face row's sites (scratch).
+    static FACE_U: RefCell<Vec<[f64; 3]>> = const { RefCell::new(Vec::new()) };
 }
 
 impl<S: Storage> UniformBlock<S> {
@@ -432,6 +434,22 @@ impl<S: Storage> UniformBlock<S> {
         self.f[self.index(i, x, y, z)].load(W[i])
     }
 
+    /// Where population `i` of site (x, y, z) is stored: the slot for
+    /// [`UniformBlock::population_in_slot`] (fixed by the block's size).
+    pub fn slot(&self, i: usize, x: usize, y: usize, z: usize) -> usize {
+        assert!(
+            i < Q && x < self.n[0] && y < self.n[1] && z < self.n[2],
+            "slot of a site outside the block"
+        );
+        self.index(i, x, y, z)
+    }
+
+    /// [`UniformBlock::population`] `i` from its [`UniformBlock::slot`].
+    #[inline]
+    pub fn population_in_slot(&self, slot: usize, i: usize) -> f64 {
+        self.f[slot].load(W[i])
+    }
+
     /// The post-collision populations `i` of the sites of row (y, z), x ascending.
     pub fn population_row(&self, i: usize, y: usize, z: usize, out: &mut [f64]) {
         let k = self.index(i, 0, y, z);
@@ -481,7 +499,8 @@ impl<S: Storage> UniformBlock<S> {
 
     /// [`UniformBlock::set_site`] for each site of `sites` (ordered by z) with the
     /// populations of `values`, the z planes in parallel: the same result as one call
-    /// per site in any order.
+    /// per site in any order, except that the velocities are stored only on the rows
+    /// the steps keep ([`UniformBlock::set_velocity_rows`]).
     pub fn set_sites(&mut self, sites: &[[usize; 3]], values: &[[f64; Q]]) {
         let [nx, ny, nz] = self.n;
         assert!(
@@ -491,6 +510,7 @@ impl<S: Storage> UniformBlock<S> {
             "set_sites: one value per site, the sites inside the block and ordered by z"
         );
         let (plane, velocity) = (Q * nx * ny, nx * ny);
+        let rows = self.velocity_rows.as_ref();
         self.f
             .par_chunks_mut(plane)
             .zip(self.velocity.par_chunks_mut(velocity))
@@ -501,7 +521,13 @@ impl<S: Storage> UniformBlock<S> {
                     sites.partition_point(|p| p[2] <= z),
                 );
                 for (p, pop) in sites[lo..hi].iter().zip(&values[lo..hi]) {
-                    set_in_plane(f, v, [nx, ny], [p[0], p[1]], pop);
+                    if keeps(rows, p[1], z) {
+                        set_in_plane(f, v, [nx, ny], [p[0], p[1]], pop);
+                    } else {
+                        for (i, fi) in pop.iter().enumerate() {
+                            f[(i * ny + p[1]) * nx + p[0]] = S::store(*fi, W[i]);
+                        }
+                    }
                 }
             });
     }
@@ -781,7 +807,7 @@ impl<S: Storage> UniformBlock<S> {
                             }
                             if let Some(im) = imposed {
                                 velocity_faces(
-                                    &mut row[..Q * nx],
+                                    &mut row,
                                     src,
                                     bounds,
                                     [nx, ny, nz],
@@ -1025,7 +1051,8 @@ fn grad_rows(g: capflow_core::glam::DMat3) -> [[f64; 3]; 3] {
 }
 
 /// Rebuild the populations of the `Velocity`-face sites of row (y, z), after pulling and
-/// before collision.
+/// before collision (`row`: the pulled rows, population i of site x at `i nx + x`, then
+/// at least `5 nx` values of scratch).
 ///
 /// - A site on one face: Zou-He. With n the inward normal, the density follows from
 ///   the known populations, rho = (sum_{e.n = 0} f + 2 sum_{e.n < 0} f) / (1 - u.n); the
@@ -1072,9 +1099,24 @@ fn velocity_faces<S: Storage>(
     } else {
         return;
     };
+    let (row, work) = row.split_at_mut(Q * nx);
+    // a row on one y or z face: its sites off the x faces by Zou-He row by row (the
+    // same operations per site as `zou_he`), the others one by one below
+    let x_faces = bounds[0] == AxisBoundary::Velocity;
+    let (x0, x1) = if x_faces { (1, nx - 1) } else { (0, nx) };
+    let single = (fy == 0) != (fz == 0);
+    if single && x1 > x0 {
+        let (axis, sign) = if fy != 0 { (1, fy) } else { (2, fz) };
+        FACE_U.with(|u| {
+            let mut u = u.borrow_mut();
+            u.clear();
+            u.extend((x0..x1).map(|x| im.flow.velocity(im.position([x, y, z]), time).to_array()));
+            zou_he_row(row, nx, x0, axis, sign, &u, work);
+        });
+    }
     for x in (0..nx).step_by(stride) {
         let normals = [face(0, x), fy, fz];
-        if normals.iter().all(|&s| s == 0) {
+        if normals.iter().all(|&s| s == 0) || (single && (x0..x1).contains(&x)) {
             continue;
         }
         let mut f = [0.0; Q];

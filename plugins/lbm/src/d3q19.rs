@@ -66,9 +66,69 @@ pub fn equilibrium(i: usize, rho: f64, u: [f64; 3]) -> f64 {
     W[i] * rho * (1.0 + 3.0 * eu + 4.5 * eu * eu - 1.5 * uu)
 }
 
+/// Every population's equilibrium at once: `equilibrium(i, rho, u)` for i in 0..Q, bit
+/// for bit, with u.u computed once and each e_i.u summed from its nonzero components
+/// only (adding or subtracting the components exactly as the full sum does; a zero
+/// product it leaves out changes at most the sign of a zero e_i.u, which no equilibrium
+/// sees: 1 + 3 (+-0) + 4.5 (+-0)^2 = 1).
+#[inline]
+pub fn equilibria(rho: f64, u: [f64; 3]) -> [f64; Q] {
+    let uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+    let [x, y, z] = u;
+    // e_i.u in the velocity set's order (E)
+    let eu = [
+        0.0,
+        x,
+        -x,
+        y,
+        -y,
+        z,
+        -z,
+        x + y,
+        x - y,
+        -x + y,
+        -x - y,
+        x + z,
+        -x + z,
+        x - z,
+        -x - z,
+        y + z,
+        y - z,
+        -y + z,
+        -y - z,
+    ];
+    std::array::from_fn(|i| {
+        let eu = eu[i];
+        W[i] * rho * (1.0 + 3.0 * eu + 4.5 * eu * eu - 1.5 * uu)
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `equilibria` gives `equilibrium`'s bits, zeros and signed zeros included.
+    #[test]
+    fn equilibria_are_the_equilibrium_bit_for_bit() {
+        let values = [0.0, -0.0, 1e-3, -2.5e-2, 0.07, -0.11, 1e-17, 0.3];
+        for &x in &values {
+            for &y in &values {
+                for &z in &values {
+                    for rho in [1.0, 0.97, 1.0321] {
+                        let all = equilibria(rho, [x, y, z]);
+                        for (i, f) in all.iter().enumerate() {
+                            assert_eq!(
+                                f.to_bits(),
+                                equilibrium(i, rho, [x, y, z]).to_bits(),
+                                "i {i} rho {rho} u {:?}",
+                                [x, y, z]
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
 
     /// The lattice tensors that make D3Q19 recover Navier-Stokes: sum w = 1,
     /// sum w e = 0, sum w e e = cs2 I, third moments zero, and opposites are opposite.

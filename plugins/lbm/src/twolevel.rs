@@ -63,7 +63,7 @@
 //!
 
 use crate::block::{smooth_state, AxisBoundary, Collision, Storage, UniformBlock};
-use crate::d3q19::{equilibrium, CS2, E, OPP, Q};
+use crate::d3q19::{equilibria, CS2, E, OPP, Q};
 use crate::facemass::{rest_slots, FaceMass};
 use crate::plugin::{default_magic, Choices, CollisionChoice, Faces, Precision, UniformSolver};
 use capflow_core::glam::{DMat3, DVec3};
@@ -132,7 +132,10 @@ impl Macro {
         Self {
             rho,
             u,
-            neq: std::array::from_fn(|i| f[i] - equilibrium(i, rho, u)),
+            neq: {
+                let eq = equilibria(rho, u);
+                std::array::from_fn(|i| f[i] - eq[i])
+            },
         }
     }
 
@@ -230,12 +233,14 @@ pub struct TwoLevelSolver<S: Storage> {
     /// The weighted-mass change of the current coarse step so far: what the correction
     /// at the end of the coarse step gives back.
     defect: f64,
-    /// The coarse links whose streaming changes the weighted mass: (site, population,
-    /// weight difference w(site + e_i) - w(site)).
-    coarse_links: Vec<([usize; 3], usize, f64)>,
-    /// The fine links across the block's surface: (surface node, population i pointing
-    /// inward, the inner node it enters).
-    fine_links: Vec<([usize; 3], usize, [usize; 3])>,
+    /// The coarse links whose streaming changes the weighted mass: (the slot of
+    /// population i at the site ([`UniformBlock::slot`]), i, weight difference
+    /// w(site + e_i) - w(site)).
+    coarse_links: Vec<(usize, usize, f64)>,
+    /// The fine links across the block's surface: (the slot of population i pointing
+    /// inward at the surface node, i, the slot of its opposite at the inner node it
+    /// enters).
+    fine_links: Vec<(usize, usize, usize)>,
     /// The block's coarse surface nodes, and the volume (fine cells) they stand for.
     coarse_surface: Vec<[usize; 3]>,
     surface_volume: f64,
@@ -634,10 +639,11 @@ impl<S: Storage> TwoLevelSolver<S> {
             .zip(src.par_iter())
             .with_min_len(64)
             .for_each(|(out, m)| {
+                let eq = equilibria(m.rho, m.u);
                 *out = std::array::from_fn(|i| {
                     let j = OPP[i];
                     let (even, odd) = (0.5 * (m.neq[i] + m.neq[j]), 0.5 * (m.neq[i] - m.neq[j]));
-                    equilibrium(i, m.rho, m.u) + scale[0] * even + scale[1] * odd
+                    eq[i] + scale[0] * even + scale[1] * odd
                 });
             });
         self.fine.block_mut().set_sites(&self.surface, &self.buf);
@@ -668,9 +674,8 @@ impl<S: Storage> TwoLevelSolver<S> {
                 let c = [0, 1, 2].map(|a| c0[a] + d[a]);
                 let old = coarse.site(c[0], c[1], c[2]);
                 let (rc, uc) = coarse.moments(c[0], c[1], c[2]);
-                *out = std::array::from_fn(|i| {
-                    equilibrium(i, rho, u) + (old[i] - equilibrium(i, rc, uc))
-                });
+                let (eq, eqc) = (equilibria(rho, u), equilibria(rc, uc));
+                *out = std::array::from_fn(|i| eq[i] + (old[i] - eqc[i]));
             });
         self.coarse.set_sites(&self.inner_coarse, &self.buf);
     }
@@ -718,20 +723,26 @@ impl<S: Storage> TwoLevelSolver<S> {
                         }
                         let dw = self.coarse_weight(z) - wy;
                         if dw != 0.0 {
-                            coarse.push((y, i, dw));
+                            coarse.push((self.coarse.slot(i, y[0], y[1], y[2]), i, dw));
                         }
                     }
                 }
             }
         }
-        let m = self.fine.block().dims();
+        let fb = self.fine.block();
+        let m = fb.dims();
         let inner = |p: [i64; 3]| (0..3).all(|a| p[a] > 0 && p[a] < m[a] as i64 - 1);
         let mut fine = Vec::new();
         for s in &self.surface {
             for i in 1..Q {
                 let n = [0, 1, 2].map(|a| s[a] as i64 + E[i][a] as i64);
                 if inner(n) {
-                    fine.push((*s, i, n.map(|v| v as usize)));
+                    let n = n.map(|v| v as usize);
+                    fine.push((
+                        fb.slot(i, s[0], s[1], s[2]),
+                        i,
+                        fb.slot(OPP[i], n[0], n[1], n[2]),
+                    ));
                 }
             }
         }
@@ -759,8 +770,8 @@ impl<S: Storage> TwoLevelSolver<S> {
     /// sum by (w(y + e_i) - w(y)) f_i(y) wherever the weights differ.
     fn coarse_defect(&mut self) {
         let c = &self.coarse;
-        self.defect += chunked_sum(&self.coarse_links, |&(y, i, dw)| {
-            dw * c.population(i, y[0], y[1], y[2])
+        self.defect += chunked_sum(&self.coarse_links, |&(slot, i, dw)| {
+            dw * c.population_in_slot(slot, i)
         });
     }
 
@@ -771,7 +782,7 @@ impl<S: Storage> TwoLevelSolver<S> {
         let f = self.fine.block();
         self.defect += chunked_sum(&self.fine_links, |&(s, i, n)| {
             // f_i(s) enters the inner node n, which sends f_opp(n) back onto s
-            f.population(i, s[0], s[1], s[2]) - f.population(OPP[i], n[0], n[1], n[2])
+            f.population_in_slot(s, i) - f.population_in_slot(n, OPP[i])
         });
     }
 
