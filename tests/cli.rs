@@ -333,6 +333,26 @@ fn bench_commands_report_and_refuse() {
             .count(),
         3
     );
+    // by default no velocity field is stored, and the report says so; on request it is
+    assert!(text.contains("velocity field not stored"), "{text}");
+    let out = capflow(&[
+        "bench",
+        "lbm",
+        "--n",
+        "8",
+        "--steps",
+        "2",
+        "--repeat",
+        "1",
+        "--threads",
+        "1",
+        "--velocity-field",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && text.contains("velocity field stored every step"),
+        "{text}"
+    );
     let out = capflow(&[
         "bench",
         "lbm",

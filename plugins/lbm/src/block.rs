@@ -833,6 +833,7 @@ impl<S: Storage> UniformBlock<S> {
                                     nx,
                                     wrap: false,
                                     force: frow,
+                                    ends: None,
                                 };
                                 if S::pulled_simd(&mut r, omega, omega_odd) {
                                     continue;
@@ -1244,6 +1245,28 @@ fn fast_row<S: Storage>(
         ((zs * Q + i) * ny + ys) * nx
     });
     let to: [usize; Q] = std::array::from_fn(|i| (i * ny + y) * nx);
+    // the end sites' populations by the general rules (x walls, Zou-He faces)
+    let end_site = |x: usize| -> [f64; Q] {
+        let mut f = if c.bounds[0] == AxisBoundary::Velocity {
+            // no wall anywhere: the pull of the interior, wrapped (the populations
+            // from beyond the face are unknowns, rebuilt by Zou-He)
+            std::array::from_fn(|i| {
+                c.src[from[i] + wrap(x as isize - E[i][0] as isize, nx)].load(W[i])
+            })
+        } else {
+            pull_site(c, [x, y, z])
+        };
+        if let (AxisBoundary::Velocity, Some(im)) = (c.bounds[0], c.imposed) {
+            let normal = if x == 0 { 1 } else { -1 };
+            face_site(&mut f, [x, y, z], [normal, 0, 0], im, c.time, c.tau, |nb| {
+                site_density(c.src, [nx, ny], nb)
+            });
+        }
+        f
+    };
+    // f64 storage: the vector kernel collides the end sites too, from their rebuilt
+    // populations (the same bits as one by one); f32 keeps them in f64 one by one
+    let ends = (!periodic_x && simd && S::NAME == "f64").then(|| [end_site(0), end_site(nx - 1)]);
     let vector = simd && nx >= 4 && {
         let mut row = kernel::Row {
             src: c.src,
@@ -1254,6 +1277,7 @@ fn fast_row<S: Storage>(
             nx,
             wrap: periodic_x,
             force,
+            ends,
         };
         S::row_simd(&mut row, omega, omega_odd)
     };
@@ -1267,42 +1291,24 @@ fn fast_row<S: Storage>(
             nx,
             wrap: periodic_x,
             force,
+            ends: None,
         };
         kernel::row_portable(&mut row, omega, omega_odd);
     }
-    if !periodic_x {
-        // the end sites by the general rules (x walls, Zou-He faces)
-        for x in [0, nx - 1] {
-            let mut f = if c.bounds[0] == AxisBoundary::Velocity {
-                // no wall anywhere: the pull of the interior, wrapped (the populations
-                // from beyond the face are unknowns, rebuilt by Zou-He)
-                std::array::from_fn(|i| {
-                    c.src[from[i] + wrap(x as isize - E[i][0] as isize, nx)].load(W[i])
-                })
-            } else {
-                pull_site(c, [x, y, z])
+    // the end sites one by one where the vector kernel did not take them
+    let ends_done = vector && ends.is_some();
+    if !periodic_x && !ends_done {
+        for (k, x) in [0, nx - 1].into_iter().enumerate() {
+            let f = match ends {
+                Some(e) => e[k],
+                None => end_site(x),
             };
-            if let (AxisBoundary::Velocity, Some(im)) = (c.bounds[0], c.imposed) {
-                let normal = if x == 0 { 1 } else { -1 };
-                face_site(&mut f, [x, y, z], [normal, 0, 0], im, c.time, c.tau, |nb| {
-                    site_density(c.src, [nx, ny], nb)
-                });
+            // the fused kernel's collision of one site (the bits of `collide_row`'s)
+            let (post, v) = kernel::collide(&f, force.map(|g| g[x]), omega, omega_odd);
+            for (i, p) in post.iter().enumerate() {
+                out[(i * ny + y) * nx + x] = S::store(*p, W[i]);
             }
-            let mut work = [0.0; 9];
-            collide_row::<S>(
-                &f,
-                &mut work,
-                force.map(|g| &g[x..x + 1]),
-                1,
-                omega,
-                omega_odd,
-                |i| {
-                    let o = (i * ny + y) * nx + x;
-                    o..o + 1
-                },
-                out,
-                &mut vel[x..x + 1],
-            );
+            vel[x] = v;
         }
     }
 }

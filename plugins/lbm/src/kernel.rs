@@ -197,6 +197,12 @@ pub struct Row<'a, T, U = T> {
     pub wrap: bool,
     /// The row's body force (nx entries), for a row that carries one.
     pub force: Option<&'a [[f64; 3]]>,
+    /// For a row without periodic wrap: the populations of its first and last site as
+    /// the face or wall rules pulled them (f64). The vector builds then take the lanes
+    /// that a wrapped row takes from beyond its ends (site 0's e_x > 0, site nx - 1's
+    /// e_x < 0) from these and collide the end sites with the others; the portable
+    /// kernel leaves the ends to the caller either way.
+    pub ends: Option<[[f64; Q]; 2]>,
 }
 
 impl<T, U> Row<'_, T, U> {

@@ -493,6 +493,8 @@ struct Ctx<L, U, T> {
     from: [usize; Q],
     to: [usize; Q],
     nx: usize,
+    /// The end sites' populations replacing the wrapped sources (pattern 0).
+    ends: Option<[[f64; Q]; 2]>,
     one: L,
     half: L,
     c15: L,
@@ -529,6 +531,10 @@ unsafe fn chunk<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, c
     let n = L::N;
     // the wrapped sources of the end sites: x = -1 (e_x = 1) and x = nx (e_x = -1)
     let wrapped = |i: usize| -> f64 {
+        if let Some(e) = &k.ends {
+            let v = if E[i][0] > 0 { e[0][i] } else { e[1][i] };
+            return if L::DEVIATIONS { v - W[i] } else { v };
+        }
         let at = if E[i][0] > 0 {
             k.from[i] + k.nx - 1
         } else {
@@ -776,11 +782,14 @@ unsafe fn core<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, co
     force: Option<&[[f64; 3]]>,
     nx: usize,
     wrap: bool,
+    ends: Option<&[[f64; Q]; 2]>,
     omega: f64,
     omega_odd: f64,
     x0: usize,
 ) -> usize {
     let n = L::N;
+    // rebuilt end sites take the place of the wrapped ones
+    let wrap = wrap || ends.is_some();
     let rs = |i: usize| if P == 1 { 0 } else { -E[i][0] as isize };
     let ws = |i: usize| if P == 2 { E[i][0] as isize } else { 0 };
     macro_rules! c {
@@ -796,6 +805,7 @@ unsafe fn core<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, co
         from: *from,
         to: *to,
         nx,
+        ends: ends.copied(),
         one: c!(1.0),
         half: c!(0.5),
         c15: c!(1.5),
@@ -905,12 +915,13 @@ macro_rules! build {
             force: Option<&[[f64; 3]]>,
             nx: usize,
             wrap: bool,
+            ends: Option<&[[f64; Q]; 2]>,
             omega: f64,
             omega_odd: f64,
             x0: usize,
         ) -> usize {
             super::core::<$l, $u, $t, FORCED, P, VEL>(
-                sp, from, op, to, vel, force, nx, wrap, omega, omega_odd, x0,
+                sp, from, op, to, vel, force, nx, wrap, ends, omega, omega_odd, x0,
             )
         }
     };
@@ -993,6 +1004,7 @@ pub(crate) fn f64_row(row: &mut Row<'_, f64>, omega: f64, omega_odd: f64) -> boo
     assert!(row.in_bounds(), "row outside its arrays");
     let (sp, op) = (row.src.as_ptr(), row.out.as_mut_ptr());
     let (from, to, nx, wrap, force) = (row.from, row.to, row.nx, row.wrap, row.force);
+    let ends = row.ends.as_ref();
     let vel = &mut *row.vel;
     let (o, oo) = (omega, omega_odd);
     // SAFETY: the CPU has the build's instruction set (`pick`); the row's indices are
@@ -1004,7 +1016,7 @@ pub(crate) fn f64_row(row: &mut Row<'_, f64>, omega: f64, omega_odd: f64) -> boo
                 0,
                 force,
                 vel,
-                (sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+                (sp, &from, op, &to, vel, force, nx, wrap, ends, o, oo, 0)
             )
         } else {
             forced_vel!(
@@ -1012,7 +1024,7 @@ pub(crate) fn f64_row(row: &mut Row<'_, f64>, omega: f64, omega_odd: f64) -> boo
                 0,
                 force,
                 vel,
-                (sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+                (sp, &from, op, &to, vel, force, nx, wrap, ends, o, oo, 0)
             )
         };
     }
@@ -1030,6 +1042,7 @@ pub(crate) fn f32_row(row: &mut Row<'_, f32>, omega: f64, omega_odd: f64) -> boo
     assert!(row.in_bounds(), "row outside its arrays");
     let (sp, op) = (row.src.as_ptr(), row.out.as_mut_ptr());
     let (from, to, nx, wrap, force) = (row.from, row.to, row.nx, row.wrap, row.force);
+    let ends = row.ends.as_ref();
     let vel = &mut *row.vel;
     let (o, oo) = (omega, omega_odd);
     // SAFETY: as for `f64_row`
@@ -1040,21 +1053,21 @@ pub(crate) fn f32_row(row: &mut Row<'_, f32>, omega: f64, omega_odd: f64) -> boo
                 0,
                 force,
                 vel,
-                (sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+                (sp, &from, op, &to, vel, force, nx, wrap, ends, o, oo, 0)
             ),
             (_, true) => forced_vel!(
                 avx2::f32x8_core,
                 0,
                 force,
                 vel,
-                (sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+                (sp, &from, op, &to, vel, force, nx, wrap, ends, o, oo, 0)
             ),
             (_, false) => forced_vel!(
                 avx2::f32_core,
                 0,
                 force,
                 vel,
-                (sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+                (sp, &from, op, &to, vel, force, nx, wrap, ends, o, oo, 0)
             ),
         };
     }
@@ -1070,6 +1083,7 @@ pub(crate) fn f32_pulled_row(row: &mut Row<'_, f32, f64>, omega: f64, omega_odd:
     assert!(row.in_bounds(), "row outside its arrays");
     let (sp, op) = (row.src.as_ptr(), row.out.as_mut_ptr());
     let (from, to, nx, wrap, force) = (row.from, row.to, row.nx, row.wrap, row.force);
+    let ends = row.ends.as_ref();
     let (o, oo) = (omega, omega_odd);
     let vel = &mut *row.vel;
     // SAFETY: as for `f64_row`
@@ -1079,7 +1093,7 @@ pub(crate) fn f32_pulled_row(row: &mut Row<'_, f32, f64>, omega: f64, omega_odd:
             0,
             force,
             vel,
-            (sp, &from, op, &to, vel, force, nx, wrap, o, oo, 0)
+            (sp, &from, op, &to, vel, force, nx, wrap, ends, o, oo, 0)
         );
     }
     true
@@ -1109,11 +1123,11 @@ macro_rules! in_place {
             let mut done = 0;
             if pick(nx, $wn, usize::MAX) == Pick::Avx512 {
                 done = forced_vel!(avx512::$wide, P, force, vel,
-                    (a, from, a, to, vel, force, nx, true, o, oo, 0));
+                    (a, from, a, to, vel, force, nx, true, None, o, oo, 0));
             }
             if pick(nx, usize::MAX, $nn) == Pick::Avx2 && nx - done >= $nn {
                 done = forced_vel!(avx2::$narrow, P, force, vel,
-                    (a, from, a, to, vel, force, nx, true, o, oo, done));
+                    (a, from, a, to, vel, force, nx, true, None, o, oo, done));
             }
             done
         }
@@ -1182,6 +1196,7 @@ mod tests {
         Option<&[[f64; 3]]>,
         usize,
         bool,
+        Option<&[[f64; Q]; 2]>,
         f64,
         f64,
         usize,
@@ -1189,7 +1204,9 @@ mod tests {
 
     /// Pattern 0 (two arrays): every f64 build gives the portable kernel's bits, for
     /// rows of 4 to 40 sites, periodic or not, with and without a body force, BGK and
-    /// TRT; the f32 builds of eight and sixteen lanes give each other's bits.
+    /// TRT, and a row without wrap given its end sites' populations (`Row::ends`, here
+    /// the wrapped pulls) gives the wrapped row's bits; the f32 builds of eight and
+    /// sixteen lanes give each other's bits.
     #[test]
     fn two_array_builds_give_the_portable_bits() {
         let (avx2, avx512) = builds();
@@ -1202,7 +1219,14 @@ mod tests {
                     let src = populations(len, 1000 * nx + seed, |w, d| w + d);
                     let g = forces(nx, 77 * nx + seed);
                     let force = forced.then_some(g.as_slice());
-                    let run = |build: Option<F64Core>| {
+                    // the end sites' wrapped pulls, as a caller's rebuilt populations
+                    let pulled = |x: usize| -> [f64; Q] {
+                        std::array::from_fn(|i| {
+                            src[from[i] + crate::block::wrap(x as isize - E[i][0] as isize, nx)]
+                        })
+                    };
+                    let wrapped_ends = [pulled(0), pulled(nx - 1)];
+                    let run = |build: Option<F64Core>, ends: Option<&[[f64; Q]; 2]>| {
                         let mut out = vec![0.0; Q * nx];
                         let mut vel = vec![[0.0; 3]; nx];
                         let to: [usize; Q] = std::array::from_fn(|i| i * nx);
@@ -1217,6 +1241,7 @@ mod tests {
                                     nx,
                                     wrap,
                                     force,
+                                    ends: None,
                                 };
                                 row_portable(&mut row, omega, omega_odd);
                             }
@@ -1231,7 +1256,8 @@ mod tests {
                                     &mut vel,
                                     force,
                                     nx,
-                                    wrap,
+                                    wrap && ends.is_none(),
+                                    ends,
                                     omega,
                                     omega_odd,
                                     0,
@@ -1250,7 +1276,7 @@ mod tests {
                             .collect();
                         (p, v)
                     };
-                    let reference = run(None);
+                    let reference = run(None, None);
                     let what = format!("nx {nx} wrap {wrap} forced {forced} omega {omega}");
                     let forced_core = |wide: bool| -> F64Core {
                         match (wide, forced) {
@@ -1260,17 +1286,22 @@ mod tests {
                             (true, true) => avx512::f64_core::<true, 0, true>,
                         }
                     };
+                    let ends = wrap.then_some(&wrapped_ends);
                     if avx2 {
+                        let core = forced_core(false);
+                        assert!(run(Some(core), None) == reference, "avx2 f64: {what}");
                         assert!(
-                            run(Some(forced_core(false))) == reference,
-                            "avx2 f64: {what}"
+                            ends.is_none() || run(Some(core), ends) == reference,
+                            "avx2 f64 with the ends given: {what}"
                         );
                         checked += 1;
                     }
                     if avx512 && nx >= 8 {
+                        let core = forced_core(true);
+                        assert!(run(Some(core), None) == reference, "avx512 f64: {what}");
                         assert!(
-                            run(Some(forced_core(true))) == reference,
-                            "avx512 f64: {what}"
+                            ends.is_none() || run(Some(core), ends) == reference,
+                            "avx512 f64 with the ends given: {what}"
                         );
                         checked += 1;
                     }
@@ -1286,16 +1317,20 @@ mod tests {
                             unsafe {
                                 match (wide, forced) {
                                     (false, false) => avx2::f32x8_core::<false, 0, true>(
-                                        sp, &from, op, &to, &mut vel, force, nx, wrap, o, oo, 0,
+                                        sp, &from, op, &to, &mut vel, force, nx, wrap, None, o, oo,
+                                        0,
                                     ),
                                     (false, true) => avx2::f32x8_core::<true, 0, true>(
-                                        sp, &from, op, &to, &mut vel, force, nx, wrap, o, oo, 0,
+                                        sp, &from, op, &to, &mut vel, force, nx, wrap, None, o, oo,
+                                        0,
                                     ),
                                     (true, false) => avx512::f32x16_core::<false, 0, true>(
-                                        sp, &from, op, &to, &mut vel, force, nx, wrap, o, oo, 0,
+                                        sp, &from, op, &to, &mut vel, force, nx, wrap, None, o, oo,
+                                        0,
                                     ),
                                     (true, true) => avx512::f32x16_core::<true, 0, true>(
-                                        sp, &from, op, &to, &mut vel, force, nx, wrap, o, oo, 0,
+                                        sp, &from, op, &to, &mut vel, force, nx, wrap, None, o, oo,
+                                        0,
                                     ),
                                 };
                             }
@@ -1345,20 +1380,22 @@ mod tests {
                                 let mut done = 0;
                                 if wide && stored {
                                     done = avx512::$wide::<$f, $p, true>(
-                                        p, &from, p, &to, &mut vel, force, nx, true, o, oo, 0,
+                                        p, &from, p, &to, &mut vel, force, nx, true, None, o, oo, 0,
                                     );
                                 } else if wide {
                                     done = avx512::$wide::<$f, $p, false>(
-                                        p, &from, p, &to, &mut vel, force, nx, true, o, oo, 0,
+                                        p, &from, p, &to, &mut vel, force, nx, true, None, o, oo, 0,
                                     );
                                 }
                                 if stored {
                                     avx2::$narrow::<$f, $p, true>(
-                                        p, &from, p, &to, &mut vel, force, nx, true, o, oo, done,
+                                        p, &from, p, &to, &mut vel, force, nx, true, None, o, oo,
+                                        done,
                                     )
                                 } else {
                                     avx2::$narrow::<$f, $p, false>(
-                                        p, &from, p, &to, &mut vel, force, nx, true, o, oo, done,
+                                        p, &from, p, &to, &mut vel, force, nx, true, None, o, oo,
+                                        done,
                                     )
                                 }
                             };

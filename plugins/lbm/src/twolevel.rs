@@ -1641,6 +1641,32 @@ mod tests {
     /// bit: the continued runs agree exactly; and the result does not depend on the
     /// thread count.
     #[test]
+    fn step_times_count_every_step_and_part() {
+        let mut two = TwoLevelSolver::<f64>::new(
+            [13; 3],
+            [4; 3],
+            0.9,
+            Collision::Bgk,
+            AxisBoundary::Velocity,
+            planar(2.0, 0.001),
+        )
+        .unwrap();
+        let start = std::time::Instant::now();
+        for _ in 0..6 {
+            two.step().unwrap();
+        }
+        let wall = start.elapsed().as_secs_f64();
+        let t = two.take_times();
+        assert_eq!(t.steps, 6);
+        // every part ran (three coarse steps); the parts are laps of the steps' clock
+        for part in [t.coarse, t.fine, t.interface, t.restrict, t.mass] {
+            assert!(part > 0.0, "{t:?}");
+        }
+        assert!(t.total() <= wall, "{t:?} in {wall} s");
+        assert_eq!(two.take_times(), TwoLevelTimes::default());
+    }
+
+    #[test]
     fn checkpoint_mid_step_and_threads() {
         let make = || {
             TwoLevelSolver::<f32>::new(
