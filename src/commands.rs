@@ -59,7 +59,7 @@ pub fn plugins(tag: Option<&str>) -> Result<String, CommandError> {
 /// The scenario file to use for `path` changed by `--set` `settings`
 /// ([`capflow_scenario::overrides`]) and, where its `[simulation]` has a
 /// `target_error`, with the set-up that target chose written in
-/// ([`capflow::driver::target`]; the choice is returned for printing): `path` itself
+/// ([`capflow_driver::target`]; the choice is returned for printing): `path` itself
 /// without either; otherwise the changed text written to `out/input.toml` (the run's
 /// own directory, so that the scenario that ran stays beside its outputs) or, for
 /// `check`, which has no directory, to a file in the system's temporary directory.

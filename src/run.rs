@@ -1,5 +1,5 @@
 //! `capflow run`, `capflow run --resume` and `capflow compare` for the command line: the
-//! runs themselves are capflow-driver's ([`capflow_driver::run`]; its module docs list
+//! runs themselves are capflow-driver's ([`capflow_driver::run`](mod@capflow_driver::run); its module docs list
 //! the output directory and the restart); this module adds what a terminal user sees
 //! (a progress bar or a line every 10 %, warnings on stderr), the timeseries.png plot,
 //! and `compare`, which sets a run beside the reduced-order theory.

@@ -655,7 +655,7 @@ impl<S: Storage> UniformBlock<S> {
     }
 
     /// Add `drho` to the rest populations at `slots` (storage indices of population 0,
-    /// [`crate::facemass::rest_slots`]): mass, no momentum.
+    /// `facemass::rest_slots`): mass, no momentum.
     pub fn add_rest_density(&mut self, slots: &[usize], drho: f64) {
         for &k in slots {
             self.f[k] = S::store(self.f[k].load(W[0]) + drho, W[0]);

@@ -376,7 +376,7 @@ impl<S: Storage> InPlaceBlock<S> {
     }
 
     /// Add `drho` to the rest populations at `slots` (storage indices of population 0,
-    /// [`crate::facemass::rest_slots`]; the rest population stays in its site's slot on
+    /// `facemass::rest_slots`; the rest population stays in its site's slot on
     /// either kind of step): mass, no momentum.
     pub fn add_rest_density(&mut self, slots: &[usize], drho: f64) {
         for &k in slots {

@@ -189,7 +189,7 @@ pub struct Row<'a, T, U = T> {
     /// Index in `out` of each population's destination row.
     pub to: [usize; Q],
     /// The row's velocities (nx entries); empty: none stored (the vector builds only,
-    /// [`row_portable`] needs the nx entries).
+    /// the portable kernel needs the nx entries).
     pub vel: &'a mut [[f64; 3]],
     /// Sites in the row (at least 4).
     pub nx: usize,

@@ -274,7 +274,7 @@ pub trait Lattice: Send + Sync + std::fmt::Debug {
     /// Total mass.
     fn mass(&self) -> f64;
     /// Add `drho` to the rest populations at `slots` (storage indices of population 0,
-    /// [`crate::facemass::rest_slots`]): mass, no momentum.
+    /// `facemass::rest_slots`): mass, no momentum.
     fn add_rest_density(&mut self, slots: &[usize], drho: f64);
     /// The post-collision populations `i` of the sites of row (y, z), x ascending.
     fn population_row(&self, i: usize, y: usize, z: usize, out: &mut [f64]);
