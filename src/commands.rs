@@ -370,6 +370,16 @@ fn simulation_report(
                 "  runaway   stops at a lattice Mach number above {}, or an element area outside [{}, {}] of its reference",
                 c.guard.mach_stop, c.guard.min_area_ratio, c.guard.max_area_ratio
             );
+            let _ = writeln!(
+                out,
+                "  mesh      warns when the smallest element angle falls below {} degrees{}",
+                c.guard.min_angle_warn,
+                if c.guard.min_angle_warn == 0.0 {
+                    " (off)"
+                } else {
+                    ""
+                }
+            );
             Ok(())
         }
         Err(e) if sc.simulation.is_some() && file.sweep.is_none() => Err(e.into()),

@@ -89,11 +89,15 @@ impl Progress {
             sites: st.case().updates_per_step(),
             dt_seed: st.case().dt_seed(),
             t_end: st.t_end(),
-            flag: if st.volume_warnings().is_empty() {
-                String::new()
-            } else {
-                " | VOLUME DRIFT (see summary.json)".into()
-            },
+            // a resumed run that had warned says so from its first line
+            flag: [
+                (st.volume_warnings(), " | VOLUME DRIFT (see summary.json)"),
+                (st.mesh_warnings(), " | MESH ANGLE (see summary.json)"),
+            ]
+            .iter()
+            .filter(|(w, _)| !w.is_empty())
+            .map(|(_, f)| *f)
+            .collect(),
         }
     }
 
@@ -104,7 +108,8 @@ impl Progress {
         } else if !self.quiet {
             eprintln!("warning: {msg}");
         }
-        self.flag = flag;
+        // the flags add up (a volume drift and a degraded mesh)
+        self.flag.push_str(&flag);
     }
 
     fn update(&mut self, step: u64) {

@@ -766,6 +766,59 @@ fn a_kernel_without_the_first_moment_leaks_in_strong_rotation() {
     assert!(drift[1] < 5e-4, "peskin4: volume drift {}", drift[1]);
 }
 
+/// A degraded mesh is said, not stopped (`simulation.guard.min_angle_warn`): with the
+/// threshold above the small run's smallest element angle from the start, the run
+/// finishes, warns once on stderr and lists the warning (with the angle, the time and
+/// the threshold) in summary.json; at the default (10 degrees) it says nothing.
+#[test]
+fn a_degraded_mesh_is_warned() {
+    let dir = tmp("mesh-angle");
+    let file = dir.join("angle.toml");
+    std::fs::write(
+        &file,
+        SMALL.replace(
+            "tau = 1.0
+",
+            "tau = 1.0
+guard = { min_angle_warn = 59.0 }
+",
+        ),
+    )
+    .unwrap();
+    let out = dir.join("angle");
+    let o = capflow(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert_eq!(
+        err.matches("min_angle_warn = 59").count(),
+        1,
+        "warned once: {err}"
+    );
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("warning: the smallest element angle"),
+        "{text}"
+    );
+    let json: serde_json::Value = serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+    let warnings: Vec<&str> = json["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|w| w.as_str())
+        .collect();
+    assert!(
+        warnings.len() == 1 && warnings[0].contains("smallest element angle fell to"),
+        "{warnings:?}"
+    );
+    let r = run::run(&scenario(&dir, SMALL), &dir.join("default"), quiet()).unwrap();
+    assert!(r.summary.warnings.is_empty(), "{:?}", r.summary.warnings);
+}
+
 /// Runaway detection (`[simulation.guard]`): a lattice Mach number past `mach_stop`,
 /// or an element's area outside [`min_area_ratio`, `max_area_ratio`] of its reference,
 /// stops the run at the next row with exit code 1 and one line naming the step, the
@@ -828,6 +881,7 @@ fn a_runaway_stops_the_run_with_one_line() {
         "mach_stop = 0.0",
         "min_area_ratio = 1.5",
         "max_area_ratio = 0.5",
+        "min_angle_warn = 75.0",
     ] {
         let text = SMALL.replace("tau = 1.0\n", &format!("tau = 1.0\nguard = {{ {bad} }}\n"));
         let file = dir.join("bad.toml");

@@ -108,8 +108,8 @@ pub trait RunObserver: Send {
     fn started(&mut self, _run: &Run) {}
     /// After every step.
     fn stepped(&mut self, _run: &Run) {}
-    /// The run has just passed its volume warning threshold (once per run): the
-    /// message and a short flag for later progress lines.
+    /// The run has just passed its volume-drift or its mesh-angle warning threshold
+    /// (each once per run): the message and a short flag for later progress lines.
     fn warned(&mut self, _run: &Run, _message: &str, _flag: &str) {}
     /// The stepping of this call ended (finished, stopped early or failed).
     fn stopped(&mut self) {}
@@ -281,7 +281,8 @@ pub struct RunSummary {
     pub mean_volume_flux: f64,
     /// The node advection scheme (`heun` or `euler`).
     pub advection: String,
-    /// What the run found suspect (volume drift past `simulation.guard.volume_warn`);
+    /// What the run found suspect (volume drift past `simulation.guard.volume_warn`, the
+    /// smallest element angle below `simulation.guard.min_angle_warn`);
     /// empty when nothing was.
     pub warnings: Vec<String>,
     /// Largest Mach number seen in the fluid.
@@ -785,6 +786,25 @@ impl Run {
             .unwrap_or_default()
     }
 
+    /// The mesh-angle warning of the rows so far (from the rows alone, as
+    /// [`Run::volume_warnings`]).
+    pub fn mesh_warnings(&self) -> Vec<String> {
+        let warn = self.case.guard.min_angle_warn;
+        self.observer
+            .samples
+            .iter()
+            .find(|x| x.min_angle < warn)
+            .map(|x| {
+                vec![format!(
+                    "the smallest element angle fell to {:.1} degrees at T = {:.3} (step {}), below simulation.guard.min_angle_warn = {warn}: the mesh has degraded and its elements' forces lose accuracy (with a kernel without the first-moment condition, its error carries nodes along the membrane: docs/capsule.md, \"Bending\"); see the min_angle column",
+                    x.min_angle,
+                    x.t,
+                    x.step
+                )]
+            })
+            .unwrap_or_default()
+    }
+
     fn frame_name(&self, prefix: &str, ext: &str) -> String {
         format!("{prefix}_{:08}.{ext}", self.sim.steps)
     }
@@ -945,6 +965,7 @@ impl Run {
                 .warnings()
                 .into_iter()
                 .chain(self.volume_warnings())
+                .chain(self.mesh_warnings())
                 .collect(),
             max_mach: s.iter().map(|x| x.max_mach).fold(0.0, f64::max),
             lattice: LatticeSummary {
@@ -1014,6 +1035,7 @@ fn drive(
     let mut last_ckpt = Instant::now();
     obs.started(st);
     let mut warned = !st.volume_warnings().is_empty();
+    let mut mesh_warned = !st.mesh_warnings().is_empty();
     let total = st.case.steps;
     let (ts_every, vtk_every) = (st.case.timeseries_every, st.case.vtk_every);
     if st.sim.steps == 0 && st.observer.samples.is_empty() {
@@ -1069,6 +1091,15 @@ fn drive(
                         st,
                         &format!("{}: {msg}", st.name),
                         &format!(" | VOLUME DRIFT {drift:+.1e}"),
+                    );
+                }
+                if row.min_angle < g.min_angle_warn && !mesh_warned {
+                    mesh_warned = true;
+                    let msg = st.mesh_warnings().join("; ");
+                    obs.warned(
+                        st,
+                        &format!("{}: {msg}", st.name),
+                        &format!(" | MESH ANGLE < {}", g.min_angle_warn),
                     );
                 }
             }

@@ -131,6 +131,10 @@ pub struct GuardSpec {
     /// The largest element area over its reference area before the run stops as for
     /// `mach_stop`. Default 20, > 1.
     pub max_area_ratio: f64,
+    /// A degraded mesh: when the smallest element angle (the `min_angle` column,
+    /// degrees) falls below this, the run warns as for `volume_warn` and goes on.
+    /// Default 10 (the seed's icosahedral mesh starts near 31); 0 turns it off; below 60.
+    pub min_angle_warn: f64,
 }
 
 impl Default for GuardSpec {
@@ -141,6 +145,7 @@ impl Default for GuardSpec {
             mach_stop: 0.3,
             min_area_ratio: 0.05,
             max_area_ratio: 20.0,
+            min_angle_warn: 10.0,
         }
     }
 }
@@ -265,6 +270,12 @@ impl SimulationSpec {
             return err(
                 "simulation.guard.mach_stop",
                 format!("must be > 0 (got {})", g.mach_stop),
+            );
+        }
+        if !(g.min_angle_warn >= 0.0 && g.min_angle_warn < 60.0) {
+            return err(
+                "simulation.guard.min_angle_warn",
+                format!("must be in [0, 60) degrees (got {})", g.min_angle_warn),
             );
         }
         if !(g.min_area_ratio > 0.0 && g.min_area_ratio < 1.0) {
