@@ -436,6 +436,9 @@ impl<S: Storage> UniformBlock<S> {
 
     /// Where population `i` of site (x, y, z) is stored: the slot for
     /// [`UniformBlock::population_in_slot`] (fixed by the block's size).
+    ///
+    /// # Panics
+    /// If `i` or the site is out of range.
     pub fn slot(&self, i: usize, x: usize, y: usize, z: usize) -> usize {
         assert!(
             i < Q && x < self.n[0] && y < self.n[1] && z < self.n[2],
@@ -501,6 +504,10 @@ impl<S: Storage> UniformBlock<S> {
     /// populations of `values`, the z planes in parallel: the same result as one call
     /// per site in any order, except that the velocities are stored only on the rows
     /// the steps keep ([`UniformBlock::set_velocity_rows`]).
+    ///
+    /// # Panics
+    /// If `values` is not one per site, a site lies outside the block, or the sites are
+    /// not ordered by z.
     pub fn set_sites(&mut self, sites: &[[usize; 3]], values: &[[f64; Q]]) {
         let [nx, ny, nz] = self.n;
         assert!(

@@ -1637,20 +1637,25 @@ mod tests {
         }
     }
 
-    /// A checkpoint taken between the two fine steps of a coarse step restores every
-    /// bit: the continued runs agree exactly; and the result does not depend on the
-    /// thread count.
-    #[test]
-    fn step_times_count_every_step_and_part() {
-        let mut two = TwoLevelSolver::<f64>::new(
+    /// A 13^3 coarse block with a fine block of 4 coarse spacings, BGK, Zou-He faces,
+    /// in the planar flow of `xi` (s = 0.001).
+    fn small<S: Storage>(xi: f64) -> TwoLevelSolver<S> {
+        TwoLevelSolver::<S>::new(
             [13; 3],
             [4; 3],
             0.9,
             Collision::Bgk,
             AxisBoundary::Velocity,
-            planar(2.0, 0.001),
+            planar(xi, 0.001),
         )
-        .unwrap();
+        .unwrap()
+    }
+
+    /// The step's timing by part counts every step, and every part runs in a coarse
+    /// step's two fine steps.
+    #[test]
+    fn step_times_count_every_step_and_part() {
+        let mut two = small::<f64>(2.0);
         let start = std::time::Instant::now();
         for _ in 0..6 {
             two.step().unwrap();
@@ -1666,19 +1671,12 @@ mod tests {
         assert_eq!(two.take_times(), TwoLevelTimes::default());
     }
 
+    /// A checkpoint taken between the two fine steps of a coarse step restores every
+    /// bit: the continued runs agree exactly; and the result does not depend on the
+    /// thread count.
     #[test]
     fn checkpoint_mid_step_and_threads() {
-        let make = || {
-            TwoLevelSolver::<f32>::new(
-                [13; 3],
-                [4; 3],
-                0.9,
-                Collision::Bgk,
-                AxisBoundary::Velocity,
-                planar(2.0, 0.001),
-            )
-            .unwrap()
-        };
+        let make = || small::<f32>(2.0);
         // past the face mass correction's first measurement (coarse step 64)
         let mut a = make();
         for _ in 0..135 {
@@ -1763,15 +1761,7 @@ mod tests {
     /// stops the run with a clear error instead of being lost.
     #[test]
     fn force_on_the_surface_is_refused() {
-        let mut two = TwoLevelSolver::<f64>::new(
-            [13; 3],
-            [4; 3],
-            0.9,
-            Collision::Bgk,
-            AxisBoundary::Velocity,
-            planar(1.0, 0.001),
-        )
-        .unwrap();
+        let mut two = small::<f64>(1.0);
         let kernel = capflow_kernels::CosineSpec {}
             .build(&BuildContext::default())
             .unwrap();
