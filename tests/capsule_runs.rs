@@ -766,6 +766,25 @@ fn a_kernel_without_the_first_moment_leaks_in_strong_rotation() {
     assert!(drift[1] < 5e-4, "peskin4: volume drift {}", drift[1]);
 }
 
+/// `capflow run` on the small shear run with `[simulation] guard = { guard }`, into
+/// `dir/name`: the process's output and the run directory.
+fn run_guarded(dir: &Path, name: &str, guard: &str) -> (std::process::Output, PathBuf) {
+    let text = SMALL.replace(
+        "tau = 1.0\n",
+        &format!("tau = 1.0\nguard = {{ {guard} }}\n"),
+    );
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join(name);
+    let o = capflow(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    (o, out)
+}
+
 /// A degraded mesh is said, not stopped (`simulation.guard.min_angle_warn`): with the
 /// threshold above the small run's smallest element angle from the start, the run
 /// finishes, warns once on stderr and lists the warning (with the angle, the time and
@@ -773,25 +792,7 @@ fn a_kernel_without_the_first_moment_leaks_in_strong_rotation() {
 #[test]
 fn a_degraded_mesh_is_warned() {
     let dir = tmp("mesh-angle");
-    let file = dir.join("angle.toml");
-    std::fs::write(
-        &file,
-        SMALL.replace(
-            "tau = 1.0
-",
-            "tau = 1.0
-guard = { min_angle_warn = 59.0 }
-",
-        ),
-    )
-    .unwrap();
-    let out = dir.join("angle");
-    let o = capflow(&[
-        "run",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (o, out) = run_guarded(&dir, "angle", "min_angle_warn = 59.0");
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert_eq!(
@@ -846,19 +847,7 @@ fn a_runaway_stops_the_run_with_one_line() {
             "simulation.guard.max_area_ratio",
         ),
     ] {
-        let text = SMALL.replace(
-            "tau = 1.0\n",
-            &format!("tau = 1.0\nguard = {{ {guard} }}\n"),
-        );
-        let file = dir.join(format!("{name}.toml"));
-        std::fs::write(&file, text).unwrap();
-        let out = dir.join(name);
-        let o = capflow(&[
-            "run",
-            file.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let (o, out) = run_guarded(&dir, name, guard);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{name}: {err}");
         let last = err.trim_end().lines().last().unwrap_or("");
