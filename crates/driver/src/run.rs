@@ -767,42 +767,53 @@ impl Run {
         None
     }
 
+    /// The warning `say` makes of the first row that `crosses` a threshold, if one does
+    /// (from the rows alone, so that a resumed run reports the same).
+    fn first_row_warning(
+        &self,
+        crosses: impl Fn(&Sample) -> bool,
+        say: impl Fn(&Sample) -> String,
+    ) -> Vec<String> {
+        self.observer
+            .samples
+            .iter()
+            .find(|x| crosses(x))
+            .map(|x| vec![say(x)])
+            .unwrap_or_default()
+    }
+
     /// The volume-drift warnings of the rows so far (from the rows alone, so a resumed
     /// run reports the same).
     pub fn volume_warnings(&self) -> Vec<String> {
         let warn = self.case.guard.volume_warn;
-        self.observer
-            .samples
-            .iter()
-            .find(|x| (x.volume_rel - 1.0).abs() > warn)
-            .map(|x| {
-                vec![format!(
+        self.first_row_warning(
+            |x| (x.volume_rel - 1.0).abs() > warn,
+            |x| {
+                format!(
                     "volume drift {:.2e} passed simulation.guard.volume_warn = {warn} at T = {:.3} (step {}); see the volume_rel and volume_flux columns",
                     x.volume_rel - 1.0,
                     x.t,
                     x.step
-                )]
-            })
-            .unwrap_or_default()
+                )
+            },
+        )
     }
 
     /// The mesh-angle warning of the rows so far (from the rows alone, as
     /// [`Run::volume_warnings`]).
     pub fn mesh_warnings(&self) -> Vec<String> {
         let warn = self.case.guard.min_angle_warn;
-        self.observer
-            .samples
-            .iter()
-            .find(|x| x.min_angle < warn)
-            .map(|x| {
-                vec![format!(
+        self.first_row_warning(
+            |x| x.min_angle < warn,
+            |x| {
+                format!(
                     "the smallest element angle fell to {:.1} degrees at T = {:.3} (step {}), below simulation.guard.min_angle_warn = {warn}: the mesh has degraded and its elements' forces lose accuracy (with a kernel without the first-moment condition, its error carries nodes along the membrane: docs/capsule.md, \"Bending\"); see the min_angle column",
                     x.min_angle,
                     x.t,
                     x.step
-                )]
-            })
-            .unwrap_or_default()
+                )
+            },
+        )
     }
 
     fn frame_name(&self, prefix: &str, ext: &str) -> String {

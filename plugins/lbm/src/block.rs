@@ -493,7 +493,7 @@ impl<S: Storage> UniformBlock<S> {
         let (plane, velocity) = (Q * nx * ny, nx * ny);
         set_in_plane(
             &mut self.f[z * plane..(z + 1) * plane],
-            &mut self.velocity[z * velocity..(z + 1) * velocity],
+            Some(&mut self.velocity[z * velocity..(z + 1) * velocity]),
             [nx, ny],
             [x, y],
             f,
@@ -528,13 +528,8 @@ impl<S: Storage> UniformBlock<S> {
                     sites.partition_point(|p| p[2] <= z),
                 );
                 for (p, pop) in sites[lo..hi].iter().zip(&values[lo..hi]) {
-                    if keeps(rows, p[1], z) {
-                        set_in_plane(f, v, [nx, ny], [p[0], p[1]], pop);
-                    } else {
-                        for (i, fi) in pop.iter().enumerate() {
-                            f[(i * ny + p[1]) * nx + p[0]] = S::store(*fi, W[i]);
-                        }
-                    }
+                    let v = keeps(rows, p[1], z).then_some(&mut *v);
+                    set_in_plane(f, v, [nx, ny], [p[0], p[1]], pop);
                 }
             });
     }
@@ -871,23 +866,27 @@ impl<S: Storage> UniformBlock<S> {
 }
 
 /// [`UniformBlock::set_site`] on the site (x, y) of one z plane: `f` the plane's
-/// populations, `velocity` its velocities.
+/// populations, `velocity` its velocities (`None`: the velocity is not stored).
 fn set_in_plane<S: Storage>(
     f: &mut [S],
-    velocity: &mut [[f64; 3]],
+    velocity: Option<&mut [[f64; 3]]>,
     [nx, ny]: [usize; 2],
     [x, y]: [usize; 2],
     pop: &[f64; Q],
 ) {
-    let (mut rho, mut m) = (0.0, [0.0; 3]);
     for (i, fi) in pop.iter().enumerate() {
         f[(i * ny + y) * nx + x] = S::store(*fi, W[i]);
-        rho += fi;
-        for a in 0..3 {
-            m[a] += fi * E[i][a] as f64;
-        }
     }
-    velocity[y * nx + x] = m.map(|v| v / rho);
+    if let Some(velocity) = velocity {
+        let (mut rho, mut m) = (0.0, [0.0; 3]);
+        for (i, fi) in pop.iter().enumerate() {
+            rho += fi;
+            for a in 0..3 {
+                m[a] += fi * E[i][a] as f64;
+            }
+        }
+        velocity[y * nx + x] = m.map(|v| v / rho);
+    }
 }
 
 /// A block's complete state as little-endian bytes: `tag`, the storage's name, the step
@@ -1273,7 +1272,8 @@ fn fast_row<S: Storage>(
     };
     // f64 storage: the vector kernel collides the end sites too, from their rebuilt
     // populations (the same bits as one by one); f32 keeps them in f64 one by one
-    let ends = (!periodic_x && simd && S::NAME == "f64").then(|| [end_site(0), end_site(nx - 1)]);
+    let f64_storage = std::any::TypeId::of::<S>() == std::any::TypeId::of::<f64>();
+    let ends = (!periodic_x && simd && f64_storage).then(|| [end_site(0), end_site(nx - 1)]);
     let vector = simd && nx >= 4 && {
         let mut row = kernel::Row {
             src: c.src,

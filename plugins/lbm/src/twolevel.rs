@@ -224,9 +224,9 @@ pub struct TwoLevelSolver<S: Storage> {
     surface: Vec<[usize; 3]>,
     /// Work space: the populations of the surface nodes (or restricted coarse nodes).
     buf: Vec<[f64; Q]>,
-    /// Work space: the interface state between the two time levels.
+    /// Work space: the surface nodes' state between the two time levels.
     blend: Vec<Macro>,
-    /// The coarse nodes strictly inside the block, as offsets from `c0`.
+    /// The coarse nodes strictly inside the block, ordered by z.
     inner: Vec<[usize; 3]>,
     /// Fine steps since the last coarse step (0 or 1).
     phase: u8,
@@ -264,8 +264,6 @@ pub struct TwoLevelSolver<S: Storage> {
     /// `now` and to `next`): once per coarse step, blended in time between them.
     surf_now: Vec<Macro>,
     surf_next: Vec<Macro>,
-    /// The coarse nodes strictly inside the block (`c0 + inner`), ordered by z.
-    inner_coarse: Vec<[usize; 3]>,
 }
 
 impl<S: Storage> TwoLevelSolver<S> {
@@ -341,9 +339,10 @@ impl<S: Storage> TwoLevelSolver<S> {
             now: vec![Macro::default(); cube],
             next: vec![Macro::default(); cube],
             buf: Vec::with_capacity(surface.len()),
-            blend: Vec::with_capacity(cube),
+            blend: Vec::with_capacity(surface.len()),
             inner: (1..k[2])
                 .flat_map(|dz| (1..k[1]).flat_map(move |dy| (1..k[0]).map(move |dx| [dx, dy, dz])))
+                .map(|d| [0, 1, 2].map(|a| c0[a] + d[a]))
                 .collect(),
             surface,
             phase: 0,
@@ -360,7 +359,6 @@ impl<S: Storage> TwoLevelSolver<S> {
             is_face: Vec::new(),
             surf_now: Vec::new(),
             surf_next: Vec::new(),
-            inner_coarse: Vec::new(),
         };
         s.plan_interface();
         s.links();
@@ -505,8 +503,8 @@ impl<S: Storage> TwoLevelSolver<S> {
             });
     }
 
-    /// The fixed parts of the interface work, found once: each surface node's taps,
-    /// the cube's face entries, the inner coarse nodes.
+    /// The fixed parts of the interface work, found once: each surface node's taps and
+    /// the cube's face entries.
     fn plan_interface(&mut self) {
         let (c0, k) = (self.c0, self.k);
         let side = k.map(|v| v + 3);
@@ -558,11 +556,6 @@ impl<S: Storage> TwoLevelSolver<S> {
             }
         }
         self.tap_start.push(self.taps.len());
-        self.inner_coarse = self
-            .inner
-            .iter()
-            .map(|d| [0, 1, 2].map(|a| c0[a] + d[a]))
-            .collect();
     }
 
     /// [`TwoLevelSolver::interface_into`] the current (`now`) or the next level.
@@ -668,16 +661,16 @@ impl<S: Storage> TwoLevelSolver<S> {
             .par_iter_mut()
             .zip(self.inner.par_iter())
             .with_min_len(64)
-            .for_each(|(out, d)| {
-                let p = d.map(|v| 2 * v);
+            .for_each(|(out, c)| {
+                // the coincident fine node
+                let p = [0, 1, 2].map(|a| 2 * (c[a] - c0[a]));
                 let (rho, u) = fine.moments(p[0], p[1], p[2]);
-                let c = [0, 1, 2].map(|a| c0[a] + d[a]);
                 let old = coarse.site(c[0], c[1], c[2]);
                 let (rc, uc) = coarse.moments(c[0], c[1], c[2]);
                 let (eq, eqc) = (equilibria(rho, u), equilibria(rc, uc));
                 *out = std::array::from_fn(|i| eq[i] + (old[i] - eqc[i]));
             });
-        self.coarse.set_sites(&self.inner_coarse, &self.buf);
+        self.coarse.set_sites(&self.inner, &self.buf);
     }
 
     /// Volume (in fine cells) that coarse node `c` stands for: its cell of 2^3 fine
