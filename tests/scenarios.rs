@@ -424,6 +424,31 @@ fn sweeps_take_plugin_specs_and_tags_as_values() {
     }
 }
 
+/// An axis of whole numbers sweeps an integer field (the mesh subdivision) as well as
+/// a real one (the box): each case's scenario holds the value, and the real field reads
+/// it as the same f64.
+#[test]
+fn whole_numbers_sweep_integer_and_real_fields() {
+    let _ = capflow::builtin_plugin_types();
+    let base = "name = \"k\"\n[capsule]\nr2 = 1.0\ncapillary = 0.05\n[flow]\ntype = \"planar\"\nxi = 1.0\n[run]\nt_end = 0.2\n[simulation]\nr0_cells = 4\nbox = 6\nreynolds = 0.2\ntau = 1.0\nmesh = { subdivision = 3 }\n";
+    let path = Path::new("k.toml");
+    let text = format!(
+        "{base}[sweep]\n\"simulation.mesh.subdivision\" = [2, 4]\n\"simulation.box\" = [5, 6.5]\n"
+    );
+    let file = ScenarioFile::parse(path, &text).unwrap();
+    let cases = file.cases().unwrap();
+    assert_eq!(cases.len(), 4);
+    let mut seen = Vec::new();
+    for c in &cases {
+        let case = SimulationCase::new(path, &c.scenario).unwrap();
+        let sim = c.scenario.simulation.as_ref().unwrap();
+        assert_eq!(case.dims[0], (sim.box_r0 * 4.0).round() as usize);
+        seen.push((sim.mesh.subdivision, sim.box_r0));
+    }
+    seen.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    assert_eq!(seen, [(2, 5.0), (2, 6.5), (4, 5.0), (4, 6.5)]);
+}
+
 /// `[study] design = "one_at_a_time"`: the file's own set-up first, then each axis's
 /// other values with the rest held at the file's values (1 + 3 + 1 cases for axes of 3
 /// and 2 values whose lists hold the base), every case listing all axes; a varied field

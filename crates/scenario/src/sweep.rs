@@ -23,9 +23,14 @@ impl SweepValue {
         }
     }
 
-    /// The TOML value put into the scenario.
+    /// The TOML value put into the scenario: a whole number as a TOML integer (which
+    /// a real-valued field reads as the same f64 and an integer field, such as
+    /// `simulation.mesh.subdivision`, accepts), any other number as a float.
     pub fn to_toml(&self) -> toml::Value {
         match self {
+            Self::Number(v) if v.fract() == 0.0 && v.abs() < 9.007_199_254_740_992e15 => {
+                toml::Value::Integer(*v as i64)
+            }
             Self::Number(v) => toml::Value::Float(*v),
             Self::Other(v) => v.clone(),
         }
