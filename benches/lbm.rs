@@ -87,20 +87,20 @@ fn two_level(c: &mut Criterion) {
         (
             "uniform_80^3",
             Box::new(capflow::lbm::UniformLbmSpec {
-                collision: capflow::lbm::plugin::CollisionChoice::Trt,
+                collision: capflow::lbm::CollisionChoice::Trt,
                 magic: 3.0 / 16.0,
-                precision: capflow::lbm::plugin::Precision::F64,
-                boundary: capflow::lbm::plugin::Faces::ZouHe,
+                precision: capflow::lbm::Precision::F64,
+                boundary: capflow::lbm::Faces::ZouHe,
                 face_mass_correction: true,
             }),
         ),
         (
             "two_level_33^3_in_41^3",
             Box::new(capflow::lbm::TwoLevelLbmSpec {
-                collision: capflow::lbm::plugin::CollisionChoice::Trt,
+                collision: capflow::lbm::CollisionChoice::Trt,
                 magic: 3.0 / 16.0,
-                precision: capflow::lbm::plugin::Precision::F64,
-                boundary: capflow::lbm::plugin::Faces::ZouHe,
+                precision: capflow::lbm::Precision::F64,
+                boundary: capflow::lbm::Faces::ZouHe,
                 fine_block: 4.0,
                 mass_correction: true,
                 face_mass_correction: true,

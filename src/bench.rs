@@ -47,7 +47,7 @@ pub struct LbmBench {
     /// Repetitions; the median is reported.
     pub repeat: usize,
     /// How the step sweeps the block ([`capflow_lbm::Sweep`]).
-    pub kernel: BenchSweep,
+    pub sweep: BenchSweep,
     /// The box faces.
     pub faces: BenchFaces,
     /// Two arrays or one in place (None: the faster for the faces on this CPU).
@@ -94,7 +94,7 @@ bench_choice!(
     }
 );
 bench_choice!(
-    /// `--kernel`.
+    /// `--sweep`.
     BenchSweep {
         /// Fused, the widest vector build the CPU has.
         Simd => "simd",
@@ -145,7 +145,7 @@ pub fn lbm(o: &LbmBench) -> Result<String, CommandError> {
         ));
     }
     if let Some(isa) = o.isa {
-        use capflow_lbm::kernel::{limit_isa, Isa};
+        use capflow_lbm::isa::{limit_isa, Isa};
         let isa = match isa {
             BenchIsa::Avx512 => Isa::Avx512,
             BenchIsa::Avx2 => Isa::Avx2,
@@ -164,7 +164,7 @@ pub fn lbm(o: &LbmBench) -> Result<String, CommandError> {
         BenchCollision::Bgk => Collision::Bgk,
         BenchCollision::Trt => Collision::Trt { magic: 3.0 / 16.0 },
     };
-    let kernel = match o.kernel {
+    let sweep = match o.sweep {
         BenchSweep::Simd => Sweep::FusedSimd,
         BenchSweep::Fused => Sweep::Fused,
         BenchSweep::Passes => Sweep::Passes,
@@ -174,8 +174,8 @@ pub fn lbm(o: &LbmBench) -> Result<String, CommandError> {
     }
     let pool = pool(o.threads)?;
     Ok(match o.precision {
-        BenchPrecision::F64 => run_lbm::<f64>(o, collision, kernel, &pool),
-        BenchPrecision::F32 => run_lbm::<f32>(o, collision, kernel, &pool),
+        BenchPrecision::F64 => run_lbm::<f64>(o, collision, sweep, &pool),
+        BenchPrecision::F32 => run_lbm::<f32>(o, collision, sweep, &pool),
     })
 }
 
@@ -233,12 +233,12 @@ fn zou_he_flow(n: usize) -> (f64, Box<dyn capflow_core::FlowField>) {
 fn run_lbm<S: Storage>(
     o: &LbmBench,
     collision: Collision,
-    kernel: Sweep,
+    sweep: Sweep,
     pool: &rayon::ThreadPool,
 ) -> String {
     // in place where the vector kernel runs (the portable kernel in place is slower than
     // the two-array row passes)
-    let vector = kernel == Sweep::FusedSimd && capflow_lbm::kernel::has_avx2();
+    let vector = sweep == Sweep::FusedSimd && capflow_lbm::isa::has_avx2();
     let pattern = o
         .pattern
         .unwrap_or(if vector { Pattern::Aa } else { Pattern::Ab });
@@ -246,20 +246,20 @@ fn run_lbm<S: Storage>(
     let rows = (!o.velocity_field).then_some((0..0, 0..0));
     let mut lat: Box<dyn FnMut() + Send> = if pattern == Pattern::Aa && o.faces == BenchFaces::ZouHe
     {
-        let mut b = zou_he_in_place::<S>(o.n, collision).with_sweep(kernel);
+        let mut b = zou_he_in_place::<S>(o.n, collision).with_sweep(sweep);
         b.set_velocity_rows(rows);
         Box::new(move || b.step())
     } else if pattern == Pattern::Aa {
-        let mut b = InPlaceBlock::<S>::new([o.n; 3], 0.8, collision).with_sweep(kernel);
+        let mut b = InPlaceBlock::<S>::new([o.n; 3], 0.8, collision).with_sweep(sweep);
         b.initialise(benchmark_state(o.n));
         b.set_velocity_rows(rows);
         Box::new(move || b.step())
     } else if o.faces == BenchFaces::ZouHe {
-        let mut b = zou_he_block::<S>(o.n, collision).with_sweep(kernel);
+        let mut b = zou_he_block::<S>(o.n, collision).with_sweep(sweep);
         b.set_velocity_rows(rows);
         Box::new(move || b.step())
     } else {
-        let mut b = benchmark_block::<S>(o.n, collision).with_sweep(kernel);
+        let mut b = benchmark_block::<S>(o.n, collision).with_sweep(sweep);
         b.set_velocity_rows(rows);
         Box::new(move || b.step())
     };
@@ -267,7 +267,7 @@ fn run_lbm<S: Storage>(
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "lbm: {}^3, {} faces, D3Q19 {}, {}, pattern {} ({}{}), kernel {} ({}), velocity field {}, {} thread(s), {} steps x {} repetitions",
+        "lbm: {}^3, {} faces, D3Q19 {}, {}, pattern {} ({}{}), sweep {} ({}), velocity field {}, {} thread(s), {} steps x {} repetitions",
         o.n,
         o.faces,
         o.collision,
@@ -275,9 +275,9 @@ fn run_lbm<S: Storage>(
         pattern,
         if pattern == Pattern::Aa { "one array in place" } else { "two arrays" },
         if o.pattern.is_none() { ", the default here" } else { "" },
-        o.kernel,
-        match (kernel, capflow_lbm::kernel::isa()) {
-            (Sweep::FusedSimd, capflow_lbm::kernel::Isa::Portable) => "no vector build here: portable",
+        o.sweep,
+        match (sweep, capflow_lbm::isa::isa()) {
+            (Sweep::FusedSimd, capflow_lbm::isa::Isa::Portable) => "no vector build here: portable",
             (Sweep::FusedSimd, isa) => isa.name(),
             _ => "portable",
         },
@@ -560,10 +560,10 @@ fn fluid_step(n: usize, pool: &rayon::ThreadPool, repeat: usize) -> Result<f64, 
         .build(&ctx)
         .map_err(bad)?;
     let mut fluid = capflow_lbm::UniformLbmSpec {
-        collision: capflow_lbm::plugin::CollisionChoice::Trt,
+        collision: capflow_lbm::CollisionChoice::Trt,
         magic: 3.0 / 16.0,
-        precision: capflow_lbm::plugin::Precision::F64,
-        boundary: capflow_lbm::plugin::Faces::ZouHe,
+        precision: capflow_lbm::Precision::F64,
+        boundary: capflow_lbm::Faces::ZouHe,
         face_mass_correction: true,
     }
     .build(
@@ -643,10 +643,10 @@ pub fn two_level(o: &TwoLevelBench) -> Result<String, CommandError> {
         r0_cells: o.r0,
     };
     let spec = capflow_lbm::TwoLevelLbmSpec {
-        collision: capflow_lbm::plugin::CollisionChoice::Trt,
+        collision: capflow_lbm::CollisionChoice::Trt,
         magic: 3.0 / 16.0,
-        precision: capflow_lbm::plugin::Precision::F64,
-        boundary: capflow_lbm::plugin::Faces::ZouHe,
+        precision: capflow_lbm::Precision::F64,
+        boundary: capflow_lbm::Faces::ZouHe,
         fine_block: o.fine_block,
         mass_correction: true,
         face_mass_correction: true,

@@ -164,10 +164,11 @@ enum BenchTarget {
         /// Repetitions (the median is reported).
         #[arg(long, default_value_t = 5)]
         repeat: usize,
-        /// Kernel: simd (fused, the widest vector build the CPU has: AVX-512 or AVX2),
-        /// fused (portable), or passes (one pass over a row per quantity, the reference).
-        #[arg(long, value_enum, default_value_t = bench::BenchSweep::Simd)]
-        kernel: bench::BenchSweep,
+        /// How the step sweeps the block: simd (fused, the widest vector build the CPU
+        /// has: AVX-512 or AVX2), fused (portable), or passes (one pass over a row per
+        /// quantity, the reference). `--kernel` is an older name for it.
+        #[arg(long, alias = "kernel", value_enum, default_value_t = bench::BenchSweep::Simd)]
+        sweep: bench::BenchSweep,
         /// Faces: periodic, or zou-he (Zou-He faces on all six, driven by the planar
         /// flow of Eq. 3 with Xi = 1, as in a capsule run).
         #[arg(long, value_enum, default_value_t = bench::BenchFaces::Periodic)]
@@ -493,7 +494,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                 collision,
                 threads,
                 repeat,
-                kernel,
+                sweep,
                 faces,
                 pattern,
                 isa,
@@ -508,7 +509,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                         collision,
                         threads,
                         repeat,
-                        kernel,
+                        sweep,
                         faces,
                         pattern,
                         isa,

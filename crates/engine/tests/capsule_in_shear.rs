@@ -19,10 +19,10 @@ fn shear_simulation(r0: f64, level: u32, s: f64, e: f64) -> Simulation {
         .build(&ctx)
         .unwrap();
     let fluid = capflow_lbm::UniformLbmSpec {
-        collision: capflow_lbm::plugin::CollisionChoice::Trt,
+        collision: capflow_lbm::CollisionChoice::Trt,
         magic: 3.0 / 16.0,
-        precision: capflow_lbm::plugin::Precision::F64,
-        boundary: capflow_lbm::plugin::Faces::ZouHe,
+        precision: capflow_lbm::Precision::F64,
+        boundary: capflow_lbm::Faces::ZouHe,
         face_mass_correction: true,
     }
     .build(

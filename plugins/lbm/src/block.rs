@@ -17,7 +17,7 @@
 //! depends only on the source array, so the result is independent of the thread count.
 //!
 //! Two paths through a plane ([`Sweep`]): rows without a y or z boundary go through the
-//! fused kernel ([`crate::kernel`]: each site's 19 populations loaded once, collided in
+//! fused kernel ([`crate::fused`]: each site's 19 populations loaded once, collided in
 //! registers and stored once, four sites per instruction with AVX2 where the CPU has it;
 //! their end sites on x walls or faces then by the general rules); rows on y or z walls
 //! and faces are pulled into a row buffer by the general rules (shifted copies of the
@@ -26,232 +26,18 @@
 //! give the same bits (tested). Measurements, and the one-array in-place scheme against
 //! these two arrays: docs/lbm.md and [`crate::inplace`].
 
-use crate::d3q19::{equilibrium, CS2, E, OPP, Q, W};
-use crate::kernel;
-use capflow_core::glam::DVec3;
+use crate::boundary::{face_site, outside, site_density, velocity_faces, AxisBoundary, Imposed};
+use crate::collision::{collide, collide_row, Collision};
+use crate::d3q19::{CS2, E, OPP, Q, W};
+use crate::fused::{self, wrap, Sweep};
+use crate::init::{imposed_state, smooth_state};
+use crate::rows::{keeps, row_force, RowRanges, VEL_SCRATCH};
+use crate::state_io::{read_state, write_state};
+use crate::storage::Storage;
+use crate::vector;
 use capflow_core::FlowField;
 use rayon::prelude::*;
 use std::cell::RefCell;
-
-/// The collision operator.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Collision {
-    /// Single relaxation time tau (Eq. 16).
-    Bgk,
-    /// Two relaxation times: tau for the even moments (viscosity), and the odd rate set by
-    /// the "magic" product Lambda = (tau - 1/2)(tau_odd - 1/2) (3/16 puts half-way
-    /// bounce-back walls exactly in place for Poiseuille flow).
-    Trt {
-        /// Lambda = (tau - 1/2)(tau_odd - 1/2).
-        magic: f64,
-    },
-}
-
-/// How the step sweeps the block (all three give the same populations, bit for bit).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Sweep {
-    /// Every row by passes over the row, one per quantity (pull, moments, velocity,
-    /// nine pairs), each stored in a row buffer: the reference, and the path of rows
-    /// with body force or on y and z boundaries under the other kernels.
-    Passes,
-    /// Rows without force whose pull crosses no y or z boundary by the fused kernel,
-    /// one site at a time (portable).
-    Fused,
-    /// As `Fused`, four sites per instruction with AVX2 where the CPU has it; `Passes`
-    /// elsewhere (the portable fused kernel is slower than the row passes).
-    #[default]
-    FusedSimd,
-}
-
-/// What bounds the block along one axis.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum AxisBoundary {
-    /// Periodic.
-    Periodic,
-    /// Half-way bounce-back walls at -1/2 and n - 1/2, moving with velocities `lo`, `hi`
-    /// (lattice units; a wall velocity normal to the wall is not allowed).
-    Walls {
-        /// Velocity of the wall at -1/2.
-        lo: [f64; 3],
-        /// Velocity of the wall at n - 1/2.
-        hi: [f64; 3],
-    },
-    /// Zou-He velocity faces (Zou & He 1997, in the D3Q19 form of Hecht & Harting 2010)
-    /// on the first and last sites, driven by the block's imposed flow
-    /// ([`UniformBlock::with_imposed_flow`]); the seed's boundary, Eq. (3) on all faces.
-    Velocity,
-    /// Faces whose sites a multi-block solver overwrites after every step (the fine
-    /// block's interface): the step does not update the rows on these faces (they keep
-    /// stale values until overwritten) and pulls across them with periodic wrap-around,
-    /// the wrapped values landing on the face sites only.
-    Interface,
-}
-
-/// The imposed flow that drives the `Velocity` faces, with the lattice position of the
-/// flow's origin.
-pub(crate) struct Imposed {
-    pub(crate) flow: Box<dyn FlowField>,
-    pub(crate) origin: [f64; 3],
-}
-
-impl Imposed {
-    /// Site `p`'s position relative to the flow's origin.
-    #[inline]
-    pub(crate) fn position(&self, p: [usize; 3]) -> DVec3 {
-        DVec3::new(
-            p[0] as f64 - self.origin[0],
-            p[1] as f64 - self.origin[1],
-            p[2] as f64 - self.origin[2],
-        )
-    }
-}
-
-impl std::fmt::Debug for Imposed {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Imposed")
-            .field("flow", &self.flow)
-            .field("origin", &self.origin)
-            .finish()
-    }
-}
-
-/// How populations are stored: f64, or f32 holding f_i - w_i (the deviation from the
-/// rest state), so that round-off acts on the small deviations of a low-Mach flow
-/// rather than on f_i ~ w_i. Arithmetic is f64, except in the vector kernel for f32
-/// storage, which computes in f32 on the deviations themselves (eight sites per
-/// instruction; within 1.3e-9 of the f64 arithmetic in the tests).
-pub trait Storage: Copy + Send + Sync + PartialEq + std::fmt::Debug + 'static {
-    /// The name used by the CLI and in reports.
-    const NAME: &'static str;
-    /// The population from its stored value; `w` is its lattice weight.
-    fn load(self, w: f64) -> f64;
-    /// The stored value of population `v` with lattice weight `w`.
-    fn store(v: f64, w: f64) -> Self;
-    /// The stored bits, widened (for checkpoints that restore every bit).
-    fn bits(self) -> u64;
-    /// The inverse of [`Storage::bits`].
-    fn from_bits(b: u64) -> Self;
-    /// Collide a row with the vectorised kernel for this storage where the CPU has one
-    /// ([`kernel::Row`]); false where there is none (the caller then takes the portable
-    /// path). Internal.
-    #[doc(hidden)]
-    fn row_simd(_row: &mut kernel::Row<'_, Self>, _omega: f64, _omega_odd: f64) -> bool {
-        false
-    }
-    /// The in-place (AA) vector kernel on a row, pattern `P` (1: even step, 2: odd
-    /// step; see `crate::simd`): returns the first site it left, 0 where there is no
-    /// such kernel. Internal.
-    ///
-    /// # Safety
-    /// `a` and the rows as the kernel's contract requires (every index in bounds, each
-    /// site reading and writing only its own slots).
-    #[doc(hidden)]
-    #[allow(clippy::too_many_arguments, unsafe_code)]
-    unsafe fn inplace_simd<const P: u8>(
-        _a: *mut Self,
-        _from: &[usize; Q],
-        _to: &[usize; Q],
-        _vel: &mut [[f64; 3]],
-        _force: Option<&[[f64; 3]]>,
-        _nx: usize,
-        _omega: f64,
-        _omega_odd: f64,
-    ) -> usize {
-        0
-    }
-    /// As [`Storage::row_simd`], from a row of populations already pulled (f64, the
-    /// row passes' buffer). Internal.
-    #[doc(hidden)]
-    fn pulled_simd(_row: &mut kernel::Row<'_, Self, f64>, _omega: f64, _omega_odd: f64) -> bool {
-        false
-    }
-}
-
-/// The [`Storage`] methods that run the vector builds of the kernel (`crate::simd`) for
-/// one storage type: the two-array row (`$row`), the in-place rows (`$in_place`) and the
-/// row from pulled f64 populations (`$pulled`).
-macro_rules! vector_kernels {
-    ($row:ident, $in_place:ident, $pulled:ident) => {
-        fn row_simd(row: &mut kernel::Row<'_, Self>, omega: f64, omega_odd: f64) -> bool {
-            #[cfg(target_arch = "x86_64")]
-            return crate::simd::$row(row, omega, omega_odd);
-            #[cfg(not(target_arch = "x86_64"))]
-            {
-                let _ = (row, omega, omega_odd);
-                false
-            }
-        }
-        #[allow(unsafe_code)]
-        unsafe fn inplace_simd<const P: u8>(
-            a: *mut Self,
-            from: &[usize; Q],
-            to: &[usize; Q],
-            vel: &mut [[f64; 3]],
-            force: Option<&[[f64; 3]]>,
-            nx: usize,
-            omega: f64,
-            omega_odd: f64,
-        ) -> usize {
-            // SAFETY: the caller's contract is the kernel's
-            #[cfg(target_arch = "x86_64")]
-            return unsafe {
-                crate::simd::$in_place::<P>(a, from, to, vel, force, nx, omega, omega_odd)
-            };
-            #[cfg(not(target_arch = "x86_64"))]
-            {
-                let _ = (a, from, to, vel, force, nx, omega, omega_odd);
-                0
-            }
-        }
-        fn pulled_simd(row: &mut kernel::Row<'_, Self, f64>, omega: f64, omega_odd: f64) -> bool {
-            #[cfg(target_arch = "x86_64")]
-            return crate::simd::$pulled(row, omega, omega_odd);
-            #[cfg(not(target_arch = "x86_64"))]
-            {
-                let _ = (row, omega, omega_odd);
-                false
-            }
-        }
-    };
-}
-
-impl Storage for f64 {
-    const NAME: &'static str = "f64";
-    #[inline(always)]
-    fn load(self, _w: f64) -> f64 {
-        self
-    }
-    #[inline(always)]
-    fn store(v: f64, _w: f64) -> Self {
-        v
-    }
-    fn bits(self) -> u64 {
-        self.to_bits()
-    }
-    vector_kernels!(f64_row, f64_in_place, f64_row);
-    fn from_bits(b: u64) -> Self {
-        f64::from_bits(b)
-    }
-}
-
-impl Storage for f32 {
-    const NAME: &'static str = "f32";
-    #[inline(always)]
-    fn load(self, w: f64) -> f64 {
-        self as f64 + w
-    }
-    #[inline(always)]
-    fn store(v: f64, w: f64) -> Self {
-        (v - w) as f32
-    }
-    fn bits(self) -> u64 {
-        self.to_bits() as u64
-    }
-    vector_kernels!(f32_row, f32_in_place, f32_pulled_row);
-    fn from_bits(b: u64) -> Self {
-        f32::from_bits(b as u32)
-    }
-}
 
 /// An N_x x N_y x N_z block of D3Q19 populations (lattice units: dx = dt = 1), stored
 /// as `S` (f64 by default).
@@ -277,22 +63,8 @@ pub struct UniformBlock<S: Storage = f64> {
     steps: u64,
 }
 
-/// Rows (z range, y range) whose velocities a step keeps (`set_velocity_rows`).
-pub type RowRanges = (std::ops::Range<usize>, std::ops::Range<usize>);
-
-/// Whether row (y, z) is among `rows` (None: every row).
-#[inline]
-pub(crate) fn keeps(rows: Option<&RowRanges>, y: usize, z: usize) -> bool {
-    rows.is_none_or(|(zr, yr)| zr.contains(&z) && yr.contains(&y))
-}
-
 thread_local! {
-    /// The velocities of a row whose velocities the step does not keep: the kernels
-    /// write them here, in L1, instead of to the field (no memory traffic); never read.
-    pub(crate) static VEL_SCRATCH: RefCell<Vec<[f64; 3]>> = const { RefCell::new(Vec::new()) };
     static ROW: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
-    /// The prescribed velocities of a face row's sites (scratch).
-    static FACE_U: RefCell<Vec<[f64; 3]>> = const { RefCell::new(Vec::new()) };
 }
 
 impl<S: Storage> UniformBlock<S> {
@@ -713,7 +485,7 @@ impl<S: Storage> UniformBlock<S> {
                 };
                 // without AVX2 the default takes the row passes, which vectorise
                 // portably (the portable fused kernel is 3 x slower than they are)
-                let simd = sweep == Sweep::FusedSimd && kernel::has_avx2();
+                let simd = sweep == Sweep::FusedSimd && crate::isa::has_avx2();
                 let fused = sweep == Sweep::Fused || simd;
                 ROW.with(|row| {
                     VEL_SCRATCH.with(|scratch| {
@@ -823,7 +595,7 @@ impl<S: Storage> UniformBlock<S> {
                             let (pulled, work) = row.split_at_mut(Q * nx);
                             if simd && nx >= 4 {
                                 // the vector kernel, from the pulled rows (the same arithmetic)
-                                let mut r = kernel::Row {
+                                let mut r = fused::Row {
                                     src: &*pulled,
                                     // site x reads pulled[from[i] + x - e_ix] = pulled[i nx + x]
                                     from: std::array::from_fn(|i| {
@@ -837,7 +609,7 @@ impl<S: Storage> UniformBlock<S> {
                                     force: frow,
                                     ends: None,
                                 };
-                                if S::pulled_simd(&mut r, omega, omega_odd) {
+                                if vector::pulled_row(&mut r, omega, omega_odd) {
                                     continue;
                                 }
                             }
@@ -887,302 +659,6 @@ fn set_in_plane<S: Storage>(
         }
         velocity[y * nx + x] = m.map(|v| v / rho);
     }
-}
-
-/// A block's complete state as little-endian bytes: `tag`, the storage's name, the step
-/// count, the populations, the force field (its length, 0 for none, then its values)
-/// and the velocity field.
-pub(crate) fn write_state<S: Storage>(
-    out: &mut dyn std::io::Write,
-    tag: &[u8; 4],
-    steps: u64,
-    pops: &[S],
-    force: Option<&[[f64; 3]]>,
-    velocity: &[[f64; 3]],
-) -> std::io::Result<()> {
-    out.write_all(tag)?;
-    out.write_all(S::NAME.as_bytes())?;
-    out.write_all(&steps.to_le_bytes())?;
-    out.write_all(&(pops.len() as u64).to_le_bytes())?;
-    for v in pops {
-        out.write_all(&v.bits().to_le_bytes())?;
-    }
-    let force = force.unwrap_or(&[]);
-    out.write_all(&(force.len() as u64).to_le_bytes())?;
-    for f in force.iter().chain(velocity) {
-        for c in f {
-            out.write_all(&c.to_bits().to_le_bytes())?;
-        }
-    }
-    Ok(())
-}
-
-/// The state [`write_state`] wrote: (steps, populations, force, velocity).
-pub(crate) type State<S> = (u64, Vec<S>, Option<Vec<[f64; 3]>>, Vec<[f64; 3]>);
-
-/// Read a state written by [`write_state`] with this `tag` for `pops` populations and
-/// `sites` sites, everything before returning (so that a failed read changes nothing);
-/// `what` is the error for another tag or storage.
-pub(crate) fn read_state<S: Storage>(
-    input: &mut dyn std::io::Read,
-    tag: &[u8; 4],
-    what: &str,
-    pops: usize,
-    sites: usize,
-) -> std::io::Result<State<S>> {
-    let bad = |m: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, m.to_string());
-    let mut head = [0u8; 7];
-    input.read_exact(&mut head)?;
-    if &head[..4] != tag || &head[4..] != S::NAME.as_bytes() {
-        return Err(bad(what));
-    }
-    let mut b8 = [0u8; 8];
-    let mut u64_ = |r: &mut dyn std::io::Read| -> std::io::Result<u64> {
-        r.read_exact(&mut b8)?;
-        Ok(u64::from_le_bytes(b8))
-    };
-    let steps = u64_(input)?;
-    if u64_(input)? as usize != pops {
-        return Err(bad("the checkpoint is of a block of another size"));
-    }
-    let mut f = Vec::with_capacity(pops);
-    for _ in 0..pops {
-        f.push(S::from_bits(u64_(input)?));
-    }
-    let nf = u64_(input)? as usize;
-    if nf != 0 && nf != sites {
-        return Err(bad("the checkpoint's force field has the wrong size"));
-    }
-    let mut read3 = |k: usize| -> std::io::Result<Vec<[f64; 3]>> {
-        let mut v = vec![[0.0; 3]; k];
-        for e in &mut v {
-            for c in e.iter_mut() {
-                *c = f64::from_bits(u64_(input)?);
-            }
-        }
-        Ok(v)
-    };
-    let force = if nf == 0 { None } else { Some(read3(nf)?) };
-    let velocity = read3(sites)?;
-    Ok((steps, f, force, velocity))
-}
-
-/// The state (rho, u, grad u) of site x in the imposed flow `flow` whose origin is at
-/// lattice position `origin`: its velocity and gradient, with the density that carries
-/// the flow's steady pressure, rho = 1 + p / c_s^2, where for a linear flow u = G x the
-/// steady Navier-Stokes equations need grad p = -rho G^2 x, i.e.
-/// p = -x . (G^2 x) / 2 (for the planar flow of Eq. 3, G^2 = (s^2 - w^2) diag(1, 1, 0)).
-pub fn imposed_state(
-    flow: &dyn FlowField,
-    origin: [f64; 3],
-) -> impl Fn([usize; 3]) -> (f64, [f64; 3], [[f64; 3]; 3]) + '_ {
-    move |[x, y, z]| {
-        let r = DVec3::new(
-            x as f64 - origin[0],
-            y as f64 - origin[1],
-            z as f64 - origin[2],
-        );
-        let g = flow.gradient(r, 0.0);
-        let u = flow.velocity(r, 0.0);
-        let p = -0.5 * r.dot(g * (g * r));
-        (1.0 + p / CS2, u.to_array(), grad_rows(g))
-    }
-}
-
-/// The populations of a smooth flow state to first order in the gradients: the
-/// equilibrium (Eq. 18) plus the Chapman-Enskog non-equilibrium part
-/// f1_i = -tau (d_t + e_i . grad) f_eq_i, which for an incompressible flow (d_t u =
-/// -u . grad u - grad p / rho, the pressure terms cancelling) is, to O(u grad u),
-///
-/// f1_i = -tau+ w_i rho (3 e_i.G.e_i - tr G)
-///        -tau- w_i rho (9 (e_i.u)(e_i.G.e_i) - 3 (u_a e_ib + e_ia u_b) G_ab),
-///
-/// with `grad[a][b] = G_ab = d u_b / d x_a` in lattice units: the even part (the viscous
-/// stress) with the even relaxation time, the odd part (no mass, no momentum: it only
-/// sets the third moment) with the odd one (the same for BGK). `factors` are the
-/// multipliers of the two parts: (tau+, tau-) before collision, (tau+ - 1, tau- - 1)
-/// after it (see [`UniformBlock::initialise`]). The odd part is what makes the state of
-/// a linear flow the lattice's own steady state to O(u grad u), not only to O(grad u):
-/// a multi-block interface built from the even part alone sheds an error of that order.
-#[inline]
-pub fn smooth_state(
-    rho: f64,
-    u: [f64; 3],
-    grad: &[[f64; 3]; 3],
-    [even, odd]: [f64; 2],
-) -> [f64; Q] {
-    let g = grad;
-    let trace = g[0][0] + g[1][1] + g[2][2];
-    // e.G.e = e.S.e with S the symmetric part; (u_a e_b + e_a u_b) G_ab = e.v with
-    // v_b = sum_a (u_a G_ab + G_ba u_a)
-    let s = [
-        [
-            g[0][0],
-            0.5 * (g[0][1] + g[1][0]),
-            0.5 * (g[0][2] + g[2][0]),
-        ],
-        [0.0, g[1][1], 0.5 * (g[1][2] + g[2][1])],
-        [0.0, 0.0, g[2][2]],
-    ];
-    let mut v = [0.0; 3];
-    for (b, vb) in v.iter_mut().enumerate() {
-        *vb = u[0] * (g[0][b] + g[b][0]) + u[1] * (g[1][b] + g[b][1]) + u[2] * (g[2][b] + g[b][2]);
-    }
-    let uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
-    let mut f = [0.0; Q];
-    for (i, fi) in f.iter_mut().enumerate() {
-        let e = E[i];
-        let ef = e.map(|c| c as f64);
-        let mut ege = 0.0;
-        for a in 0..3 {
-            if e[a] != 0 {
-                ege += s[a][a];
-                for b in a + 1..3 {
-                    ege += 2.0 * ef[a] * ef[b] * s[a][b];
-                }
-            }
-        }
-        let eu = ef[0] * u[0] + ef[1] * u[1] + ef[2] * u[2];
-        let ev = ef[0] * v[0] + ef[1] * v[1] + ef[2] * v[2];
-        let plus = 3.0 * ege - trace;
-        let minus = 9.0 * eu * ege - 3.0 * ev;
-        let feq = 1.0 + 3.0 * eu + 4.5 * eu * eu - 1.5 * uu;
-        *fi = W[i] * rho * (feq - even * plus - odd * minus);
-    }
-    f
-}
-
-/// grad[a][b] = d u_b / d x_a from a glam gradient with col(j)[i] = d u_i / d x_j.
-fn grad_rows(g: capflow_core::glam::DMat3) -> [[f64; 3]; 3] {
-    [0, 1, 2].map(|a| [0, 1, 2].map(|b| g.col(a)[b]))
-}
-
-/// Rebuild the populations of the `Velocity`-face sites of row (y, z), after pulling and
-/// before collision (`row`: the pulled rows, population i of site x at `i nx + x`, then
-/// at least `5 nx` values of scratch).
-///
-/// - A site on one face: Zou-He. With n the inward normal, the density follows from
-///   the known populations, rho = (sum_{e.n = 0} f + 2 sum_{e.n < 0} f) / (1 - u.n); the
-///   unknown (incoming) populations are their opposites plus the equilibrium difference,
-///   f_i = f_opp + 2 w_i rho (e_i . u) / c_s^2, and for the diagonal ones minus the
-///   transverse-momentum correction sum_t e_it N_t, N_t = (1/2) sum_{e.n = 0} f e_t - rho u_t / 3,
-///   which makes the site's momentum exactly rho u.
-/// - A site on an edge or corner (two or three faces): Zou-He is under-determined there
-///   (populations along the edge are "buried"). The site is set to the imposed state,
-///   f = f_eq(rho, u) + f_neq(rho, grad u) with the pre-collision first-order
-///   non-equilibrium part -tau w_i rho Q_i : grad u / c_s^2 (the flow's gradient is known),
-///   and rho taken from the neighbouring site one step inward along every face normal
-///   (density is unchanged by collision, so the previous step's populations give it).
-#[allow(clippy::too_many_arguments)]
-fn velocity_faces<S: Storage>(
-    row: &mut [f64],
-    src: &[S],
-    bounds: [AxisBoundary; 3],
-    [nx, ny, nz]: [usize; 3],
-    y: usize,
-    z: usize,
-    im: &Imposed,
-    time: f64,
-    tau: f64,
-) {
-    let dims = [nx, ny, nz];
-    let face = |axis: usize, c: usize| -> i32 {
-        if bounds[axis] != AxisBoundary::Velocity {
-            0
-        } else if c == 0 {
-            1
-        } else if c == dims[axis] - 1 {
-            -1
-        } else {
-            0
-        }
-    };
-    let (fy, fz) = (face(1, y), face(2, z));
-    // the whole row on a y or z face, else only its two ends on the x faces
-    let stride = if fy != 0 || fz != 0 {
-        1
-    } else if bounds[0] == AxisBoundary::Velocity {
-        nx - 1
-    } else {
-        return;
-    };
-    let (row, work) = row.split_at_mut(Q * nx);
-    // a row on one y or z face: its sites off the x faces by Zou-He row by row (the
-    // same operations per site as `zou_he`), the others one by one below
-    let x_faces = bounds[0] == AxisBoundary::Velocity;
-    let (x0, x1) = if x_faces { (1, nx - 1) } else { (0, nx) };
-    let single = (fy == 0) != (fz == 0);
-    if single && x1 > x0 {
-        let (axis, sign) = if fy != 0 { (1, fy) } else { (2, fz) };
-        FACE_U.with(|u| {
-            let mut u = u.borrow_mut();
-            u.clear();
-            u.extend((x0..x1).map(|x| im.flow.velocity(im.position([x, y, z]), time).to_array()));
-            zou_he_row(row, nx, x0, axis, sign, &u, work);
-        });
-    }
-    for x in (0..nx).step_by(stride) {
-        let normals = [face(0, x), fy, fz];
-        if normals.iter().all(|&s| s == 0) || (single && (x0..x1).contains(&x)) {
-            continue;
-        }
-        let mut f = [0.0; Q];
-        for i in 0..Q {
-            f[i] = row[i * nx + x];
-        }
-        face_site(&mut f, [x, y, z], normals, im, time, tau, |nb| {
-            site_density(src, [nx, ny], nb)
-        });
-        for i in 0..Q {
-            row[i * nx + x] = f[i];
-        }
-    }
-}
-
-/// The rule of [`velocity_faces`] for one site with face normals `normals` (nonzero on
-/// at least one axis), applied to its pulled populations `f`; `inward_rho(nb)` is the
-/// density of site `nb` before the step (asked for on edges and corners only).
-pub(crate) fn face_site(
-    f: &mut [f64; Q],
-    [x, y, z]: [usize; 3],
-    normals: [i32; 3],
-    im: &Imposed,
-    time: f64,
-    tau: f64,
-    inward_rho: impl FnOnce([usize; 3]) -> f64,
-) {
-    let count = normals.iter().filter(|&&s| s != 0).count();
-    let r = im.position([x, y, z]);
-    let u = im.flow.velocity(r, time).to_array();
-    if count == 1 {
-        let axis = normals.iter().position(|&s| s != 0).unwrap_or(0);
-        zou_he(f, axis, normals[axis], u);
-    } else {
-        // density of the inward neighbour
-        let nb = [0, 1, 2].map(|a| (([x, y, z][a] as i64) + normals[a] as i64) as usize);
-        let rho = inward_rho(nb);
-        let grad = grad_rows(im.flow.gradient(r, time));
-        for i in 0..Q {
-            let e = E[i].map(|v| v as f64);
-            let mut qg = 0.0;
-            for a in 0..3 {
-                for b in 0..3 {
-                    qg += (e[a] * e[b] - if a == b { CS2 } else { 0.0 }) * grad[a][b];
-                }
-            }
-            f[i] = equilibrium(i, rho, u) - tau * W[i] * rho * qg / CS2;
-        }
-    }
-}
-
-/// The density of site `nb` of a two-array block's populations `src` (rows of `nx`,
-/// planes of `ny` rows), summed in the order of the populations.
-fn site_density<S: Storage>(src: &[S], [nx, ny]: [usize; 2], nb: [usize; 3]) -> f64 {
-    let mut rho = 0.0;
-    for i in 0..Q {
-        rho += src[((nb[2] * Q + i) * ny + nb[1]) * nx + nb[0]].load(W[i]);
-    }
-    rho
 }
 
 /// What the step of one plane needs to update a site by the general rules.
@@ -1275,7 +751,7 @@ fn fast_row<S: Storage>(
     let f64_storage = std::any::TypeId::of::<S>() == std::any::TypeId::of::<f64>();
     let ends = (!periodic_x && simd && f64_storage).then(|| [end_site(0), end_site(nx - 1)]);
     let vector = simd && nx >= 4 && {
-        let mut row = kernel::Row {
+        let mut row = fused::Row {
             src: c.src,
             from,
             out: &mut *out,
@@ -1286,10 +762,10 @@ fn fast_row<S: Storage>(
             force,
             ends,
         };
-        S::row_simd(&mut row, omega, omega_odd)
+        vector::row(&mut row, omega, omega_odd)
     };
     if !vector {
-        let mut row = kernel::Row {
+        let mut row = fused::Row {
             src: c.src,
             from,
             out: &mut *out,
@@ -1300,7 +776,7 @@ fn fast_row<S: Storage>(
             force,
             ends: None,
         };
-        kernel::row_portable(&mut row, omega, omega_odd);
+        fused::row_portable(&mut row, omega, omega_odd);
     }
     // the end sites one by one where the vector kernel did not take them
     let ends_done = vector && ends.is_some();
@@ -1311,7 +787,7 @@ fn fast_row<S: Storage>(
                 None => end_site(x),
             };
             // the fused kernel's collision of one site (the bits of `collide_row`'s)
-            let (post, v) = kernel::collide(&f, force.map(|g| g[x]), omega, omega_odd);
+            let (post, v) = collide(&f, force.map(|g| g[x]), omega, omega_odd);
             for (i, p) in post.iter().enumerate() {
                 out[(i * ny + y) * nx + x] = S::store(*p, W[i]);
             }
@@ -1320,344 +796,11 @@ fn fast_row<S: Storage>(
     }
 }
 
-/// Zou-He reconstruction of the incoming populations at a face site with inward normal
-/// `sign` along `axis`, for the prescribed velocity `u`.
-fn zou_he(f: &mut [f64; Q], axis: usize, sign: i32, u: [f64; 3]) {
-    // one copy per face, so that the velocity set's tests fold away
-    match (axis, sign > 0) {
-        (0, true) => zou_he_on::<0, 1>(f, u),
-        (0, false) => zou_he_on::<0, -1>(f, u),
-        (1, true) => zou_he_on::<1, 1>(f, u),
-        (1, false) => zou_he_on::<1, -1>(f, u),
-        (2, true) => zou_he_on::<2, 1>(f, u),
-        _ => zou_he_on::<2, -1>(f, u),
-    }
-}
-
-/// The populations of a face with inward normal `sign` along `axis`, each set in
-/// ascending order: those parallel to the face (e.n = 0, the rest population first),
-/// the outgoing ones (e.n < 0) and the incoming ones (e.n > 0, the unknowns).
-const fn face_sets(axis: usize, sign: i32) -> ([usize; 9], [usize; 5], [usize; 5]) {
-    let (mut zero, mut out, mut inc) = ([0; 9], [0; 5], [0; 5]);
-    let (mut a, mut b, mut c) = (0, 0, 0);
-    let mut i = 0;
-    while i < Q {
-        let d = E[i][axis] * sign;
-        if d == 0 {
-            zero[a] = i;
-            a += 1;
-        } else if d < 0 {
-            out[b] = i;
-            b += 1;
-        } else {
-            inc[c] = i;
-            c += 1;
-        }
-        i += 1;
-    }
-    (zero, out, inc)
-}
-
-/// [`zou_he`] on the face with inward normal `SIGN` along `AXIS`, its sums over the
-/// face's population sets (compile-time lists, each in ascending order).
-#[inline(always)]
-fn zou_he_on<const AXIS: usize, const SIGN: i32>(f: &mut [f64; Q], u: [f64; 3]) {
-    let (zero, out, inc) = const { face_sets(AXIS, SIGN) };
-    let (mut s0, mut sout) = (0.0, 0.0);
-    for i in zero {
-        s0 += f[i];
-    }
-    for i in out {
-        sout += f[i];
-    }
-    let rho = (s0 + 2.0 * sout) / (1.0 - u[AXIS] * SIGN as f64);
-    let mut nt = [0.0; 3];
-    for t in 0..3 {
-        if t != AXIS {
-            let m: f64 = zero.iter().map(|&i| f[i] * E[i][t] as f64).sum();
-            nt[t] = 0.5 * m - rho * u[t] / 3.0;
-        }
-    }
-    for i in inc {
-        let e = E[i].map(|v| v as f64);
-        let eu = e[0] * u[0] + e[1] * u[1] + e[2] * u[2];
-        f[i] = f[OPP[i]] + 6.0 * W[i] * rho * eu;
-        for t in 0..3 {
-            if t != AXIS {
-                f[i] -= e[t] * nt[t];
-            }
-        }
-    }
-}
-
-/// [`zou_he`] on the sites `x0..x0 + u.len()` of a row of pulled populations
-/// (population `i` of site `x` at `f[i * nx + x]`), all on the face with inward normal
-/// `sign` along `axis` (a y or z face: an x face's sites are not in one row), with
-/// prescribed velocities `u`: the same operations per
-/// site as [`zou_he`] in the same order, done population row by population row so
-/// that they vectorise; `work` holds at least `5 u.len()` values.
-pub(crate) fn zou_he_row(
-    f: &mut [f64],
-    nx: usize,
-    x0: usize,
-    axis: usize,
-    sign: i32,
-    u: &[[f64; 3]],
-    work: &mut [f64],
-) {
-    match (axis, sign > 0) {
-        (0, true) => zou_he_row_on::<0, 1>(f, nx, x0, u, work),
-        (0, false) => zou_he_row_on::<0, -1>(f, nx, x0, u, work),
-        (1, true) => zou_he_row_on::<1, 1>(f, nx, x0, u, work),
-        (1, false) => zou_he_row_on::<1, -1>(f, nx, x0, u, work),
-        (2, true) => zou_he_row_on::<2, 1>(f, nx, x0, u, work),
-        _ => zou_he_row_on::<2, -1>(f, nx, x0, u, work),
-    }
-}
-
-/// [`zou_he_row`] on the face with inward normal `SIGN` along `AXIS`.
-fn zou_he_row_on<const AXIS: usize, const SIGN: i32>(
-    f: &mut [f64],
-    nx: usize,
-    x0: usize,
-    u: &[[f64; 3]],
-    work: &mut [f64],
-) {
-    let (zero, out, inc) = const { face_sets(AXIS, SIGN) };
-    let n = u.len();
-    let (s0, rest) = work.split_at_mut(n);
-    let (sout, rest) = rest.split_at_mut(n);
-    let (rho, rest) = rest.split_at_mut(n);
-    let (nt_a, rest) = rest.split_at_mut(n);
-    let nt_b = &mut rest[..n];
-    let row = |i: usize| i * nx + x0..i * nx + x0 + n;
-    s0.fill(0.0);
-    for i in zero {
-        s0.iter_mut().zip(&f[row(i)]).for_each(|(s, v)| *s += v);
-    }
-    sout.fill(0.0);
-    for i in out {
-        sout.iter_mut().zip(&f[row(i)]).for_each(|(s, v)| *s += v);
-    }
-    for k in 0..n {
-        rho[k] = (s0[k] + 2.0 * sout[k]) / (1.0 - u[k][AXIS] * SIGN as f64);
-    }
-    // the two transverse axes, in increasing order
-    let (ta, tb) = match AXIS {
-        0 => (1, 2),
-        1 => (0, 2),
-        _ => (0, 1),
-    };
-    for (t, nt) in [(ta, &mut *nt_a), (tb, &mut *nt_b)] {
-        // the sum of the per-site rule (its first term, the rest population's, is +0)
-        nt.fill(0.0);
-        for i in zero {
-            let e = E[i][t] as f64;
-            nt.iter_mut().zip(&f[row(i)]).for_each(|(m, v)| *m += v * e);
-        }
-        for k in 0..n {
-            nt[k] = 0.5 * nt[k] - rho[k] * u[k][t] / 3.0;
-        }
-    }
-    for i in inc {
-        let e = E[i].map(|v| v as f64);
-        let (ri, ro) = (row(i), row(OPP[i]));
-        for k in 0..n {
-            let eu = e[0] * u[k][0] + e[1] * u[k][1] + e[2] * u[k][2];
-            let mut v = f[ro.start + k] + 6.0 * W[i] * rho[k] * eu;
-            v -= e[ta] * nt_a[k];
-            v -= e[tb] * nt_b[k];
-            f[ri.start + k] = v;
-        }
-    }
-}
-
-/// The body force of row (y, z) of a block of `nx` x `ny` rows per plane, where the row
-/// carries one: inside the rows the force may touch (`rows`; `None`: anywhere) and not
-/// zero on every site (such rows take the collision without source terms).
-pub(crate) fn row_force<'a>(
-    force: Option<&'a [[f64; 3]]>,
-    rows: Option<&(std::ops::Range<usize>, std::ops::Range<usize>)>,
-    [nx, ny]: [usize; 2],
-    y: usize,
-    z: usize,
-) -> Option<&'a [[f64; 3]]> {
-    let in_rows = rows.is_none_or(|(zr, yr)| zr.contains(&z) && yr.contains(&y));
-    force
-        .filter(|_| in_rows)
-        .map(|f| &f[(z * ny + y) * nx..(z * ny + y + 1) * nx])
-        .filter(|r| r.iter().any(|f| f[0] != 0.0 || f[1] != 0.0 || f[2] != 0.0))
-}
-
-/// Coordinate `c` of an axis of `n` sites wrapped around periodically, for `c` at most
-/// one site outside (-1 ..= n): the pull's neighbours (no division, unlike
-/// `rem_euclid`, which cost a fifth of a step when computed per row and population).
-#[inline(always)]
-pub(crate) fn wrap(c: isize, n: usize) -> usize {
-    if c < 0 {
-        (c + n as isize) as usize
-    } else if c as usize >= n {
-        c as usize - n
-    } else {
-        c as usize
-    }
-}
-
-/// The velocity of the wall crossed when pulling from coordinate `s` of an axis of `n`
-/// sites, or `None` when `s` is inside (or the axis is periodic).
-#[inline]
-fn outside(b: AxisBoundary, s: isize, n: usize) -> Option<[f64; 3]> {
-    match b {
-        AxisBoundary::Walls { lo, .. } if s < 0 => Some(lo),
-        AxisBoundary::Walls { hi, .. } if s >= n as isize => Some(hi),
-        _ => None,
-    }
-}
-
-/// Collide one pulled row of `nx` sites and write it to `out` (row `i` of the output
-/// at `dst(i)`): relaxation of the even part with `omega`, of the odd part with
-/// `omega_odd` (equal for BGK), and Guo's source term
-/// S_i = w_i [(e_i - u)/c_s^2 + (e_i.u) e_i / c_s^4] . F weighted by (1 - omega/2) per
-/// part. Every loop runs along x over plain arrays, so it vectorises; the pairs
-/// (i, opposite of i) are updated together from their even and odd parts.
-#[allow(clippy::too_many_arguments)]
-#[inline]
-fn collide_row<S: Storage>(
-    f: &[f64],
-    work: &mut [f64],
-    force: Option<&[[f64; 3]]>,
-    nx: usize,
-    omega: f64,
-    omega_odd: f64,
-    dst: impl Fn(usize) -> std::ops::Range<usize>,
-    out: &mut [S],
-    vel: &mut [[f64; 3]],
-) {
-    let (rho, rest) = work.split_at_mut(nx);
-    let (ux, rest) = rest.split_at_mut(nx);
-    let (uy, rest) = rest.split_at_mut(nx);
-    let (uz, rest) = rest.split_at_mut(nx);
-    let (fx, rest) = rest.split_at_mut(nx);
-    let (fy, rest) = rest.split_at_mut(nx);
-    let (fz, rest) = rest.split_at_mut(nx);
-    let (uu, uf) = rest.split_at_mut(nx);
-    let uf = &mut uf[..nx];
-    let forced = force.is_some_and(|r| r.iter().any(|f| f[0] != 0.0 || f[1] != 0.0 || f[2] != 0.0));
-    match force {
-        Some(r) if forced => {
-            for x in 0..nx {
-                (fx[x], fy[x], fz[x]) = (r[x][0], r[x][1], r[x][2]);
-            }
-        }
-        _ => {
-            fx.fill(0.0);
-            fy.fill(0.0);
-            fz.fill(0.0);
-        }
-    }
-    // Moments in one pass: the velocity components as explicit sums over the
-    // populations with e = +1 minus those with e = -1 (Eq. 17's ordering).
-    let p: [&[f64]; Q] = std::array::from_fn(|i| &f[i * nx..(i + 1) * nx]);
-    let (rho, ux, uy, uz) = (&mut rho[..nx], &mut ux[..nx], &mut uy[..nx], &mut uz[..nx]);
-    for x in 0..nx {
-        let g = |i: usize| p[i][x];
-        let (f1, f2, f3, f4, f5, f6) = (g(1), g(2), g(3), g(4), g(5), g(6));
-        let (f7, f8, f9, f10) = (g(7), g(8), g(9), g(10));
-        let (f11, f12, f13, f14) = (g(11), g(12), g(13), g(14));
-        let (f15, f16, f17, f18) = (g(15), g(16), g(17), g(18));
-        rho[x] = g(0)
-            + f1
-            + f2
-            + f3
-            + f4
-            + f5
-            + f6
-            + f7
-            + f8
-            + f9
-            + f10
-            + f11
-            + f12
-            + f13
-            + f14
-            + f15
-            + f16
-            + f17
-            + f18;
-        ux[x] = (f1 - f2) + (f7 + f8 - f9 - f10) + (f11 - f12 + f13 - f14);
-        uy[x] = (f3 - f4) + (f7 - f8 + f9 - f10) + (f15 + f16 - f17 - f18);
-        uz[x] = (f5 - f6) + (f11 + f12 - f13 - f14) + (f15 - f16 + f17 - f18);
-    }
-    for x in 0..nx {
-        let inv = 1.0 / rho[x];
-        ux[x] = (ux[x] + 0.5 * fx[x]) * inv;
-        uy[x] = (uy[x] + 0.5 * fy[x]) * inv;
-        uz[x] = (uz[x] + 0.5 * fz[x]) * inv;
-        uu[x] = ux[x] * ux[x] + uy[x] * uy[x] + uz[x] * uz[x];
-        uf[x] = ux[x] * fx[x] + uy[x] * fy[x] + uz[x] * fz[x];
-    }
-    for x in 0..nx {
-        vel[x] = [ux[x], uy[x], uz[x]];
-    }
-    let (ce, co) = (1.0 - 0.5 * omega, 1.0 - 0.5 * omega_odd);
-    {
-        let f0 = &f[..nx];
-        let o = &mut out[dst(0)];
-        let w = W[0];
-        for x in 0..nx {
-            let feq = w * rho[x] * (1.0 - 1.5 * uu[x]);
-            o[x] = S::store(f0[x] - omega * (f0[x] - feq) - ce * 3.0 * w * uf[x], w);
-        }
-    }
-    for i in [1, 3, 5, 7, 8, 11, 12, 15, 16] {
-        let j = OPP[i];
-        let [ex, ey, ez] = E[i].map(|v| v as f64);
-        let w = W[i];
-        let (fi, fj) = (&f[i * nx..(i + 1) * nx], &f[j * nx..(j + 1) * nx]);
-        let (ri, rj) = (dst(i), dst(j));
-        let (oi, oj) = if ri.start < rj.start {
-            let (a, b) = out.split_at_mut(rj.start);
-            (&mut a[ri], &mut b[..nx])
-        } else {
-            let (a, b) = out.split_at_mut(ri.start);
-            (&mut b[..nx], &mut a[rj])
-        };
-        let (fi, fj, oi, oj) = (&fi[..nx], &fj[..nx], &mut oi[..nx], &mut oj[..nx]);
-        let (rho, ux, uy, uz, uu) = (&rho[..nx], &ux[..nx], &uy[..nx], &uz[..nx], &uu[..nx]);
-        if forced {
-            let (fx, fy, fz, uf) = (&fx[..nx], &fy[..nx], &fz[..nx], &uf[..nx]);
-            for x in 0..nx {
-                let eu = ex * ux[x] + ey * uy[x] + ez * uz[x];
-                let ef = ex * fx[x] + ey * fy[x] + ez * fz[x];
-                let ep = w * rho[x] * (1.0 + 4.5 * eu * eu - 1.5 * uu[x]);
-                let em = w * rho[x] * 3.0 * eu;
-                let sp = w * (9.0 * eu * ef - 3.0 * uf[x]);
-                let sm = w * 3.0 * ef;
-                let (fp, fm) = (0.5 * (fi[x] + fj[x]), 0.5 * (fi[x] - fj[x]));
-                let even = -omega * (fp - ep) + ce * sp;
-                let odd = -omega_odd * (fm - em) + co * sm;
-                oi[x] = S::store(fi[x] + even + odd, w);
-                oj[x] = S::store(fj[x] + even - odd, w);
-            }
-        } else {
-            // no force on this row: the same update without the source terms
-            for x in 0..nx {
-                let eu = ex * ux[x] + ey * uy[x] + ez * uz[x];
-                let ep = w * rho[x] * (1.0 + 4.5 * eu * eu - 1.5 * uu[x]);
-                let em = w * rho[x] * 3.0 * eu;
-                let (fp, fm) = (0.5 * (fi[x] + fj[x]), 0.5 * (fi[x] - fj[x]));
-                let even = -omega * (fp - ep);
-                let odd = -omega_odd * (fm - em);
-                oi[x] = S::store(fi[x] + even + odd, w);
-                oj[x] = S::store(fj[x] + even - odd, w);
-            }
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::d3q19::equilibrium;
+    use capflow_core::glam::DVec3;
     use std::f64::consts::PI;
 
     /// Taylor-Green vortex u = U (-cos kx sin ky, sin kx cos ky, 0), whose amplitude
@@ -2131,7 +1274,7 @@ mod tests {
                             "f64 velocities differ: {what}"
                         );
                         let got = run::<f32>(n, bounds, collision, forced, kernel);
-                        if kernel == Sweep::FusedSimd && kernel::has_avx2() {
+                        if kernel == Sweep::FusedSimd && crate::isa::has_avx2() {
                             // f32 arithmetic on the deviations (eight lanes): not the
                             // reference's bits, within a few f32 ulps of the largest
                             // deviation (about 0.03 here: 2e-9 per ulp); measured 1.3e-9, bound 1e-8

@@ -26,7 +26,7 @@
 //! corner rule needs the density of the inward neighbour before the step, which the
 //! step overwrites: a pass before the sweep keeps these densities per plane.
 //!
-//! The collision is the fused kernel's ([`crate::kernel`], the vector build where the
+//! The collision is the fused kernel's ([`crate::fused`], the vector build where the
 //! CPU has AVX2), so a step gives the same populations, bit for bit, as the two-array
 //! block (tested; with f32 storage the rebuilt face populations are rounded to f32
 //! before the collision reads them, where the two-array block collides them in f64:
@@ -34,12 +34,15 @@
 //! and the pre-collision access that the two-level interface needs. `lbm_uniform` runs
 //! on it where the CPU has AVX2; `capflow bench lbm --pattern aa` measures it.
 
-use crate::block::{
-    face_site, imposed_state, keeps, read_state, row_force, smooth_state, wrap, write_state,
-    zou_he_row, AxisBoundary, Collision, Imposed, RowRanges, Storage, Sweep, VEL_SCRATCH,
-};
+use crate::boundary::{face_site, zou_he_row, AxisBoundary, Imposed};
+use crate::collision::{collide, Collision};
 use crate::d3q19::{E, OPP, Q, W};
-use crate::kernel;
+use crate::fused::{wrap, Sweep};
+use crate::init::{imposed_state, smooth_state};
+use crate::rows::{keeps, row_force, RowRanges, VEL_SCRATCH};
+use crate::state_io::{read_state, write_state};
+use crate::storage::Storage;
+use crate::vector;
 use capflow_core::FlowField;
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -474,7 +477,7 @@ impl<S: Storage> InPlaceBlock<S> {
         let [nx, ny, nz] = n;
         let omega = 1.0 / self.tau;
         let omega_odd = 1.0 / self.tau_odd();
-        let simd = self.sweep == Sweep::FusedSimd && kernel::has_avx2() && nx >= 4;
+        let simd = self.sweep == Sweep::FusedSimd && crate::isa::has_avx2() && nx >= 4;
         let odd = self.steps % 2 == 1;
         let bounds = self.bounds;
         let imposed = self.imposed.clone();
@@ -639,9 +642,9 @@ impl<S: Storage> InPlaceBlock<S> {
                             // site reads and writes only its own slots
                             unsafe {
                                 let pattern = if odd {
-                                    S::inplace_simd::<2>
+                                    vector::in_place::<S, 2>
                                 } else {
-                                    S::inplace_simd::<1>
+                                    vector::in_place::<S, 1>
                                 };
                                 let v: &mut [[f64; 3]] = if kept { &mut *vrow } else { &mut [] };
                                 pattern(base.ptr(), &from, &to, v, frow, nx, omega, omega_odd)
@@ -650,8 +653,7 @@ impl<S: Storage> InPlaceBlock<S> {
                             0
                         };
                         let mut site = |x: usize, f: &[f64; Q]| {
-                            let (post, v) =
-                                kernel::collide(f, frow.map(|r| r[x]), omega, omega_odd);
+                            let (post, v) = collide(f, frow.map(|r| r[x]), omega, omega_odd);
                             vrow[x] = v;
                             scatter(x, &post);
                         };
@@ -766,7 +768,7 @@ fn post_slot(n: [usize; 3], plane: usize, steps: u64, i: usize, p: [usize; 3]) -
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::UniformBlock;
+    use crate::block::UniformBlock;
 
     /// The planes' stride is an odd number of 64-byte lines (19 rows of a site in 19
     /// cache sets), at most one line more than the plane, for f64 and f32 and planes
@@ -882,7 +884,7 @@ mod tests {
             // whose rebuilt populations the in-place block stores (rounded to f32)
             // where the collision reads them, while the two-array block collides them
             // in f64 as they are
-            let f32_simd = sweep == Sweep::FusedSimd && kernel::has_avx2();
+            let f32_simd = sweep == Sweep::FusedSimd && crate::isa::has_avx2();
             let faces = bounds.contains(&AxisBoundary::Velocity);
             let exact = !(S::NAME == "f32" && (f32_simd || faces));
             let same = |a: f64, b: f64| {

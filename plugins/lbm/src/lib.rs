@@ -11,13 +11,13 @@
 //! (exact), the imposed planar flow of Eq. (3) with Zou-He faces, and conservation of
 //! mass and momentum.
 //!
-//! Registered as the fluid-solver plugin `lbm_uniform` ([`plugin`]), with the
+//! Registered as the fluid-solver plugin `lbm_uniform` ([`uniform`]), with the
 //! immersed-boundary transfers (spreading Eq. 22, interpolation Eq. 25 with any delta
 //! kernel) and bit-exact checkpoints; and the seed's two-level lattice, a fine block
 //! around the capsule inside a coarse block of twice the spacing, as `lbm_two_level`
 //! ([`twolevel`]).
 //!
-//! Speed: the fused stream-collide kernel ([`kernel`], AVX-512 or AVX2 where the CPU has it) on two
+//! Speed: the fused stream-collide kernel ([`fused`], AVX-512 or AVX2 where the CPU has it) on two
 //! arrays for every boundary, and the one-array in-place AA pattern ([`InPlaceBlock`])
 //! for periodic boxes and Zou-He faces, both bit-identical to the reference row passes
 //! (f64; f32 storage to its round-off); measured against
@@ -25,18 +25,31 @@
 #![warn(missing_docs)]
 
 pub mod block;
+pub mod boundary;
+pub mod collision;
 pub mod d3q19;
 pub mod facemass;
+pub mod fused;
+pub mod init;
 pub mod inplace;
-#[doc(hidden)]
-pub mod kernel;
-pub mod plugin;
+pub mod isa;
+pub mod options;
+pub mod rows;
 #[cfg(target_arch = "x86_64")]
 mod simd;
+mod state_io;
+pub mod storage;
 pub mod twolevel;
+pub mod uniform;
+mod vector;
 
-pub use block::{AxisBoundary, Collision, Storage, Sweep, UniformBlock};
+pub use block::UniformBlock;
+pub use boundary::AxisBoundary;
+pub use collision::Collision;
 pub use facemass::FaceMass;
+pub use fused::Sweep;
 pub use inplace::InPlaceBlock;
-pub use plugin::{CollisionChoice, Faces, Precision, UniformLbmSpec, UniformSolver};
+pub use options::{CollisionChoice, Faces, Precision};
+pub use storage::Storage;
 pub use twolevel::{TwoLevelLbmSpec, TwoLevelSolver, TwoLevelTimes};
+pub use uniform::{UniformLbmSpec, UniformSolver};

@@ -1,4 +1,4 @@
-//! The vector builds of the fused kernel ([`crate::kernel`]): one generic core over a
+//! The vector builds of the fused kernel ([`crate::fused`]): one generic core over a
 //! lane type, instantiated for each instruction set the CPU may have.
 //!
 //! The core ([`core`]) pulls and collides a group of `L::N` sites per instruction, every
@@ -37,7 +37,7 @@
 #![allow(unsafe_code)]
 
 use crate::d3q19::{E, Q, W};
-use crate::kernel::Row;
+use crate::fused::Row;
 use std::arch::x86_64::*;
 
 /// How far ahead (in bytes of a source row) the source rows are prefetched: 512 (64
@@ -567,7 +567,7 @@ unsafe fn chunk<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, c
                     // a lane written across the row's end: lane by lane
                     let lanes = val.lanes();
                     for (l, value) in lanes[..n].iter().enumerate() {
-                        let at = crate::block::wrap((x + l) as isize + E[$i][0] as isize, k.nx);
+                        let at = crate::fused::wrap((x + l) as isize + E[$i][0] as isize, k.nx);
                         *k.op.add(k.to[$i] + at) = T::scalar_out(*value, W[$i]);
                     }
                 } else {
@@ -974,9 +974,9 @@ enum Pick {
 }
 
 fn pick(nx: usize, wide: usize, narrow: usize) -> Pick {
-    match crate::kernel::isa() {
-        crate::kernel::Isa::Avx512 if nx >= wide => Pick::Avx512,
-        crate::kernel::Isa::Avx512 | crate::kernel::Isa::Avx2 if nx >= narrow => Pick::Avx2,
+    match crate::isa::isa() {
+        crate::isa::Isa::Avx512 if nx >= wide => Pick::Avx512,
+        crate::isa::Isa::Avx512 | crate::isa::Isa::Avx2 if nx >= narrow => Pick::Avx2,
         _ => Pick::None,
     }
 }
@@ -1148,7 +1148,8 @@ in_place!(
 mod tests {
     use super::*;
     use crate::d3q19::OPP;
-    use crate::kernel::{row_portable, Isa};
+    use crate::fused::row_portable;
+    use crate::isa::Isa;
 
     /// A deterministic pseudo-random number in [-1, 1) from `k`.
     fn noise(k: usize) -> f64 {
@@ -1222,7 +1223,7 @@ mod tests {
                     // the end sites' wrapped pulls, as a caller's rebuilt populations
                     let pulled = |x: usize| -> [f64; Q] {
                         std::array::from_fn(|i| {
-                            src[from[i] + crate::block::wrap(x as isize - E[i][0] as isize, nx)]
+                            src[from[i] + crate::fused::wrap(x as isize - E[i][0] as isize, nx)]
                         })
                     };
                     let wrapped_ends = [pulled(0), pulled(nx - 1)];

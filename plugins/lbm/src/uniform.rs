@@ -11,10 +11,16 @@
 //! checks the fine block against the capsule and the kernel's support); on a periodic
 //! axis they wrap.
 
-use crate::block::{AxisBoundary, Collision, Storage, UniformBlock};
+use crate::block::UniformBlock;
+use crate::boundary::AxisBoundary;
+use crate::collision::Collision;
 use crate::d3q19::{CS2, Q};
 use crate::facemass::{rest_slots, FaceMass};
 use crate::inplace::InPlaceBlock;
+use crate::options::{
+    default_face_mass_correction, default_magic, Choices, CollisionChoice, Faces, Precision,
+};
+use crate::storage::Storage;
 use capflow_core::glam::DVec3;
 use capflow_core::{
     BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics, FluidLayout,
@@ -23,41 +29,6 @@ use capflow_core::{
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-
-/// A scenario's collision operator: `"trt"` (default) or `"bgk"`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum CollisionChoice {
-    /// Two-relaxation-time, with the spec's magic parameter.
-    #[default]
-    Trt,
-    /// Single relaxation time.
-    Bgk,
-}
-
-/// A scenario's population storage: `"f64"` (default) or `"f32"` (f_i - w_i in single
-/// precision).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Precision {
-    /// Double precision.
-    #[default]
-    F64,
-    /// Single precision, f_i - w_i stored.
-    F32,
-}
-
-/// A scenario's box faces: `"zou_he"` (default: the imposed flow on all six faces, the
-/// seed's set-up) or `"periodic"`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Faces {
-    /// Zou-He velocity faces carrying the imposed flow.
-    #[default]
-    ZouHe,
-    /// Periodic in every direction.
-    Periodic,
-}
 
 /// Scenario spec of the uniform D3Q19 block.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -80,84 +51,6 @@ pub struct UniformLbmSpec {
     /// [`crate::FaceMass`]); `false`: the faces' own mass balance.
     #[serde(default = "default_face_mass_correction")]
     pub face_mass_correction: bool,
-}
-
-pub(crate) fn default_face_mass_correction() -> bool {
-    true
-}
-
-pub(crate) fn default_magic() -> f64 {
-    3.0 / 16.0
-}
-
-/// The scenario's choices common to the lattice Boltzmann plugins, checked.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct Choices {
-    pub collision: Collision,
-    pub boundary: AxisBoundary,
-    /// f32 storage (else f64).
-    pub single: bool,
-}
-
-impl Choices {
-    pub(crate) fn parse(
-        collision: CollisionChoice,
-        magic: f64,
-        precision: Precision,
-        boundary: Faces,
-        grid: &GridSetup,
-    ) -> Result<Self, CoreError> {
-        let collision = match collision {
-            CollisionChoice::Bgk => Collision::Bgk,
-            CollisionChoice::Trt if magic > 0.0 && magic.is_finite() => Collision::Trt { magic },
-            CollisionChoice::Trt => {
-                return Err(CoreError::bad(
-                    "magic",
-                    format!("must be > 0 (got {magic})"),
-                ))
-            }
-        };
-        if !(grid.tau > 0.5 && grid.tau.is_finite()) {
-            return Err(CoreError::bad(
-                "tau",
-                format!("must exceed 1/2 (got {})", grid.tau),
-            ));
-        }
-        let boundary = match boundary {
-            Faces::ZouHe => {
-                if grid.dims.iter().any(|&n| n < 3) {
-                    return Err(CoreError::bad(
-                        "boundary",
-                        "Zou-He faces need at least 3 sites per axis",
-                    ));
-                }
-                AxisBoundary::Velocity
-            }
-            Faces::Periodic => AxisBoundary::Periodic,
-        };
-        Ok(Self {
-            collision,
-            boundary,
-            single: precision == Precision::F32,
-        })
-    }
-
-    /// Bytes per site: two population arrays, the velocity and the force field.
-    pub(crate) fn bytes_per_site(&self) -> usize {
-        2 * 19 * if self.single { 4 } else { 8 } + 48
-    }
-
-    /// The in-place block (where the CPU runs the vector kernel: the portable kernel
-    /// is slower than the two-array block's row passes).
-    pub(crate) fn in_place(&self) -> bool {
-        crate::kernel::has_avx2()
-    }
-
-    /// Bytes per site of `lbm_uniform`: one population array less in place.
-    pub(crate) fn uniform_bytes_per_site(&self) -> usize {
-        let one = 19 * if self.single { 4 } else { 8 };
-        self.bytes_per_site() - if self.in_place() { one } else { 0 }
-    }
 }
 
 #[typetag::serde(name = "lbm_uniform")]
@@ -258,7 +151,7 @@ pub trait Lattice: Send + Sync + std::fmt::Debug {
     fn velocity_field(&self) -> &[[f64; 3]];
     /// The rows (z range, y range) whose velocities the following steps store; None:
     /// every row ([`UniformBlock::set_velocity_rows`]).
-    fn set_velocity_rows(&mut self, rows: Option<crate::block::RowRanges>);
+    fn set_velocity_rows(&mut self, rows: Option<crate::rows::RowRanges>);
     /// The body-force field, if set.
     fn force_field(&self) -> Option<&[[f64; 3]]>;
     /// The body-force field, read on every row.
@@ -325,7 +218,7 @@ macro_rules! lattice {
             fn velocity_field(&self) -> &[[f64; 3]] {
                 $t::velocity_field(self)
             }
-            fn set_velocity_rows(&mut self, rows: Option<crate::block::RowRanges>) {
+            fn set_velocity_rows(&mut self, rows: Option<crate::rows::RowRanges>) {
                 $t::set_velocity_rows(self, rows)
             }
             fn force_field(&self) -> Option<&[[f64; 3]]> {
@@ -383,7 +276,7 @@ pub struct UniformSolver<S: Storage, B: Lattice = UniformBlock<S>> {
     /// The rows whose stored velocities are those of the current state: the rows the
     /// last step stored (None: every row). A read outside them recomputes the
     /// velocities from the populations.
-    stored: Option<crate::block::RowRanges>,
+    stored: Option<crate::rows::RowRanges>,
     /// The coupling points' kernel stencils ([`FluidSolver::couple`]).
     coupled: Stencils,
 }
@@ -960,7 +853,7 @@ mod tests {
             for step in 0..140 {
                 forcing(&mut ab, step);
                 forcing(&mut aa, step);
-                if S::NAME == "f32" && crate::kernel::has_avx2() {
+                if S::NAME == "f32" && crate::isa::has_avx2() {
                     // f32 arithmetic in eight-site groups, placed differently at the
                     // row ends by the two blocks: the same to f32 round-off
                     let (p, q) = (bits(&ab), bits(&aa));
@@ -1030,140 +923,9 @@ mod tests {
             };
             let one = spec.layout(&grid).unwrap().bytes;
             let two = 1000 * spec.choices(&grid).unwrap().bytes_per_site();
-            if crate::kernel::has_avx2() {
+            if crate::isa::has_avx2() {
                 assert_eq!(two - one, 1000 * 19 * 8, "one array fewer: {one} vs {two}");
             }
-        }
-    }
-
-    /// Under the stencils' velocity demand (the steps store the velocities of the rows
-    /// spread on only) the coupled transfers read the same values bit for bit as with
-    /// every velocity stored, the step's own stencils and a predictor's (points moved
-    /// by a fraction of a spacing) alike; a whole-field read after such a step (the
-    /// Mach number, interpolation far from the stencils) recomputes the velocities from
-    /// the populations, equal to round-off; one step with every velocity stored gives
-    /// the stored reads back. For the in-place block (Zou-He faces), the two-array one
-    /// (periodic: rows not tracked, every row stored), f32 storage and the two-level
-    /// lattice.
-    #[test]
-    fn the_stencils_demand_changes_no_bit() {
-        use crate::twolevel::TwoLevelLbmSpec;
-        let ctx = BuildContext {
-            strain_rate: RATE,
-            modulus: 1.0,
-        };
-        let grid = GridSetup {
-            dims: [24, 22, 20],
-            tau: 0.8,
-            r0_cells: 3.0,
-        };
-        let uniform = |boundary, precision| UniformLbmSpec {
-            collision: CollisionChoice::Trt,
-            magic: default_magic(),
-            precision,
-            boundary,
-            face_mass_correction: true,
-        };
-        let two_level = TwoLevelLbmSpec {
-            collision: CollisionChoice::Trt,
-            magic: default_magic(),
-            precision: Precision::F64,
-            boundary: Faces::ZouHe,
-            fine_block: 4.0,
-            mass_correction: true,
-            face_mass_correction: true,
-        };
-        let specs: Vec<(&str, Box<dyn FluidSpec>)> = vec![
-            (
-                "uniform zou-he f64",
-                Box::new(uniform(Faces::ZouHe, Precision::F64)),
-            ),
-            (
-                "uniform zou-he f32",
-                Box::new(uniform(Faces::ZouHe, Precision::F32)),
-            ),
-            (
-                "uniform periodic",
-                Box::new(uniform(Faces::Periodic, Precision::F64)),
-            ),
-            ("two-level", Box::new(two_level)),
-        ];
-        let k = capflow_kernels::CosineSpec {}.build(&ctx).unwrap();
-        // a ring of points around the centre, moving with the flow
-        let ring: Vec<DVec3> = (0..24)
-            .map(|j| {
-                let a = j as f64 * std::f64::consts::TAU / 24.0;
-                DVec3::new(3.0 * a.cos(), 2.5 * a.sin(), 1.5 * (2.0 * a).sin())
-            })
-            .collect();
-        for (name, spec) in specs {
-            let flow = || {
-                capflow_flows::PlanarFlowSpec { xi: XI }
-                    .build(&ctx)
-                    .unwrap()
-            };
-            let mut a = spec.build(&ctx, &grid, flow()).unwrap();
-            let mut b = spec.build(&ctx, &grid, flow()).unwrap();
-            b.set_velocity_demand(VelocityDemand::Stencils);
-            let mut points = ring.clone();
-            let bits = |v: &[DVec3]| -> Vec<u64> {
-                v.iter()
-                    .flat_map(|u| u.to_array().map(f64::to_bits))
-                    .collect()
-            };
-            for step in 0..30 {
-                let forces: Vec<DVec3> = points
-                    .iter()
-                    .map(|p| -1e-4 * *p * (1.0 + 0.1 * step as f64))
-                    .collect();
-                let (mut ua, mut ub) = (vec![DVec3::ZERO; 24], vec![DVec3::ZERO; 24]);
-                for (s, u) in [(&mut a, &mut ua), (&mut b, &mut ub)] {
-                    s.couple(&*k, &points);
-                    s.clear_forces();
-                    s.spread_coupled(&forces);
-                    s.step().unwrap();
-                    s.interpolate_coupled(u);
-                }
-                assert_eq!(bits(&ua), bits(&ub), "{name}, step {step}: stencils");
-                // a predictor's positions: moved, by more than a node moves in a step,
-                // across rows (within the one row stored around the stencils' rows)
-                let shift = DVec3::new(0.3, 0.6, -0.6);
-                let moved: Vec<DVec3> = points
-                    .iter()
-                    .zip(&ua)
-                    .map(|(p, u)| *p + *u + shift)
-                    .collect();
-                let (mut pa, mut pb) = (vec![DVec3::ZERO; 24], vec![DVec3::ZERO; 24]);
-                a.interpolate(&*k, &moved, &mut pa);
-                b.interpolate(&*k, &moved, &mut pb);
-                assert_eq!(bits(&pa), bits(&pb), "{name}, step {step}: predictor");
-                for (p, u) in points.iter_mut().zip(&ua) {
-                    *p += *u;
-                }
-            }
-            // the whole field after a stencils-only step: recomputed, to round-off (f32
-            // storage: its vector kernel's velocities are f32 arithmetic, the
-            // recomputed ones f64 from the stored populations: 1e-8 measured)
-            let tol = if name.contains("f32") { 1e-6 } else { 1e-12 };
-            let (ma, mb) = (a.max_mach(), b.max_mach());
-            assert!((ma - mb).abs() <= tol * ma, "{name}: Mach {ma} vs {mb}");
-            let far = [DVec3::new(-8.0, 7.0, -6.0)];
-            let (mut fa, mut fb) = ([DVec3::ZERO], [DVec3::ZERO]);
-            a.interpolate(&*k, &far, &mut fa);
-            b.interpolate(&*k, &far, &mut fb);
-            let scale = fa[0].length();
-            assert!(
-                (fa[0] - fb[0]).length() <= tol * scale,
-                "{name}: far {fa:?} vs {fb:?}"
-            );
-            // one step with every velocity stored: the stored reads again
-            b.set_velocity_demand(VelocityDemand::Everywhere);
-            a.step().unwrap();
-            b.step().unwrap();
-            assert_eq!(a.max_mach().to_bits(), b.max_mach().to_bits(), "{name}");
-            a.interpolate(&*k, &far, &mut fa);
-            b.interpolate(&*k, &far, &mut fb);
-            assert_eq!(bits(&fa), bits(&fb), "{name}: far after a full step");
         }
     }
 

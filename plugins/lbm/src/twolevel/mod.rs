@@ -62,10 +62,20 @@
 //! flow). Momentum is conserved to the order of the interpolation.
 //!
 
-use crate::block::{smooth_state, AxisBoundary, Collision, Storage, UniformBlock};
-use crate::d3q19::{equilibria, CS2, E, OPP, Q};
-use crate::facemass::{rest_slots, FaceMass};
-use crate::plugin::{default_magic, Choices, CollisionChoice, Faces, Precision, UniformSolver};
+mod interface;
+mod mass;
+mod nest;
+
+use crate::block::UniformBlock;
+use crate::boundary::AxisBoundary;
+use crate::collision::Collision;
+use crate::d3q19::CS2;
+use crate::options::{default_magic, Choices, CollisionChoice, Faces, Precision};
+use crate::storage::Storage;
+use crate::twolevel::interface::Interface;
+use crate::twolevel::mass::MassBook;
+use crate::twolevel::nest::Nest;
+use crate::uniform::UniformSolver;
 use capflow_core::glam::{DMat3, DVec3};
 use capflow_core::{
     BlockLayout, BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics,
@@ -97,85 +107,6 @@ impl FlowField for Scaled {
     fn planar(&self) -> bool {
         self.flow.planar()
     }
-}
-
-/// The state exchanged at the interface: density, velocity and the pre-collision
-/// non-equilibrium populations f_i - f_eq_i(rho, u) of a coarse node.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-struct Macro {
-    rho: f64,
-    u: [f64; 3],
-    neq: [f64; Q],
-}
-
-impl Macro {
-    fn add(&mut self, o: &Macro, w: f64) {
-        self.rho += w * o.rho;
-        for a in 0..3 {
-            self.u[a] += w * o.u[a];
-        }
-        for i in 0..Q {
-            self.neq[i] += w * o.neq[i];
-        }
-    }
-
-    /// From pre-collision populations.
-    fn from_populations(f: &[f64; Q]) -> Self {
-        let (mut rho, mut m) = (0.0, [0.0; 3]);
-        for (i, fi) in f.iter().enumerate() {
-            rho += fi;
-            for a in 0..3 {
-                m[a] += fi * E[i][a] as f64;
-            }
-        }
-        let u = m.map(|v| v / rho);
-        Self {
-            rho,
-            u,
-            neq: {
-                let eq = equilibria(rho, u);
-                std::array::from_fn(|i| f[i] - eq[i])
-            },
-        }
-    }
-
-    const VALUES: usize = 4 + Q;
-
-    fn values(&self) -> [f64; Self::VALUES] {
-        let mut v = [0.0; Self::VALUES];
-        v[0] = self.rho;
-        v[1..4].copy_from_slice(&self.u);
-        v[4..].copy_from_slice(&self.neq);
-        v
-    }
-
-    fn from_values(v: &[f64; Self::VALUES]) -> Self {
-        Self {
-            rho: v[0],
-            u: [v[1], v[2], v[3]],
-            neq: std::array::from_fn(|i| v[4 + i]),
-        }
-    }
-}
-
-/// The sum of `term` over `items`, in chunks of fixed size summed in parallel and then in
-/// order: the same bits for any thread count.
-fn chunked_sum<T: Sync>(items: &[T], term: impl Fn(&T) -> f64 + Sync) -> f64 {
-    let parts: Vec<f64> = items
-        .par_chunks(4096)
-        .map(|c| c.iter().map(&term).sum())
-        .collect();
-    parts.iter().sum()
-}
-
-/// 1/16: the cubic (four-point) interpolation at a midpoint has weights
-/// (-1, 9, 9, -1) / 16.
-const MID: f64 = 1.0 / 16.0;
-
-/// Index of coarse node `c` in arrays over `c0 - 1 ..= c0 + k + 1` per axis.
-fn cube_index(c0: [usize; 3], k: [usize; 3], c: [usize; 3]) -> usize {
-    let d = [0, 1, 2].map(|a| c[a] + 1 - c0[a]);
-    (d[2] * (k[1] + 3) + d[1]) * (k[0] + 3) + d[0]
 }
 
 /// Wall time the two-level steps spent in each part since [`TwoLevelSolver::take_times`]
@@ -211,59 +142,16 @@ impl TwoLevelTimes {
 pub struct TwoLevelSolver<S: Storage> {
     fine: UniformSolver<S>,
     coarse: UniformBlock<S>,
-    /// Coarse index of the fine block's node 0 along each axis.
-    c0: [usize; 3],
-    /// Coarse spacings across the fine block along each axis.
-    k: [usize; 3],
-    /// Interface state at the coarse nodes of the block (dense over its coarse nodes,
-    /// set on the surface only) at the current coarse time level t ...
-    now: Vec<Macro>,
-    /// ... and at t + 1, once the coarse block has stepped.
-    next: Vec<Macro>,
-    /// The fine block's surface nodes.
-    surface: Vec<[usize; 3]>,
-    /// Work space: the populations of the surface nodes (or restricted coarse nodes).
-    buf: Vec<[f64; Q]>,
-    /// Work space: the surface nodes' state between the two time levels.
-    blend: Vec<Macro>,
-    /// The coarse nodes strictly inside the block, ordered by z.
-    inner: Vec<[usize; 3]>,
+    /// Where the fine block sits in the coarse one.
+    nest: Nest,
+    /// The exchange between the blocks.
+    iface: Interface,
+    /// The mass bookkeeping of the exchange and of the outer faces.
+    book: MassBook,
     /// Fine steps since the last coarse step (0 or 1).
     phase: u8,
-    /// The weighted-mass change of the current coarse step so far: what the correction
-    /// at the end of the coarse step gives back.
-    defect: f64,
-    /// The coarse links whose streaming changes the weighted mass: (the slot of
-    /// population i at the site ([`UniformBlock::slot`]), i, weight difference
-    /// w(site + e_i) - w(site)).
-    coarse_links: Vec<(usize, usize, f64)>,
-    /// The fine links across the block's surface: (the slot of population i pointing
-    /// inward at the surface node, i, the slot of its opposite at the inner node it
-    /// enters).
-    fine_links: Vec<(usize, usize, usize)>,
-    /// The block's coarse surface nodes, and the volume (fine cells) they stand for.
-    coarse_surface: Vec<[usize; 3]>,
-    surface_volume: f64,
-    /// Whether the mass defect is corrected (the default).
-    reflux: bool,
-    /// The total mass held against the outer velocity faces' defect ([`FaceMass`], on
-    /// the coarse block's face sites, each standing for 8 fine cells); `None` with
-    /// periodic faces or with the correction off.
-    hold: Option<(FaceMass, Vec<usize>)>,
     /// Wall time by part ([`TwoLevelTimes`]); not state.
     times: TwoLevelTimes,
-    /// The interpolation onto each surface node, fixed by the geometry: the taps
-    /// (index into the interface cube, weight) of surface node `s` are
-    /// `taps[tap_start[s]..tap_start[s + 1]]`, in the order they are summed.
-    taps: Vec<(u32, f64)>,
-    tap_start: Vec<usize>,
-    /// The interface cube's entries on the block's face planes (the only ones set and
-    /// read).
-    is_face: Vec<bool>,
-    /// The interface state interpolated onto the surface nodes (the taps applied to
-    /// `now` and to `next`): once per coarse step, blended in time between them.
-    surf_now: Vec<Macro>,
-    surf_next: Vec<Macro>,
 }
 
 impl<S: Storage> TwoLevelSolver<S> {
@@ -319,52 +207,20 @@ impl<S: Storage> TwoLevelSolver<S> {
             .with_boundaries([AxisBoundary::Interface; 3])
             .with_imposed_flow(Box::new(Scaled { flow, scale: 1.0 }), centre_f);
         fine.initialise_to_imposed_flow();
-        let mut surface = Vec::new();
-        for z in 0..m[2] {
-            for y in 0..m[1] {
-                for x in 0..m[0] {
-                    let p = [x, y, z];
-                    if (0..3).any(|a| p[a] == 0 || p[a] == m[a] - 1) {
-                        surface.push(p);
-                    }
-                }
-            }
-        }
-        let cube = k.iter().map(|v| v + 3).product();
+        let nest = Nest { c0, k };
+        let iface = Interface::new(nest);
+        let book = MassBook::new(nest, &coarse, &fine, iface.surface());
         let mut s = Self {
             fine: UniformSolver::from_block(fine),
             coarse,
-            c0,
-            k,
-            now: vec![Macro::default(); cube],
-            next: vec![Macro::default(); cube],
-            buf: Vec::with_capacity(surface.len()),
-            blend: Vec::with_capacity(surface.len()),
-            inner: (1..k[2])
-                .flat_map(|dz| (1..k[1]).flat_map(move |dy| (1..k[0]).map(move |dx| [dx, dy, dz])))
-                .map(|d| [0, 1, 2].map(|a| c0[a] + d[a]))
-                .collect(),
-            surface,
+            nest,
+            iface,
+            book,
             phase: 0,
-            defect: 0.0,
-            reflux: true,
-            coarse_links: Vec::new(),
-            fine_links: Vec::new(),
-            coarse_surface: Vec::new(),
-            surface_volume: 0.0,
-            hold: None,
             times: TwoLevelTimes::default(),
-            taps: Vec::new(),
-            tap_start: Vec::new(),
-            is_face: Vec::new(),
-            surf_now: Vec::new(),
-            surf_next: Vec::new(),
         };
-        s.plan_interface();
-        s.links();
-        s.refresh_interface(false);
-        s.refresh_surface(false);
-        s.set_surface(0.0);
+        s.iface.capture(&s.coarse, false);
+        s.iface.set_surface(&s.coarse, s.fine.block_mut(), 0.0);
         s.set_face_mass_correction(true);
         Ok(s)
     }
@@ -372,7 +228,7 @@ impl<S: Storage> TwoLevelSolver<S> {
     /// Set both blocks from `state(x) = (rho, u, grad u)` at position `x` relative to
     /// the box centre, all in fine lattice units (as [`UniformBlock::initialise`]).
     pub fn initialise(&mut self, state: impl Fn(DVec3) -> (f64, [f64; 3], [[f64; 3]; 3])) {
-        let k = self.k;
+        let k = self.nest.k;
         let nc = self.coarse.dims();
         self.coarse.initialise(|c| {
             let x = DVec3::from_array([0, 1, 2].map(|a| 2.0 * c[a] as f64 - (nc[a] - 1) as f64));
@@ -385,9 +241,9 @@ impl<S: Storage> TwoLevelSolver<S> {
             ))
         });
         self.phase = 0;
-        self.refresh_interface(false);
-        self.refresh_surface(false);
-        self.set_surface(0.0);
+        self.iface.capture(&self.coarse, false);
+        self.iface
+            .set_surface(&self.coarse, self.fine.block_mut(), 0.0);
     }
 
     /// Switch the mass correction at the interface on (the default) or off: at the end
@@ -395,41 +251,19 @@ impl<S: Storage> TwoLevelSolver<S> {
     /// between the blocks and between coarse nodes of different volume, booked as it
     /// happens) is given back over the block's coarse surface nodes.
     pub fn set_mass_correction(&mut self, on: bool) {
-        self.reflux = on;
-        self.defect = 0.0;
+        self.book.set_on(on);
     }
 
     /// Hold the total mass against the outer velocity faces' defect (the default; see
-    /// [`FaceMass`]) or not. The mass held is the current one.
+    /// [`crate::FaceMass`]) or not. The mass held is the current one.
     pub fn set_face_mass_correction(&mut self, on: bool) {
-        let velocity = self
-            .coarse
-            .boundaries()
-            .map(|b| b == AxisBoundary::Velocity);
-        self.hold = (on && velocity.contains(&true)).then(|| {
-            let slots = rest_slots(self.coarse.dims(), velocity);
-            (FaceMass::new(self.mass()), slots)
-        });
+        let mass = self.mass();
+        self.book.set_face_hold(on, &self.coarse, mass);
     }
 
     /// Whether the total mass is held against the outer velocity faces' defect.
     pub fn face_mass_correction(&self) -> bool {
-        self.hold.is_some()
-    }
-
-    /// After a coarse step: the face sites' share of the mass held.
-    fn hold_mass(&mut self) {
-        let Some((mut hold, slots)) = self.hold.take() else {
-            return;
-        };
-        // the outer face nodes stand for 8 fine cells each (the fine block is at least
-        // 2 coarse nodes inside)
-        let volume = 8.0 * slots.len() as f64;
-        let drho = hold.after_step(self.coarse.steps(), volume, || self.mass());
-        if drho != 0.0 {
-            self.coarse.add_rest_density(&slots, drho);
-        }
-        self.hold = Some((hold, slots));
+        self.book.face_hold()
     }
 
     /// The wall time by part since the last call, and the count restarted.
@@ -451,347 +285,7 @@ impl<S: Storage> TwoLevelSolver<S> {
 
     /// Coarse index of the fine block's node 0 along each axis.
     pub fn fine_offset(&self) -> [usize; 3] {
-        self.c0
-    }
-
-    /// The interface state at the coarse nodes on the planes of the block's faces
-    /// (extended by one node beyond the block's edges, for the cubic interpolation):
-    /// the pre-collision populations that the coarse block's last step pulled there.
-    /// Before its first step, the pre-collision state of the smooth initial field
-    /// (equilibrium plus the first-order part with the coarse tau's, the gradient by
-    /// central differences). Written into `out` (dense over the cube around the block;
-    /// the nodes off the face planes are left as they are).
-    fn interface_into(&self, out: &mut [Macro]) {
-        let nc = self.coarse.dims();
-        let vel = self.coarse.velocity_field();
-        let at = |c: [usize; 3]| vel[(c[2] * nc[1] + c[1]) * nc[0] + c[0]];
-        let factors = [self.coarse.tau(), self.coarse.tau_odd()];
-        let (c0, k) = (self.c0, self.k);
-        let one = |c: [usize; 3]| {
-            let pre = if self.coarse.steps() == 0 {
-                let (rho, u) = self.coarse.moments(c[0], c[1], c[2]);
-                let mut grad = [[0.0; 3]; 3];
-                for (a, g) in grad.iter_mut().enumerate() {
-                    let (mut lo, mut hi) = (c, c);
-                    lo[a] -= 1;
-                    hi[a] += 1;
-                    let (ul, uh) = (at(lo), at(hi));
-                    for b in 0..3 {
-                        g[b] = 0.5 * (uh[b] - ul[b]);
-                    }
-                }
-                smooth_state(rho, u, &grad, factors)
-            } else {
-                self.coarse.pre_collision_site(c[0], c[1], c[2])
-            };
-            Macro::from_populations(&pre)
-        };
-        let side = k.map(|v| v + 3);
-        let is_face = &self.is_face;
-        out.par_iter_mut()
-            .enumerate()
-            .with_min_len(256)
-            .for_each(|(j, m)| {
-                if is_face[j] {
-                    let d = [
-                        j % side[0],
-                        (j / side[0]) % side[1],
-                        j / (side[0] * side[1]),
-                    ];
-                    *m = one([0, 1, 2].map(|a| c0[a] + d[a] - 1));
-                }
-            });
-    }
-
-    /// The fixed parts of the interface work, found once: each surface node's taps and
-    /// the cube's face entries.
-    fn plan_interface(&mut self) {
-        let (c0, k) = (self.c0, self.k);
-        let side = k.map(|v| v + 3);
-        let cube = side.iter().product();
-        let node = |j: usize| {
-            let d = [
-                j % side[0],
-                (j / side[0]) % side[1],
-                j / (side[0] * side[1]),
-            ];
-            [0, 1, 2].map(|a| c0[a] + d[a] - 1)
-        };
-        self.is_face = (0..cube)
-            .map(|j| {
-                let c = node(j);
-                (0..3).any(|a| c[a] == c0[a] || c[a] == c0[a] + k[a])
-            })
-            .collect();
-        self.taps.clear();
-        self.tap_start.clear();
-        for p in &self.surface {
-            self.tap_start.push(self.taps.len());
-            // coarse nodes along each axis: the coincident one (even fine index), or
-            // the four around the midpoint with cubic weights (odd)
-            let nb = [0, 1, 2].map(|a| {
-                let h = c0[a] + p[a] / 2;
-                if p[a] % 2 == 0 {
-                    (1, [(h, 1.0); 4])
-                } else {
-                    (
-                        4,
-                        [
-                            (h - 1, -MID),
-                            (h, 0.5 + MID),
-                            (h + 1, 0.5 + MID),
-                            (h + 2, -MID),
-                        ],
-                    )
-                }
-            });
-            for &(cz, wz) in &nb[2].1[..nb[2].0] {
-                for &(cy, wy) in &nb[1].1[..nb[1].0] {
-                    for &(cx, wx) in &nb[0].1[..nb[0].0] {
-                        let j = cube_index(c0, k, [cx, cy, cz]);
-                        debug_assert!(self.is_face[j]);
-                        self.taps.push((j as u32, wx * wy * wz));
-                    }
-                }
-            }
-        }
-        self.tap_start.push(self.taps.len());
-    }
-
-    /// [`TwoLevelSolver::interface_into`] the current (`now`) or the next level.
-    fn refresh_interface(&mut self, next: bool) {
-        let mut buf = std::mem::take(if next { &mut self.next } else { &mut self.now });
-        self.interface_into(&mut buf);
-        *(if next { &mut self.next } else { &mut self.now }) = buf;
-    }
-
-    /// The interface state on the surface nodes (`surf_now` or `surf_next`) from the
-    /// cube's (`now` or `next`): each node's taps summed in their order.
-    fn refresh_surface(&mut self, next: bool) {
-        let mut out = std::mem::take(if next {
-            &mut self.surf_next
-        } else {
-            &mut self.surf_now
-        });
-        let src = if next { &self.next } else { &self.now };
-        let (taps, start) = (&self.taps, &self.tap_start);
-        out.resize(self.surface.len(), Macro::default());
-        out.par_iter_mut()
-            .enumerate()
-            .with_min_len(64)
-            .for_each(|(s, m)| {
-                let mut acc = Macro::default();
-                for &(j, w) in &taps[start[s]..start[s + 1]] {
-                    acc.add(&src[j as usize], w);
-                }
-                *m = acc;
-            });
-        *(if next {
-            &mut self.surf_next
-        } else {
-            &mut self.surf_now
-        }) = out;
-    }
-
-    /// Set the fine surface nodes from the interface state at the time fraction `theta`
-    /// (0: t, 1/2: t + 1/2) of the coarse step.
-    fn set_surface(&mut self, theta: f64) {
-        // the pre-collision non-equilibrium part scales as tau times the gradient in
-        // lattice units (half on the fine grid); after the fine collision it is
-        // (1 - 1/tau_f) of that: even part (tau_f - 1) / (2 tau_c), odd part the same
-        // with the odd relaxation times
-        let scale = {
-            let (f, c) = (self.fine.block(), &self.coarse);
-            [
-                (f.tau() - 1.0) / (2.0 * c.tau()),
-                (f.tau_odd() - 1.0) / (2.0 * c.tau_odd()),
-            ]
-        };
-        let src: &[Macro] = if theta == 0.0 {
-            &self.surf_now
-        } else {
-            // the surface nodes' states blended in time
-            self.blend.clear();
-            self.blend.par_extend(
-                self.surf_now
-                    .par_iter()
-                    .zip(self.surf_next.par_iter())
-                    .with_min_len(64)
-                    .map(|(a, b)| {
-                        let mut m = Macro::default();
-                        m.add(a, 1.0 - theta);
-                        m.add(b, theta);
-                        m
-                    }),
-            );
-            &self.blend
-        };
-        self.buf.resize(self.surface.len(), [0.0; Q]);
-        self.buf
-            .par_iter_mut()
-            .zip(src.par_iter())
-            .with_min_len(64)
-            .for_each(|(out, m)| {
-                let eq = equilibria(m.rho, m.u);
-                *out = std::array::from_fn(|i| {
-                    let j = OPP[i];
-                    let (even, odd) = (0.5 * (m.neq[i] + m.neq[j]), 0.5 * (m.neq[i] - m.neq[j]));
-                    eq[i] + scale[0] * even + scale[1] * odd
-                });
-            });
-        self.fine.block_mut().set_sites(&self.surface, &self.buf);
-    }
-
-    /// Set every coarse node strictly inside the fine block from its coincident fine
-    /// node: the equilibrium of the fine node's density and velocity, plus the coarse
-    /// node's own non-equilibrium part (what its collision just left, relative to its
-    /// own equilibrium). The fine solution sets the conserved moments; the coarse
-    /// lattice keeps the non-equilibrium part that belongs to its own spacing, to every
-    /// order. (Rebuilding it instead from the fine velocity gradient, first order only,
-    /// loses the coarse lattice's O(Kn^2) part: in the Taylor-Green test the two blocks
-    /// then feed each other an error that grows linearly: measured with the
-    /// gradient-based surface state of docs/lbm.md, 0.44 % of the amplitude after 300
-    /// fine steps against 0.005 % this way.)
-    fn restrict(&mut self) {
-        let c0 = self.c0;
-        let fine = self.fine.block();
-        let coarse = &self.coarse;
-        self.buf.resize(self.inner.len(), [0.0; Q]);
-        self.buf
-            .par_iter_mut()
-            .zip(self.inner.par_iter())
-            .with_min_len(64)
-            .for_each(|(out, c)| {
-                // the coincident fine node
-                let p = [0, 1, 2].map(|a| 2 * (c[a] - c0[a]));
-                let (rho, u) = fine.moments(p[0], p[1], p[2]);
-                let old = coarse.site(c[0], c[1], c[2]);
-                let (rc, uc) = coarse.moments(c[0], c[1], c[2]);
-                let (eq, eqc) = (equilibria(rho, u), equilibria(rc, uc));
-                *out = std::array::from_fn(|i| eq[i] + (old[i] - eqc[i]));
-            });
-        self.coarse.set_sites(&self.inner, &self.buf);
-    }
-
-    /// Volume (in fine cells) that coarse node `c` stands for: its cell of 2^3 fine
-    /// cells less the part that the fine block's inner nodes cover (the fine nodes
-    /// strictly inside the block, each one fine cell). The coarse nodes strictly inside
-    /// get 0, those on the interface 6 (face), 7.5 (edge) or 7.875 (corner).
-    fn coarse_weight(&self, c: [usize; 3]) -> f64 {
-        let mut covered = 1.0;
-        for a in 0..3 {
-            let (lo, hi) = (
-                2.0 * self.c0[a] as f64 + 0.5,
-                2.0 * (self.c0[a] + self.k[a]) as f64 - 0.5,
-            );
-            let x = 2.0 * c[a] as f64;
-            covered *= ((x + 1.0).min(hi) - (x - 1.0).max(lo)).max(0.0);
-        }
-        8.0 - covered
-    }
-
-    /// Whether coarse node `c` is on the block's surface (0 < weight < 8).
-    fn on_surface(&self, c: [usize; 3]) -> bool {
-        let inside = (0..3).all(|a| (self.c0[a]..=self.c0[a] + self.k[a]).contains(&c[a]));
-        inside && (0..3).any(|a| c[a] == self.c0[a] || c[a] == self.c0[a] + self.k[a])
-    }
-
-    /// The links that change the total mass, found once: coarse pairs (y, y + e_i)
-    /// with different weights (next to the block's surface), and fine pairs between a
-    /// surface node and an inner node.
-    fn links(&mut self) {
-        let (c0, k) = (self.c0, self.k);
-        let lo = c0.map(|v| v - 1);
-        let hi = [0, 1, 2].map(|a| c0[a] + k[a] + 1);
-        let mut coarse = Vec::new();
-        for yz in lo[2]..=hi[2] {
-            for yy in lo[1]..=hi[1] {
-                for yx in lo[0]..=hi[0] {
-                    let y = [yx, yy, yz];
-                    let wy = self.coarse_weight(y);
-                    for i in 1..Q {
-                        let z = [0, 1, 2].map(|a| (y[a] as i64 + E[i][a] as i64) as usize);
-                        if (0..3).any(|a| z[a] < lo[a] || z[a] > hi[a]) {
-                            continue; // both outside the block's cells: weight 8 and 8
-                        }
-                        let dw = self.coarse_weight(z) - wy;
-                        if dw != 0.0 {
-                            coarse.push((self.coarse.slot(i, y[0], y[1], y[2]), i, dw));
-                        }
-                    }
-                }
-            }
-        }
-        let fb = self.fine.block();
-        let m = fb.dims();
-        let inner = |p: [i64; 3]| (0..3).all(|a| p[a] > 0 && p[a] < m[a] as i64 - 1);
-        let mut fine = Vec::new();
-        for s in &self.surface {
-            for i in 1..Q {
-                let n = [0, 1, 2].map(|a| s[a] as i64 + E[i][a] as i64);
-                if inner(n) {
-                    let n = n.map(|v| v as usize);
-                    fine.push((
-                        fb.slot(i, s[0], s[1], s[2]),
-                        i,
-                        fb.slot(OPP[i], n[0], n[1], n[2]),
-                    ));
-                }
-            }
-        }
-        self.coarse_links = coarse;
-        self.fine_links = fine;
-        self.coarse_surface.clear();
-        for cz in c0[2]..=c0[2] + k[2] {
-            for cy in c0[1]..=c0[1] + k[1] {
-                for cx in c0[0]..=c0[0] + k[0] {
-                    if self.on_surface([cx, cy, cz]) {
-                        self.coarse_surface.push([cx, cy, cz]);
-                    }
-                }
-            }
-        }
-        self.surface_volume = self
-            .coarse_surface
-            .iter()
-            .map(|&c| self.coarse_weight(c))
-            .sum();
-    }
-
-    /// Add to `defect` the weighted-mass change that the coarse step from the stored
-    /// state will make: streaming moves f_i(y) to y + e_i, which changes the weighted
-    /// sum by (w(y + e_i) - w(y)) f_i(y) wherever the weights differ.
-    fn coarse_defect(&mut self) {
-        let c = &self.coarse;
-        self.defect += chunked_sum(&self.coarse_links, |&(slot, i, dw)| {
-            dw * c.population_in_slot(slot, i)
-        });
-    }
-
-    /// Add to `defect` the change of the fine inner nodes' mass that the fine step from
-    /// the stored state will make: what they pull from the surface less what they send
-    /// onto it.
-    fn fine_defect(&mut self) {
-        let f = self.fine.block();
-        self.defect += chunked_sum(&self.fine_links, |&(s, i, n)| {
-            // f_i(s) enters the inner node n, which sends f_opp(n) back onto s
-            f.population_in_slot(s, i) - f.population_in_slot(n, OPP[i])
-        });
-    }
-
-    /// Give back the coarse step's mass defect: the total, spread over the block's
-    /// coarse surface nodes in proportion to the volume each stands for, comes off their
-    /// rest populations (mass only; the same density change on every surface node).
-    fn reflux(&mut self) {
-        let drho = std::mem::take(&mut self.defect) / self.surface_volume;
-        let coarse = &self.coarse;
-        self.buf.clear();
-        self.buf.par_extend(self.coarse_surface.par_iter().map(|c| {
-            let mut f = coarse.site(c[0], c[1], c[2]);
-            f[0] -= drho;
-            f
-        }));
-        self.coarse.set_sites(&self.coarse_surface, &self.buf);
+        self.nest.c0
     }
 
     /// The largest deviation |u - u_ref| of the velocity from `reference` (positions and
@@ -802,7 +296,7 @@ impl<S: Storage> TwoLevelSolver<S> {
         let t = self.time();
         let fine = self.fine();
         let m = fine.dims();
-        let k = self.k;
+        let k = self.nest.k;
         let mut inside: f64 = 0.0;
         for z in 1..m[2] - 1 {
             for y in 1..m[1] - 1 {
@@ -819,7 +313,7 @@ impl<S: Storage> TwoLevelSolver<S> {
         for z in 1..nc[2] - 1 {
             for y in 1..nc[1] - 1 {
                 for x in 1..nc[0] - 1 {
-                    if self.coarse_weight([x, y, z]) < 8.0 {
+                    if self.nest.coarse_weight([x, y, z]) < 8.0 {
                         continue;
                     }
                     let r = DVec3::from_array(
@@ -884,7 +378,8 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
         if let Some(force) = self.fine.block().force_field() {
             let m = self.fine.block().dims();
             if let Some(p) = self
-                .surface
+                .iface
+                .surface()
                 .iter()
                 .find(|p| force[(p[2] * m[1] + p[1]) * m[0] + p[0]] != [0.0; 3])
             {
@@ -904,45 +399,49 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
             clock = now;
         };
         let mut t = self.times;
+        let on = self.book.on();
         if self.phase == 0 {
-            if self.reflux {
-                self.coarse_defect();
+            if on {
+                self.book.coarse_defect(&self.coarse);
             }
             lap(&mut t.mass);
             self.coarse.step();
             lap(&mut t.coarse);
-            self.refresh_interface(true);
-            self.refresh_surface(true);
+            self.iface.capture(&self.coarse, true);
             lap(&mut t.interface);
-            if self.reflux {
-                self.fine_defect();
+            if on {
+                self.book.fine_defect(self.fine.block());
             }
             lap(&mut t.mass);
             self.fine.step()?;
             lap(&mut t.fine);
-            self.set_surface(0.5);
+            self.iface
+                .set_surface(&self.coarse, self.fine.block_mut(), 0.5);
             lap(&mut t.interface);
             self.phase = 1;
         } else {
-            if self.reflux {
-                self.fine_defect();
+            if on {
+                self.book.fine_defect(self.fine.block());
             }
             lap(&mut t.mass);
             self.fine.step()?;
             lap(&mut t.fine);
-            if self.reflux {
-                self.reflux();
+            if on {
+                self.book.give_back(&mut self.coarse);
             }
             lap(&mut t.mass);
-            self.restrict();
+            self.iface.restrict(self.fine.block(), &mut self.coarse);
             lap(&mut t.restrict);
             // the interface state at t + 1 starts the next coarse step
-            std::mem::swap(&mut self.now, &mut self.next);
-            std::mem::swap(&mut self.surf_now, &mut self.surf_next);
-            self.set_surface(0.0);
+            self.iface.advance();
+            self.iface
+                .set_surface(&self.coarse, self.fine.block_mut(), 0.0);
             lap(&mut t.interface);
             self.phase = 0;
-            self.hold_mass();
+            let (nest, fine) = (self.nest, &self.fine);
+            self.book.hold(&mut self.coarse, |c| {
+                diagnostics_of(nest, c, fine.block()).mass
+            });
             lap(&mut t.mass);
         }
         t.steps += 1;
@@ -951,45 +450,7 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
     }
 
     fn diagnostics(&self) -> FluidDiagnostics {
-        let mut mass = 0.0;
-        let mut momentum = [0.0; 3];
-        let mut max_u2: f64 = 0.0;
-        let nc = self.coarse.dims();
-        for z in 0..nc[2] {
-            for y in 0..nc[1] {
-                for x in 0..nc[0] {
-                    let w = self.coarse_weight([x, y, z]);
-                    if w == 0.0 {
-                        continue;
-                    }
-                    let (rho, u) = self.coarse.moments(x, y, z);
-                    mass += w * rho;
-                    for a in 0..3 {
-                        momentum[a] += w * rho * u[a];
-                    }
-                    max_u2 = max_u2.max(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
-                }
-            }
-        }
-        let fine = self.fine.block();
-        let m = fine.dims();
-        for z in 1..m[2] - 1 {
-            for y in 1..m[1] - 1 {
-                for x in 1..m[0] - 1 {
-                    let (rho, u) = fine.moments(x, y, z);
-                    mass += rho;
-                    for a in 0..3 {
-                        momentum[a] += rho * u[a];
-                    }
-                    max_u2 = max_u2.max(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
-                }
-            }
-        }
-        FluidDiagnostics {
-            mass,
-            momentum,
-            max_mach: (max_u2 / CS2).sqrt(),
-        }
+        diagnostics_of(self.nest, &self.coarse, self.fine.block())
     }
 
     /// The diagnostics' Mach number alone: the same velocities (coarse nodes outside
@@ -1004,7 +465,7 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
                 let mut m: f64 = 0.0;
                 for y in 0..nc[1] {
                     for x in 0..nc[0] {
-                        if self.coarse_weight([x, y, z]) != 0.0 {
+                        if self.nest.coarse_weight([x, y, z]) != 0.0 {
                             m = m.max(u2(self.coarse.moments(x, y, z).1));
                         }
                     }
@@ -1033,16 +494,8 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
         out.write_all(b"CF2L")?;
         out.write_all(S::NAME.as_bytes())?;
         out.write_all(&[self.phase])?;
-        out.write_all(&(self.now.len() as u64).to_le_bytes())?;
-        for m in self.now.iter().chain(&self.next) {
-            for v in m.values() {
-                out.write_all(&v.to_bits().to_le_bytes())?;
-            }
-        }
-        out.write_all(&self.defect.to_bits().to_le_bytes())?;
-        if let Some((hold, _)) = &self.hold {
-            hold.checkpoint(out)?;
-        }
+        self.iface.checkpoint(out)?;
+        self.book.checkpoint(out)?;
         self.coarse.checkpoint(out)?;
         self.fine.checkpoint(out)
     }
@@ -1056,44 +509,66 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
                 "not a checkpoint of this two-level lattice and storage",
             ));
         }
-        let mut b8 = [0u8; 8];
-        input.read_exact(&mut b8)?;
-        if u64::from_le_bytes(b8) as usize != self.now.len() {
-            return Err(bad("the checkpoint is of a fine block of another size"));
-        }
-        let mut macros = Vec::with_capacity(2 * self.now.len());
-        for _ in 0..2 * self.now.len() {
-            let mut v = [0.0; Macro::VALUES];
-            for x in &mut v {
-                input.read_exact(&mut b8)?;
-                *x = f64::from_bits(u64::from_le_bytes(b8));
-            }
-            macros.push(Macro::from_values(&v));
-        }
-        input.read_exact(&mut b8)?;
-        let defect = f64::from_bits(u64::from_le_bytes(b8));
-        let hold = match &self.hold {
-            Some(_) => Some(FaceMass::restore(input)?),
-            None => None,
-        };
+        let levels = self.iface.read_levels(input)?;
+        let book = self.book.read(input)?;
         // restore into a copy first, so that a failure leaves the solver as it was
         let mut coarse = self.coarse.clone();
         coarse.restore(input)?;
         self.fine.restore(input)?;
         self.coarse = coarse;
-        self.next = macros.split_off(self.now.len());
-        self.now = macros;
-        self.defect = defect;
-        if let (Some(h), Some((held, _))) = (hold, &mut self.hold) {
-            *held = h;
-        }
+        self.book.restore_from(book);
         self.phase = tag[7];
         // the surface states follow from the cube's, as the steps computed them
-        self.refresh_surface(false);
-        if self.phase == 1 {
-            self.refresh_surface(true);
-        }
+        self.iface.restore_levels(levels, self.phase);
         Ok(())
+    }
+}
+
+/// The mass and momentum of the two blocks in fine-cell volumes (coarse nodes weighted
+/// by [`Nest::coarse_weight`], plus the fine nodes strictly inside the block: a
+/// partition of the box, summed in a fixed order) and the largest Mach number.
+fn diagnostics_of<S: Storage>(
+    nest: Nest,
+    coarse: &UniformBlock<S>,
+    fine: &UniformBlock<S>,
+) -> FluidDiagnostics {
+    let mut mass = 0.0;
+    let mut momentum = [0.0; 3];
+    let mut max_u2: f64 = 0.0;
+    let nc = coarse.dims();
+    for z in 0..nc[2] {
+        for y in 0..nc[1] {
+            for x in 0..nc[0] {
+                let w = nest.coarse_weight([x, y, z]);
+                if w == 0.0 {
+                    continue;
+                }
+                let (rho, u) = coarse.moments(x, y, z);
+                mass += w * rho;
+                for a in 0..3 {
+                    momentum[a] += w * rho * u[a];
+                }
+                max_u2 = max_u2.max(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+            }
+        }
+    }
+    let m = fine.dims();
+    for z in 1..m[2] - 1 {
+        for y in 1..m[1] - 1 {
+            for x in 1..m[0] - 1 {
+                let (rho, u) = fine.moments(x, y, z);
+                mass += rho;
+                for a in 0..3 {
+                    momentum[a] += rho * u[a];
+                }
+                max_u2 = max_u2.max(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+            }
+        }
+    }
+    FluidDiagnostics {
+        mass,
+        momentum,
+        max_mach: (max_u2 / CS2).sqrt(),
     }
 }
 
@@ -1122,7 +597,7 @@ pub struct TwoLevelLbmSpec {
     pub mass_correction: bool,
     /// Hold the fluid's total mass against the outer Zou-He faces' defect (default
     /// true; see [`crate::FaceMass`]).
-    #[serde(default = "crate::plugin::default_face_mass_correction")]
+    #[serde(default = "crate::options::default_face_mass_correction")]
     pub face_mass_correction: bool,
 }
 

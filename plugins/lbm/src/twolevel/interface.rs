@@ -1,0 +1,423 @@
+//! The two-level lattice's interface (vertex-based; the scheme is in
+//! [`crate::twolevel`]'s docs): the coarse state captured on the block's face planes
+//! once per coarse step, interpolated onto the fine surface nodes along precomputed
+//! taps, blended in time and set as populations; and the restriction of the fine
+//! solution onto the coarse nodes inside the block.
+
+use crate::block::UniformBlock;
+use crate::d3q19::{equilibria, E, OPP, Q};
+use crate::init::smooth_state;
+use crate::storage::Storage;
+use crate::twolevel::nest::Nest;
+use rayon::prelude::*;
+
+/// The state exchanged at the interface: density, velocity and the pre-collision
+/// non-equilibrium populations f_i - f_eq_i(rho, u) of a coarse node.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct InterfaceState {
+    rho: f64,
+    u: [f64; 3],
+    neq: [f64; Q],
+}
+
+impl InterfaceState {
+    fn add(&mut self, o: &InterfaceState, w: f64) {
+        self.rho += w * o.rho;
+        for a in 0..3 {
+            self.u[a] += w * o.u[a];
+        }
+        for i in 0..Q {
+            self.neq[i] += w * o.neq[i];
+        }
+    }
+
+    /// From pre-collision populations.
+    fn from_populations(f: &[f64; Q]) -> Self {
+        let (mut rho, mut m) = (0.0, [0.0; 3]);
+        for (i, fi) in f.iter().enumerate() {
+            rho += fi;
+            for a in 0..3 {
+                m[a] += fi * E[i][a] as f64;
+            }
+        }
+        let u = m.map(|v| v / rho);
+        Self {
+            rho,
+            u,
+            neq: {
+                let eq = equilibria(rho, u);
+                std::array::from_fn(|i| f[i] - eq[i])
+            },
+        }
+    }
+
+    const VALUES: usize = 4 + Q;
+
+    fn values(&self) -> [f64; Self::VALUES] {
+        let mut v = [0.0; Self::VALUES];
+        v[0] = self.rho;
+        v[1..4].copy_from_slice(&self.u);
+        v[4..].copy_from_slice(&self.neq);
+        v
+    }
+
+    fn from_values(v: &[f64; Self::VALUES]) -> Self {
+        Self {
+            rho: v[0],
+            u: [v[1], v[2], v[3]],
+            neq: std::array::from_fn(|i| v[4 + i]),
+        }
+    }
+}
+
+/// 1/16: the cubic (four-point) interpolation at a midpoint has weights
+/// (-1, 9, 9, -1) / 16.
+const MID: f64 = 1.0 / 16.0;
+
+/// The exchange between the blocks: the coarse state on the cube around the block at
+/// the current and the next coarse time level, the fine surface nodes and how each is
+/// interpolated, and the coarse nodes that restriction sets.
+#[derive(Clone, Debug)]
+pub(crate) struct Interface {
+    nest: Nest,
+    /// Interface state at the coarse nodes of the cube around the block (dense over
+    /// it, set on the face planes only) at the current coarse time level t ...
+    now: Vec<InterfaceState>,
+    /// ... and at t + 1, once the coarse block has stepped.
+    next: Vec<InterfaceState>,
+    /// The fine block's surface nodes.
+    surface: Vec<[usize; 3]>,
+    /// Work space: the populations of the surface nodes (or restricted coarse nodes).
+    buf: Vec<[f64; Q]>,
+    /// Work space: the surface nodes' state between the two time levels.
+    blend: Vec<InterfaceState>,
+    /// The coarse nodes strictly inside the block, ordered by z.
+    inner: Vec<[usize; 3]>,
+    /// The interpolation onto each surface node, fixed by the geometry: the taps
+    /// (index into the interface cube, weight) of surface node `s` are
+    /// `taps[tap_start[s]..tap_start[s + 1]]`, in the order they are summed.
+    taps: Vec<(u32, f64)>,
+    tap_start: Vec<usize>,
+    /// The interface cube's entries on the block's face planes (the only ones set and
+    /// read).
+    is_face: Vec<bool>,
+    /// The interface state interpolated onto the surface nodes (the taps applied to
+    /// `now` and to `next`): once per coarse step, blended in time between them.
+    surf_now: Vec<InterfaceState>,
+    surf_next: Vec<InterfaceState>,
+}
+
+impl Interface {
+    /// The interface of a fine block placed as `nest` (`2 k + 1` fine nodes per axis),
+    /// its taps planned; no state captured yet ([`Interface::capture`]).
+    pub(crate) fn new(nest: Nest) -> Self {
+        let (c0, k) = (nest.c0, nest.k);
+        let m = k.map(|v| 2 * v + 1);
+        let mut surface = Vec::new();
+        for z in 0..m[2] {
+            for y in 0..m[1] {
+                for x in 0..m[0] {
+                    let p = [x, y, z];
+                    if (0..3).any(|a| p[a] == 0 || p[a] == m[a] - 1) {
+                        surface.push(p);
+                    }
+                }
+            }
+        }
+        let cube = nest.side().iter().product();
+        let mut s = Self {
+            nest,
+            now: vec![InterfaceState::default(); cube],
+            next: vec![InterfaceState::default(); cube],
+            buf: Vec::with_capacity(surface.len()),
+            blend: Vec::with_capacity(surface.len()),
+            inner: (1..k[2])
+                .flat_map(|dz| (1..k[1]).flat_map(move |dy| (1..k[0]).map(move |dx| [dx, dy, dz])))
+                .map(|d| [0, 1, 2].map(|a| c0[a] + d[a]))
+                .collect(),
+            surface,
+            taps: Vec::new(),
+            tap_start: Vec::new(),
+            is_face: Vec::new(),
+            surf_now: Vec::new(),
+            surf_next: Vec::new(),
+        };
+        s.plan_interface();
+        s
+    }
+
+    /// The fine block's surface nodes (the nodes this interface sets).
+    pub(crate) fn surface(&self) -> &[[usize; 3]] {
+        &self.surface
+    }
+
+    /// The interface state at the coarse nodes on the planes of the block's faces
+    /// (extended by one node beyond the block's edges, for the cubic interpolation):
+    /// the pre-collision populations that the coarse block's last step pulled there.
+    /// Before its first step, the pre-collision state of the smooth initial field
+    /// (equilibrium plus the first-order part with the coarse tau's, the gradient by
+    /// central differences). Written into `out` (dense over the cube around the block;
+    /// the nodes off the face planes are left as they are).
+    fn interface_into<S: Storage>(&self, coarse: &UniformBlock<S>, out: &mut [InterfaceState]) {
+        let nc = coarse.dims();
+        let vel = coarse.velocity_field();
+        let at = |c: [usize; 3]| vel[(c[2] * nc[1] + c[1]) * nc[0] + c[0]];
+        let factors = [coarse.tau(), coarse.tau_odd()];
+        let nest = self.nest;
+        let one = |c: [usize; 3]| {
+            let pre = if coarse.steps() == 0 {
+                let (rho, u) = coarse.moments(c[0], c[1], c[2]);
+                let mut grad = [[0.0; 3]; 3];
+                for (a, g) in grad.iter_mut().enumerate() {
+                    let (mut lo, mut hi) = (c, c);
+                    lo[a] -= 1;
+                    hi[a] += 1;
+                    let (ul, uh) = (at(lo), at(hi));
+                    for b in 0..3 {
+                        g[b] = 0.5 * (uh[b] - ul[b]);
+                    }
+                }
+                smooth_state(rho, u, &grad, factors)
+            } else {
+                coarse.pre_collision_site(c[0], c[1], c[2])
+            };
+            InterfaceState::from_populations(&pre)
+        };
+        let is_face = &self.is_face;
+        out.par_iter_mut()
+            .enumerate()
+            .with_min_len(256)
+            .for_each(|(j, m)| {
+                if is_face[j] {
+                    *m = one(nest.cube_node(j));
+                }
+            });
+    }
+
+    /// The fixed parts of the interface work, found once: each surface node's taps and
+    /// the cube's face entries.
+    fn plan_interface(&mut self) {
+        let nest = self.nest;
+        let (c0, k) = (nest.c0, nest.k);
+        let cube = nest.side().iter().product();
+        self.is_face = (0..cube)
+            .map(|j| {
+                let c = nest.cube_node(j);
+                (0..3).any(|a| c[a] == c0[a] || c[a] == c0[a] + k[a])
+            })
+            .collect();
+        self.taps.clear();
+        self.tap_start.clear();
+        for p in &self.surface {
+            self.tap_start.push(self.taps.len());
+            // coarse nodes along each axis: the coincident one (even fine index), or
+            // the four around the midpoint with cubic weights (odd)
+            let nb = [0, 1, 2].map(|a| {
+                let h = c0[a] + p[a] / 2;
+                if p[a] % 2 == 0 {
+                    (1, [(h, 1.0); 4])
+                } else {
+                    (
+                        4,
+                        [
+                            (h - 1, -MID),
+                            (h, 0.5 + MID),
+                            (h + 1, 0.5 + MID),
+                            (h + 2, -MID),
+                        ],
+                    )
+                }
+            });
+            for &(cz, wz) in &nb[2].1[..nb[2].0] {
+                for &(cy, wy) in &nb[1].1[..nb[1].0] {
+                    for &(cx, wx) in &nb[0].1[..nb[0].0] {
+                        let j = nest.cube_index([cx, cy, cz]);
+                        debug_assert!(self.is_face[j]);
+                        self.taps.push((j as u32, wx * wy * wz));
+                    }
+                }
+            }
+        }
+        self.tap_start.push(self.taps.len());
+    }
+
+    /// Capture the coarse block's interface state as the current (`next` false) or the
+    /// next level, and interpolate it onto the surface nodes.
+    pub(crate) fn capture<S: Storage>(&mut self, coarse: &UniformBlock<S>, next: bool) {
+        let mut buf = std::mem::take(if next { &mut self.next } else { &mut self.now });
+        self.interface_into(coarse, &mut buf);
+        *(if next { &mut self.next } else { &mut self.now }) = buf;
+        self.refresh_surface(next);
+    }
+
+    /// The interface state on the surface nodes (`surf_now` or `surf_next`) from the
+    /// cube's (`now` or `next`): each node's taps summed in their order.
+    pub(crate) fn refresh_surface(&mut self, next: bool) {
+        let mut out = std::mem::take(if next {
+            &mut self.surf_next
+        } else {
+            &mut self.surf_now
+        });
+        let src = if next { &self.next } else { &self.now };
+        let (taps, start) = (&self.taps, &self.tap_start);
+        out.resize(self.surface.len(), InterfaceState::default());
+        out.par_iter_mut()
+            .enumerate()
+            .with_min_len(64)
+            .for_each(|(s, m)| {
+                let mut acc = InterfaceState::default();
+                for &(j, w) in &taps[start[s]..start[s + 1]] {
+                    acc.add(&src[j as usize], w);
+                }
+                *m = acc;
+            });
+        *(if next {
+            &mut self.surf_next
+        } else {
+            &mut self.surf_now
+        }) = out;
+    }
+
+    /// Set the fine surface nodes from the interface state at the time fraction `theta`
+    /// (0: t, 1/2: t + 1/2) of the coarse step.
+    pub(crate) fn set_surface<S: Storage>(
+        &mut self,
+        coarse: &UniformBlock<S>,
+        fine: &mut UniformBlock<S>,
+        theta: f64,
+    ) {
+        // the pre-collision non-equilibrium part scales as tau times the gradient in
+        // lattice units (half on the fine grid); after the fine collision it is
+        // (1 - 1/tau_f) of that: even part (tau_f - 1) / (2 tau_c), odd part the same
+        // with the odd relaxation times
+        let scale = {
+            let (f, c) = (&*fine, coarse);
+            [
+                (f.tau() - 1.0) / (2.0 * c.tau()),
+                (f.tau_odd() - 1.0) / (2.0 * c.tau_odd()),
+            ]
+        };
+        let src: &[InterfaceState] = if theta == 0.0 {
+            &self.surf_now
+        } else {
+            // the surface nodes' states blended in time
+            self.blend.clear();
+            self.blend.par_extend(
+                self.surf_now
+                    .par_iter()
+                    .zip(self.surf_next.par_iter())
+                    .with_min_len(64)
+                    .map(|(a, b)| {
+                        let mut m = InterfaceState::default();
+                        m.add(a, 1.0 - theta);
+                        m.add(b, theta);
+                        m
+                    }),
+            );
+            &self.blend
+        };
+        self.buf.resize(self.surface.len(), [0.0; Q]);
+        self.buf
+            .par_iter_mut()
+            .zip(src.par_iter())
+            .with_min_len(64)
+            .for_each(|(out, m)| {
+                let eq = equilibria(m.rho, m.u);
+                *out = std::array::from_fn(|i| {
+                    let j = OPP[i];
+                    let (even, odd) = (0.5 * (m.neq[i] + m.neq[j]), 0.5 * (m.neq[i] - m.neq[j]));
+                    eq[i] + scale[0] * even + scale[1] * odd
+                });
+            });
+        fine.set_sites(&self.surface, &self.buf);
+    }
+
+    /// Set every coarse node strictly inside the fine block from its coincident fine
+    /// node: the equilibrium of the fine node's density and velocity, plus the coarse
+    /// node's own non-equilibrium part (what its collision just left, relative to its
+    /// own equilibrium). The fine solution sets the conserved moments; the coarse
+    /// lattice keeps the non-equilibrium part that belongs to its own spacing, to every
+    /// order. (Rebuilding it instead from the fine velocity gradient, first order only,
+    /// loses the coarse lattice's O(Kn^2) part: in the Taylor-Green test the two blocks
+    /// then feed each other an error that grows linearly: measured with the
+    /// gradient-based surface state of docs/lbm.md, 0.44 % of the amplitude after 300
+    /// fine steps against 0.005 % this way.)
+    pub(crate) fn restrict<S: Storage>(
+        &mut self,
+        fine: &UniformBlock<S>,
+        coarse: &mut UniformBlock<S>,
+    ) {
+        let c0 = self.nest.c0;
+        let old_coarse = &*coarse;
+        self.buf.resize(self.inner.len(), [0.0; Q]);
+        self.buf
+            .par_iter_mut()
+            .zip(self.inner.par_iter())
+            .with_min_len(64)
+            .for_each(|(out, c)| {
+                // the coincident fine node
+                let p = [0, 1, 2].map(|a| 2 * (c[a] - c0[a]));
+                let (rho, u) = fine.moments(p[0], p[1], p[2]);
+                let old = old_coarse.site(c[0], c[1], c[2]);
+                let (rc, uc) = old_coarse.moments(c[0], c[1], c[2]);
+                let (eq, eqc) = (equilibria(rho, u), equilibria(rc, uc));
+                *out = std::array::from_fn(|i| eq[i] + (old[i] - eqc[i]));
+            });
+        coarse.set_sites(&self.inner, &self.buf);
+    }
+
+    /// The next level becomes the current one (the end of a coarse step).
+    pub(crate) fn advance(&mut self) {
+        std::mem::swap(&mut self.now, &mut self.next);
+        std::mem::swap(&mut self.surf_now, &mut self.surf_next);
+    }
+
+    /// The captured state (both levels), in the checkpoint's layout: the number of cube
+    /// nodes, then every value of the current and the next level.
+    pub(crate) fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
+        out.write_all(&(self.now.len() as u64).to_le_bytes())?;
+        for m in self.now.iter().chain(&self.next) {
+            for v in m.values() {
+                out.write_all(&v.to_bits().to_le_bytes())?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Read what [`Interface::checkpoint`] wrote, without changing the interface: the
+    /// two levels, for [`Interface::restore_levels`].
+    pub(crate) fn read_levels(
+        &self,
+        input: &mut dyn std::io::Read,
+    ) -> std::io::Result<[Vec<InterfaceState>; 2]> {
+        let bad = |m: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, m.to_string());
+        let mut b8 = [0u8; 8];
+        input.read_exact(&mut b8)?;
+        if u64::from_le_bytes(b8) as usize != self.now.len() {
+            return Err(bad("the checkpoint is of a fine block of another size"));
+        }
+        let mut levels = Vec::with_capacity(2 * self.now.len());
+        for _ in 0..2 * self.now.len() {
+            let mut v = [0.0; InterfaceState::VALUES];
+            for x in &mut v {
+                input.read_exact(&mut b8)?;
+                *x = f64::from_bits(u64::from_le_bytes(b8));
+            }
+            levels.push(InterfaceState::from_values(&v));
+        }
+        let next = levels.split_off(self.now.len());
+        Ok([levels, next])
+    }
+
+    /// Take the levels [`Interface::read_levels`] read, and the surface states that
+    /// follow from them as the steps computed them (`phase` 1: mid coarse step, the next
+    /// level's too).
+    pub(crate) fn restore_levels(&mut self, [now, next]: [Vec<InterfaceState>; 2], phase: u8) {
+        self.now = now;
+        self.next = next;
+        self.refresh_surface(false);
+        if phase == 1 {
+            self.refresh_surface(true);
+        }
+    }
+}

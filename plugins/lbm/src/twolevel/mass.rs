@@ -1,0 +1,263 @@
+//! The two-level lattice's mass bookkeeping: every transfer that changes the total
+//! mass (the fine inner nodes' exchange with the surface, the coarse streaming between
+//! nodes that stand for different volumes) booked as it happens and given back at the
+//! end of each coarse step over the block's coarse surface nodes; and the total held
+//! against the outer velocity faces' defect ([`FaceMass`]). The scheme and its
+//! measurements are in [`crate::twolevel`]'s docs.
+
+use crate::block::UniformBlock;
+use crate::boundary::AxisBoundary;
+use crate::d3q19::{E, OPP, Q};
+use crate::facemass::{rest_slots, FaceMass};
+use crate::storage::Storage;
+use crate::twolevel::nest::Nest;
+use rayon::prelude::*;
+
+/// The sum of `term` over `items`, in chunks of fixed size summed in parallel and then in
+/// order: the same bits for any thread count.
+fn chunked_sum<T: Sync>(items: &[T], term: impl Fn(&T) -> f64 + Sync) -> f64 {
+    let parts: Vec<f64> = items
+        .par_chunks(4096)
+        .map(|c| c.iter().map(&term).sum())
+        .collect();
+    parts.iter().sum()
+}
+
+/// What the mass bookkeeping holds between steps.
+#[derive(Clone, Debug)]
+pub(crate) struct MassBook {
+    nest: Nest,
+    /// Whether the interface's mass defect is given back (the default).
+    on: bool,
+    /// The weighted-mass change of the current coarse step so far: what the correction
+    /// at the end of the coarse step gives back.
+    defect: f64,
+    /// The coarse links whose streaming changes the weighted mass: (the slot of
+    /// population i at the site ([`UniformBlock::slot`]), i, weight difference
+    /// w(site + e_i) - w(site)).
+    coarse_links: Vec<(usize, usize, f64)>,
+    /// The fine links across the block's surface: (the slot of population i pointing
+    /// inward at the surface node, i, the slot of its opposite at the inner node it
+    /// enters).
+    fine_links: Vec<(usize, usize, usize)>,
+    /// The block's coarse surface nodes, and the volume (fine cells) they stand for.
+    coarse_surface: Vec<[usize; 3]>,
+    surface_volume: f64,
+    /// The total mass held against the outer velocity faces' defect ([`FaceMass`], on
+    /// the coarse block's face sites, each standing for 8 fine cells); `None` with
+    /// periodic faces or with the correction off.
+    hold: Option<(FaceMass, Vec<usize>)>,
+    /// Work space: the populations of the coarse surface nodes.
+    buf: Vec<[f64; Q]>,
+}
+
+impl MassBook {
+    /// The bookkeeping of a fine block placed as `nest` with the fine surface nodes
+    /// `surface`: its links found, the correction on, nothing held yet.
+    pub(crate) fn new<S: Storage>(
+        nest: Nest,
+        coarse: &UniformBlock<S>,
+        fine: &UniformBlock<S>,
+        surface: &[[usize; 3]],
+    ) -> Self {
+        let mut book = Self {
+            nest,
+            on: true,
+            defect: 0.0,
+            coarse_links: Vec::new(),
+            fine_links: Vec::new(),
+            coarse_surface: Vec::new(),
+            surface_volume: 0.0,
+            hold: None,
+            buf: Vec::new(),
+        };
+        book.links(coarse, fine, surface);
+        book
+    }
+
+    /// Whether the interface's mass defect is given back.
+    pub(crate) fn on(&self) -> bool {
+        self.on
+    }
+
+    /// Give the interface's mass defect back (`on`) or not, from now.
+    pub(crate) fn set_on(&mut self, on: bool) {
+        self.on = on;
+        self.defect = 0.0;
+    }
+
+    /// Hold the current total mass `mass` against the outer velocity faces' defect
+    /// (`on`, where the coarse block has such faces) or not.
+    pub(crate) fn set_face_hold<S: Storage>(
+        &mut self,
+        on: bool,
+        coarse: &UniformBlock<S>,
+        mass: f64,
+    ) {
+        let velocity = coarse.boundaries().map(|b| b == AxisBoundary::Velocity);
+        self.hold = (on && velocity.contains(&true)).then(|| {
+            let slots = rest_slots(coarse.dims(), velocity);
+            (FaceMass::new(mass), slots)
+        });
+    }
+
+    /// Whether the total mass is held against the outer velocity faces' defect.
+    pub(crate) fn face_hold(&self) -> bool {
+        self.hold.is_some()
+    }
+
+    /// After a coarse step: the face sites' share of the mass held, `mass(coarse)` the
+    /// current total (asked for only where the hold needs it).
+    pub(crate) fn hold<S: Storage>(
+        &mut self,
+        coarse: &mut UniformBlock<S>,
+        mass: impl FnOnce(&UniformBlock<S>) -> f64,
+    ) {
+        let Some((mut hold, slots)) = self.hold.take() else {
+            return;
+        };
+        // the outer face nodes stand for 8 fine cells each (the fine block is at least
+        // 2 coarse nodes inside)
+        let volume = 8.0 * slots.len() as f64;
+        let drho = hold.after_step(coarse.steps(), volume, || mass(coarse));
+        if drho != 0.0 {
+            coarse.add_rest_density(&slots, drho);
+        }
+        self.hold = Some((hold, slots));
+    }
+
+    /// The links that change the total mass, found once: coarse pairs (y, y + e_i)
+    /// with different weights (next to the block's surface), and fine pairs between a
+    /// surface node and an inner node.
+    fn links<S: Storage>(
+        &mut self,
+        coarse: &UniformBlock<S>,
+        fine: &UniformBlock<S>,
+        surface: &[[usize; 3]],
+    ) {
+        let nest = self.nest;
+        let (c0, k) = (nest.c0, nest.k);
+        let lo = c0.map(|v| v - 1);
+        let hi = [0, 1, 2].map(|a| c0[a] + k[a] + 1);
+        let mut coarse_links = Vec::new();
+        for yz in lo[2]..=hi[2] {
+            for yy in lo[1]..=hi[1] {
+                for yx in lo[0]..=hi[0] {
+                    let y = [yx, yy, yz];
+                    let wy = nest.coarse_weight(y);
+                    for i in 1..Q {
+                        let z = [0, 1, 2].map(|a| (y[a] as i64 + E[i][a] as i64) as usize);
+                        if (0..3).any(|a| z[a] < lo[a] || z[a] > hi[a]) {
+                            continue; // both outside the block's cells: weight 8 and 8
+                        }
+                        let dw = nest.coarse_weight(z) - wy;
+                        if dw != 0.0 {
+                            coarse_links.push((coarse.slot(i, y[0], y[1], y[2]), i, dw));
+                        }
+                    }
+                }
+            }
+        }
+        let fb = fine;
+        let m = fb.dims();
+        let inner = |p: [i64; 3]| (0..3).all(|a| p[a] > 0 && p[a] < m[a] as i64 - 1);
+        let mut fine_links = Vec::new();
+        for s in surface {
+            for i in 1..Q {
+                let n = [0, 1, 2].map(|a| s[a] as i64 + E[i][a] as i64);
+                if inner(n) {
+                    let n = n.map(|v| v as usize);
+                    fine_links.push((
+                        fb.slot(i, s[0], s[1], s[2]),
+                        i,
+                        fb.slot(OPP[i], n[0], n[1], n[2]),
+                    ));
+                }
+            }
+        }
+        self.coarse_links = coarse_links;
+        self.fine_links = fine_links;
+        self.coarse_surface.clear();
+        for cz in c0[2]..=c0[2] + k[2] {
+            for cy in c0[1]..=c0[1] + k[1] {
+                for cx in c0[0]..=c0[0] + k[0] {
+                    if nest.on_surface([cx, cy, cz]) {
+                        self.coarse_surface.push([cx, cy, cz]);
+                    }
+                }
+            }
+        }
+        self.surface_volume = self
+            .coarse_surface
+            .iter()
+            .map(|&c| nest.coarse_weight(c))
+            .sum();
+    }
+
+    /// Add to `defect` the weighted-mass change that the coarse step from the stored
+    /// state will make: streaming moves f_i(y) to y + e_i, which changes the weighted
+    /// sum by (w(y + e_i) - w(y)) f_i(y) wherever the weights differ.
+    pub(crate) fn coarse_defect<S: Storage>(&mut self, c: &UniformBlock<S>) {
+        self.defect += chunked_sum(&self.coarse_links, |&(slot, i, dw)| {
+            dw * c.population_in_slot(slot, i)
+        });
+    }
+
+    /// Add to `defect` the change of the fine inner nodes' mass that the fine step from
+    /// the stored state will make: what they pull from the surface less what they send
+    /// onto it.
+    pub(crate) fn fine_defect<S: Storage>(&mut self, f: &UniformBlock<S>) {
+        self.defect += chunked_sum(&self.fine_links, |&(s, i, n)| {
+            // f_i(s) enters the inner node n, which sends f_opp(n) back onto s
+            f.population_in_slot(s, i) - f.population_in_slot(n, OPP[i])
+        });
+    }
+
+    /// Give back the coarse step's mass defect: the total, spread over the block's
+    /// coarse surface nodes in proportion to the volume each stands for, comes off their
+    /// rest populations (mass only; the same density change on every surface node).
+    pub(crate) fn give_back<S: Storage>(&mut self, coarse: &mut UniformBlock<S>) {
+        let drho = std::mem::take(&mut self.defect) / self.surface_volume;
+        let old = &*coarse;
+        self.buf.clear();
+        self.buf.par_extend(self.coarse_surface.par_iter().map(|c| {
+            let mut f = old.site(c[0], c[1], c[2]);
+            f[0] -= drho;
+            f
+        }));
+        coarse.set_sites(&self.coarse_surface, &self.buf);
+    }
+
+    /// The booked defect and the held mass, in the checkpoint's layout.
+    pub(crate) fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
+        out.write_all(&self.defect.to_bits().to_le_bytes())?;
+        if let Some((hold, _)) = &self.hold {
+            hold.checkpoint(out)?;
+        }
+        Ok(())
+    }
+
+    /// Read what [`MassBook::checkpoint`] wrote, without changing the book: the defect
+    /// and the held mass, for [`MassBook::restore_from`].
+    pub(crate) fn read(
+        &self,
+        input: &mut dyn std::io::Read,
+    ) -> std::io::Result<(f64, Option<FaceMass>)> {
+        let mut b8 = [0u8; 8];
+        input.read_exact(&mut b8)?;
+        let defect = f64::from_bits(u64::from_le_bytes(b8));
+        let hold = match &self.hold {
+            Some(_) => Some(FaceMass::restore(input)?),
+            None => None,
+        };
+        Ok((defect, hold))
+    }
+
+    /// Take what [`MassBook::read`] read.
+    pub(crate) fn restore_from(&mut self, (defect, hold): (f64, Option<FaceMass>)) {
+        self.defect = defect;
+        if let (Some(h), Some((held, _))) = (hold, &mut self.hold) {
+            *held = h;
+        }
+    }
+}
