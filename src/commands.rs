@@ -1,14 +1,12 @@
 //! The `capflow` subcommands as library functions (the binary only parses arguments
 //! and maps errors to exit codes), so tests call them directly.
 
-use crate::output::{num, write_atomic, Csv};
+use crate::output::{num, write_atomic};
 use crate::plot::{self, Line, RegimePanel};
 use capflow_core::{registry, Family};
-use capflow_scenario::{Case, ScenarioError, ScenarioFile, SimulationCase, TheoryCase};
-use capflow_theory::{solve, Summary};
+use capflow_driver::theory::{self, TheoryRow};
+use capflow_scenario::{ScenarioError, ScenarioFile, SimulationCase, TheoryCase};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use rayon::prelude::*;
-use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -233,7 +231,7 @@ pub fn check(path: &Path) -> Result<String, CommandError> {
     simulation_report(&mut out, path, &file, first)?;
     if file.base.simulation.is_some() && file.sweep.is_some() {
         // a sweep of runs: every case must be runnable (as `capflow run` checks)
-        crate::run::checked_cases(path, &file)?;
+        capflow_driver::checked_cases(path, &file)?;
         let _ = writeln!(out, "ok: {} case(s) valid for `capflow run`", cases.len());
     }
     if let Some(note) = theory_note {
@@ -315,7 +313,7 @@ fn simulation_report(
             // the law and the bending model are built as `capflow run` builds them
             let ctx = c.context();
             capflow_scenario::law(path, sc, &ctx)?;
-            let mesh = crate::run::capsule_mesh(&c, &sc.capsule);
+            let mesh = capflow_driver::capsule_mesh(&c, &sc.capsule);
             if let Some(b) =
                 capflow_scenario::bending(path, sc, &ctx, c.r0, &mesh.nodes, &mesh.triangles)?
             {
@@ -390,25 +388,6 @@ fn simulation_report(
     }
 }
 
-/// theory.csv: `T,theta,phi,R,D_xy,eta` of a sampled trajectory.
-pub fn trajectory_csv(traj: &capflow_theory::Trajectory) -> Csv {
-    let mut csv = Csv::new(&["T", "theta", "phi", "R", "D_xy", "eta"]);
-    for i in 0..traj.t.len() {
-        csv.row(
-            &[
-                traj.t[i],
-                traj.theta[i],
-                traj.phi[i],
-                traj.r[i],
-                traj.d_xy[i],
-                traj.eta[i],
-            ]
-            .map(num),
-        );
-    }
-    csv
-}
-
 /// Options of `capflow theory`.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct TheoryOptions {
@@ -416,86 +395,6 @@ pub struct TheoryOptions {
     pub threads: Option<usize>,
     /// Show a progress bar on standard error.
     pub progress: bool,
-}
-
-/// One row of phase_diagram.csv.
-#[derive(Clone, Debug, Serialize)]
-pub struct Row {
-    /// Swept values of the case.
-    #[serde(skip)]
-    pub values: Vec<(String, capflow_scenario::SweepValue)>,
-    /// Xi.
-    pub xi: f64,
-    /// Lambda.
-    #[serde(rename = "Lambda")]
-    pub lambda: f64,
-    /// r2.
-    pub r2: f64,
-    /// r3.
-    pub r3: f64,
-    /// Viscosity ratio.
-    pub viscosity_ratio: f64,
-    /// Initial inclination.
-    pub theta0: f64,
-    /// Capillary number mu 2s R0 / E.
-    pub capillary: f64,
-    /// The case's long-time figures.
-    pub summary: Summary,
-}
-
-const SWEEP_COLUMNS: [&str; 15] = [
-    "xi",
-    "Lambda",
-    "r2",
-    "r3",
-    "viscosity_ratio",
-    "tumbling_rate",
-    "regime",
-    "mean_dtheta",
-    "mean_dphi",
-    "T_D",
-    "mean_R",
-    "mean_D_xy",
-    "mean_eta",
-    "capillary",
-    "theta0",
-];
-
-impl Row {
-    /// The value of a numeric column by its CSV name.
-    pub fn column(&self, name: &str) -> f64 {
-        let s = &self.summary;
-        match name {
-            "xi" => self.xi,
-            "Lambda" => self.lambda,
-            "r2" => self.r2,
-            "r3" => self.r3,
-            "viscosity_ratio" => self.viscosity_ratio,
-            "tumbling_rate" => s.tumbling_rate,
-            "mean_dtheta" => s.mean_dtheta,
-            "mean_dphi" => s.mean_dphi,
-            "T_D" => s.deformation_period.unwrap_or(f64::NAN),
-            "mean_R" => s.mean_r,
-            "mean_D_xy" => s.mean_d_xy,
-            "mean_eta" => s.mean_eta,
-            "capillary" => self.capillary,
-            "theta0" => self.theta0,
-            _ => f64::NAN,
-        }
-    }
-
-    fn cells(&self) -> Vec<String> {
-        SWEEP_COLUMNS
-            .iter()
-            .map(|c| {
-                if *c == "regime" {
-                    self.summary.regime.to_string()
-                } else {
-                    num(self.column(c))
-                }
-            })
-            .collect()
-    }
 }
 
 /// What `capflow theory` did.
@@ -511,67 +410,8 @@ pub struct TheoryReport {
     pub text: String,
 }
 
-#[derive(Serialize)]
-struct SingleSummary<'a> {
-    scenario: &'a str,
-    tumbling_rate: f64,
-    regime: String,
-    mean_dtheta: f64,
-    mean_dphi: f64,
-    deformation_period: Option<f64>,
-    deformation_period_times_xi: Option<f64>,
-    mean_r: f64,
-    mean_d_xy: f64,
-    mean_eta: f64,
-    xi: f64,
-    #[serde(rename = "Lambda")]
-    lambda: f64,
-    capillary: f64,
-    coefficients: Coeffs,
-    averaging_window: [f64; 2],
-    wall_s: f64,
-}
-
-#[derive(Serialize)]
-struct Coeffs {
-    z1: f64,
-    z2: f64,
-    f1: f64,
-    f2: f64,
-    f3: f64,
-    h1: f64,
-    h2: f64,
-    h3: f64,
-    excess_area: f64,
-    gamma: f64,
-    pi: f64,
-}
-
-fn coeffs(tc: &TheoryCase) -> Coeffs {
-    let k = &tc.model.c;
-    Coeffs {
-        z1: k.z1,
-        z2: k.z2,
-        f1: k.f1,
-        f2: k.f2,
-        f3: k.f3,
-        h1: k.h1,
-        h2: k.h2,
-        h3: k.h3,
-        excess_area: k.delta,
-        gamma: tc.model.gamma,
-        pi: tc.model.pi,
-    }
-}
-
-fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool, CommandError> {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.unwrap_or(0))
-        .build()
-        .map_err(|e| CommandError::Failed(format!("cannot start the thread pool: {e}")))
-}
-
-/// `capflow theory FILE --out DIR`.
+/// `capflow theory FILE --out DIR`: the model solved by [`capflow_driver::theory`],
+/// its files written, the plot drawn.
 pub fn theory(path: &Path, out: &Path, opts: TheoryOptions) -> Result<TheoryReport, CommandError> {
     if opts.threads == Some(0) {
         return Err(CommandError::Input("--threads: must be at least 1".into()));
@@ -599,35 +439,14 @@ pub fn theory(path: &Path, out: &Path, opts: TheoryOptions) -> Result<TheoryRepo
     write_atomic(&files[0], text.as_bytes())?;
     if file.sweep.is_none() {
         let tc = &theory_cases[0];
-        let (traj, s) = solve(&tc.model, &tc.options, true)
-            .map_err(|e| CommandError::Failed(format!("{}: {e}", path.display())))?;
-        let csv = trajectory_csv(&traj);
+        let (traj, s) = theory::single(path, tc)?;
+        let csv = theory::trajectory_csv(&traj);
         let wall_s = start.elapsed().as_secs_f64();
-        let summary = SingleSummary {
-            scenario: &file.base.name,
-            tumbling_rate: s.tumbling_rate,
-            regime: s.regime.to_string(),
-            mean_dtheta: s.mean_dtheta,
-            mean_dphi: s.mean_dphi,
-            deformation_period: s.deformation_period,
-            deformation_period_times_xi: s.deformation_period.map(|p| p * tc.xi),
-            mean_r: s.mean_r,
-            mean_d_xy: s.mean_d_xy,
-            mean_eta: s.mean_eta,
-            xi: tc.xi,
-            lambda: tc.lambda,
-            capillary: tc.capillary,
-            coefficients: coeffs(tc),
-            averaging_window: [
-                tc.options.t_transient,
-                tc.options.t_transient + tc.options.t_average,
-            ],
-            wall_s,
-        };
         let csv_path = out.join("theory.csv");
         write_atomic(&csv_path, csv.as_str().as_bytes())?;
         let json_path = out.join("summary.json");
-        write_atomic(&json_path, json(&summary)?.as_bytes())?;
+        let summary = theory::single_summary_json(&file.base.name, tc, &s, wall_s)?;
+        write_atomic(&json_path, summary.as_bytes())?;
         let png = out.join("theory.png");
         let pts = |v: &[f64]| {
             traj.t
@@ -696,61 +515,26 @@ pub fn theory(path: &Path, out: &Path, opts: TheoryOptions) -> Result<TheoryRepo
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let results: Vec<Result<Summary, String>> = pool(opts.threads)?.install(|| {
-        theory_cases
-            .par_iter()
-            .map(|tc| {
-                let r = solve(&tc.model, &tc.options, false)
-                    .map(|(_, s)| s)
-                    .map_err(|e| e.to_string());
-                bar.inc(1);
-                r
-            })
-            .collect()
-    });
+    let rows = theory::sweep(path, &cases, &theory_cases, opts.threads, &|| bar.inc(1));
     bar.finish_and_clear();
-    let mut rows = Vec::with_capacity(cases.len());
-    for ((case, tc), r) in cases.iter().zip(&theory_cases).zip(results) {
-        let summary = r.map_err(|e| {
-            let at: Vec<String> = case
-                .values
-                .iter()
-                .map(|(p, v)| format!("{p} = {v}"))
-                .collect();
-            CommandError::Failed(format!(
-                "{}: the case {} failed: {e}",
-                path.display(),
-                at.join(", ")
-            ))
-        })?;
-        rows.push(row(case, tc, summary));
-    }
+    let rows = rows?;
     let wall_s = start.elapsed().as_secs_f64();
-    let mut csv = Csv::new(&SWEEP_COLUMNS);
-    for r in &rows {
-        csv.row(&r.cells());
-    }
     let csv_path = out.join("phase_diagram.csv");
-    write_atomic(&csv_path, csv.as_str().as_bytes())?;
-    let mut counts = std::collections::BTreeMap::new();
-    for r in &rows {
-        *counts.entry(r.summary.regime.to_string()).or_insert(0usize) += 1;
-    }
+    write_atomic(
+        &csv_path,
+        theory::phase_diagram_csv(&rows).as_str().as_bytes(),
+    )?;
     let json_path = out.join("summary.json");
-    let summary = serde_json::json!({
-        "scenario": file.base.name,
-        "cases": rows.len(),
-        "regime_counts": counts,
-        "wall_s": wall_s,
-        "threads": opts.threads.unwrap_or_else(rayon::current_num_threads),
-        "axes": file.sweep.as_ref().map(|s| s.axes.iter().map(|a| serde_json::json!({"path": a.path, "values": a.values.iter().map(|v| match v.as_f64() { Some(x) => serde_json::json!(x), None => serde_json::json!(v.to_string()) }).collect::<Vec<_>>()})).collect::<Vec<_>>()),
-    });
-    write_atomic(&json_path, json(&summary)?.as_bytes())?;
+    let summary = theory::sweep_summary_json(&file, &rows, wall_s, opts.threads)?;
+    write_atomic(&json_path, summary.as_bytes())?;
     let png = out.join("phase_diagram.png");
     sweep_plot(&png, &file, &rows)
         .map_err(|e| CommandError::Failed(format!("cannot draw {}: {e}", png.display())))?;
     files.extend([csv_path, json_path, png]);
-    let counts: Vec<String> = counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    let counts: Vec<String> = theory::regime_counts(&rows)
+        .iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect();
     Ok(TheoryReport {
         files,
         cases: rows.len(),
@@ -762,27 +546,6 @@ pub fn theory(path: &Path, out: &Path, opts: TheoryOptions) -> Result<TheoryRepo
             counts.join(", ")
         ),
     })
-}
-
-fn json<T: Serialize>(v: &T) -> Result<String, CommandError> {
-    serde_json::to_string_pretty(v)
-        .map(|s| s + "\n")
-        .map_err(|e| CommandError::Failed(format!("cannot encode the summary: {e}")))
-}
-
-fn row(case: &Case, tc: &TheoryCase, summary: Summary) -> Row {
-    let c = &case.scenario.capsule;
-    Row {
-        values: case.values.clone(),
-        xi: tc.xi,
-        lambda: tc.lambda,
-        r2: c.r2,
-        r3: c.r3,
-        viscosity_ratio: c.viscosity_ratio,
-        theta0: c.theta0,
-        capillary: tc.capillary,
-        summary,
-    }
 }
 
 /// Label of a group of rows: the swept values other than `skip`.
@@ -805,8 +568,11 @@ fn trim(v: f64) -> String {
 }
 
 /// Group rows by a label, keeping the first-seen order.
-fn groups(rows: &[Row], label: impl Fn(&Row) -> String) -> Vec<(String, Vec<&Row>)> {
-    let mut out: Vec<(String, Vec<&Row>)> = Vec::new();
+fn groups(
+    rows: &[TheoryRow],
+    label: impl Fn(&TheoryRow) -> String,
+) -> Vec<(String, Vec<&TheoryRow>)> {
+    let mut out: Vec<(String, Vec<&TheoryRow>)> = Vec::new();
     for r in rows {
         let l = label(r);
         match out.iter_mut().find(|(k, _)| *k == l) {
@@ -817,7 +583,7 @@ fn groups(rows: &[Row], label: impl Fn(&Row) -> String) -> Vec<(String, Vec<&Row
     out
 }
 
-fn sweep_plot(png: &Path, file: &ScenarioFile, rows: &[Row]) -> plot::PlotResult {
+fn sweep_plot(png: &Path, file: &ScenarioFile, rows: &[TheoryRow]) -> plot::PlotResult {
     let Some(sweep) = &file.sweep else {
         return Ok(());
     };
@@ -865,7 +631,7 @@ fn sweep_plot(png: &Path, file: &ScenarioFile, rows: &[Row]) -> plot::PlotResult
                 .map(|a| a.path.clone())
         })
         .unwrap_or_else(|| sweep.axes[0].path.clone());
-    let x_of = |r: &Row| {
+    let x_of = |r: &TheoryRow| {
         r.values
             .iter()
             .find(|(p, _)| *p == x_path)

@@ -4,14 +4,14 @@
 //! (a progress bar or a line every 10 %, warnings on stderr), the timeseries.png plot,
 //! and `compare`, which sets a run beside the reduced-order theory.
 
-use crate::commands::CommandError;
 use crate::output::write_atomic;
 use crate::plot::{self, Line};
+use capflow_driver::theory::{self, Comparison};
+use capflow_driver::Error as CommandError;
 use capflow_driver::{Options, Run, RunObserver};
-use capflow_engine::{regime, Sample};
+use capflow_engine::Sample;
 use capflow_scenario::{ScenarioFile, TheoryCase};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -302,50 +302,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<SweepReport, CommandError> 
     capflow_driver::merge(dirs, out)
 }
 
-/// The time average of `v(t)` (trapezoids over the samples) from `a` to `b`; NaN
-/// for an empty window.
-fn window_mean(t: &[f64], v: &[f64], a: f64, b: f64) -> f64 {
-    let mut sum = 0.0;
-    for k in 1..t.len() {
-        let (t0, t1) = (t[k - 1].max(a), t[k].min(b));
-        if t1 > t0 {
-            let at = |x: f64| v[k - 1] + (v[k] - v[k - 1]) * (x - t[k - 1]) / (t[k] - t[k - 1]);
-            sum += 0.5 * (at(t0) + at(t1)) * (t1 - t0);
-        }
-    }
-    if b > a {
-        sum / (b - a)
-    } else {
-        f64::NAN
-    }
-}
-
 fn input(e: capflow_scenario::ScenarioError) -> CommandError {
     CommandError::Input(e.to_string())
-}
-
-/// What `capflow compare` adds to a run.
-#[derive(Debug, Serialize)]
-pub struct Comparison {
-    /// The simulation's regime (theta(T) rule).
-    pub simulation_regime: String,
-    /// The theory's regime by the same rule over the same time span.
-    pub theory_regime: String,
-    /// The simulation's tumbling rate (second half of the run).
-    pub simulation_tumbling_rate: f64,
-    /// The theory's tumbling rate over the same second half.
-    pub theory_tumbling_rate: f64,
-    /// Root-mean-square difference of D_xy over the simulation's samples.
-    pub rms_d_xy: f64,
-    /// Root-mean-square difference of theta (radians).
-    pub rms_theta: f64,
-    /// The simulation's intrinsic viscosity \[eta\] (Eq. 39, from the membrane's
-    /// stresslet), averaged from `eta_from` to the end (summary.json's `mean_eta`).
-    pub simulation_mean_eta: f64,
-    /// The theory's \[eta\] (Eq. 39-40) averaged over the same window.
-    pub theory_mean_eta: f64,
-    /// Start of the averaging window of both (the seed's T).
-    pub eta_from: f64,
 }
 
 /// `capflow compare FILE --out DIR`: the simulation and the reduced-order theory of the
@@ -359,50 +317,12 @@ pub fn compare(
     // Fail before the long run if the theory cannot take this case.
     let tc = TheoryCase::new(path, &file.base).map_err(input)?;
     let mut report = run(path, out, opts)?;
-    let mut o = tc.options;
-    o.t_end = file.base.run.t_end;
-    o.t_transient = 0.0;
-    o.t_average = o.t_end;
-    o.sample_dt = o.sample_dt.min(o.t_end / 20.0);
-    let (traj, _) = capflow_theory::solve(&tc.model, &o, true)
-        .map_err(|e| CommandError::Failed(format!("{}: theory: {e}", path.display())))?;
-    let csv = crate::commands::trajectory_csv(&traj);
+    let traj = theory::over_run(path, &tc, file.base.run.t_end)?;
+    let csv = theory::trajectory_csv(&traj);
     let theory_csv = out.join("theory.csv");
     write_atomic(&theory_csv, csv.as_str().as_bytes())?;
-    let interp = |v: &[f64], t: f64| -> f64 {
-        let k = traj
-            .t
-            .partition_point(|&x| x < t)
-            .clamp(1, traj.t.len() - 1);
-        let (t0, t1) = (traj.t[k - 1], traj.t[k]);
-        let s = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
-        v[k - 1] + s * (v[k] - v[k - 1])
-    };
+    let cmp = theory::compare(&report.samples, &report.summary, &traj);
     let s = &report.samples;
-    let n = s.len().max(1) as f64;
-    let rms = |f: &dyn Fn(&Sample) -> f64, v: &[f64]| {
-        (s.iter()
-            .map(|x| (f(x) - interp(v, x.t)).powi(2))
-            .sum::<f64>()
-            / n)
-            .sqrt()
-    };
-    let t_end = s.last().map_or(0.0, |x| x.t);
-    let half = 0.5 * t_end;
-    let (th_a, th_b) = (interp(&traj.theta, half), interp(&traj.theta, t_end));
-    let (ph_a, ph_b) = (interp(&traj.phi, half), interp(&traj.phi, t_end));
-    let (theory_regime, _) = regime::classify(&traj.t, &traj.theta);
-    let cmp = Comparison {
-        simulation_regime: report.summary.regime.clone(),
-        theory_regime,
-        simulation_tumbling_rate: report.summary.tumbling_rate,
-        theory_tumbling_rate: (th_b - th_a) / ((th_b - th_a) + (ph_b - ph_a)),
-        rms_d_xy: rms(&|x| x.d_xy, &traj.d_xy),
-        rms_theta: rms(&|x| x.theta, &traj.theta),
-        simulation_mean_eta: report.summary.mean_eta,
-        theory_mean_eta: window_mean(&traj.t, &traj.eta, report.summary.eta_from, t_end),
-        eta_from: report.summary.eta_from,
-    };
     let json_path = out.join("compare.json");
     let json = serde_json::to_string_pretty(&cmp)
         .map_err(|e| CommandError::Failed(format!("compare.json: {e}")))?;

@@ -5,7 +5,8 @@
 //! file's text or from a [`capflow_scenario::Scenario`] held in memory
 //! ([`Run::from_text`], [`Run::from_scenario`]), stepped ([`Run::step_until`]),
 //! checkpointed and restored; [`run()`], [`resume`] and [`run_sweep`] add the output
-//! directory (rows, summary, VTK, checkpoints). Errors are typed ([`Error`]: input or
+//! directory (rows, summary, VTK, checkpoints); [`theory`] solves the reduced-order model
+//! for a case or a sweep. Errors are typed ([`Error`]: input or
 //! failure, which the CLI maps to exit codes 2 and 1 in one place); what a caller shows
 //! while a run goes (a progress bar, a plot) is a [`RunObserver`]. The CLI's clap,
 //! indicatif and plotters stay in the `capflow` package.
@@ -16,6 +17,7 @@ pub mod output;
 pub mod run;
 pub mod study;
 pub mod target;
+pub mod theory;
 pub mod vtk;
 
 pub use error::Error;

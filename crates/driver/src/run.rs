@@ -1021,7 +1021,8 @@ impl Run {
     }
 }
 
-fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Error> {
+/// A pool of `threads` workers (None: all cores; 0 refused).
+pub(crate) fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Error> {
     if threads == Some(0) {
         return Err(Error::Input("--threads: must be at least 1".into()));
     }
