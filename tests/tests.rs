@@ -1,5 +1,6 @@
 //! capflow's integration tests: one binary, a module per subject.
 
+mod architecture;
 mod capsule_runs;
 mod cli;
 mod conformance;

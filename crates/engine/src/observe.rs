@@ -18,7 +18,7 @@
 //! S_12 = 5 mu V s (Einstein): \[eta\] = 5/2; the shear viscosity is even in the shear
 //! rate, so a stiff capsule departs from 5/2 at second order in the capillary number.
 
-use crate::Capsule;
+use crate::capsule::Capsule;
 use capflow_core::glam::DVec3;
 use capflow_membrane::geometry::area;
 use std::f64::consts::PI;

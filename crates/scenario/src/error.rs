@@ -46,3 +46,13 @@ impl fmt::Display for ScenarioError {
 }
 
 impl std::error::Error for ScenarioError {}
+
+/// A plugin's error as a scenario error under the table `table`.
+pub(crate) fn core_error(file: &Path, table: &str, e: capflow_core::CoreError) -> ScenarioError {
+    match e {
+        capflow_core::CoreError::BadParameter { field, reason } => {
+            ScenarioError::at(file, &format!("{table}.{field}"), reason)
+        }
+        other => ScenarioError::at(file, table, other.to_string()),
+    }
+}

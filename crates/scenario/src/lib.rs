@@ -33,6 +33,7 @@
 #![warn(missing_docs)]
 
 mod error;
+mod lattice;
 pub mod overrides;
 mod simulation;
 mod spec;
@@ -41,9 +42,9 @@ mod sweep;
 mod theory_case;
 
 pub use error::ScenarioError;
+pub use lattice::{bending, fluid, kernel, law, SimulationCase, KERNEL_DRIFT_WARN, TAU_WARN};
 pub use simulation::{
-    bending, fluid, kernel, law, GuardSpec, MeshKind, MeshSpec, OutputSpec, SimulationCase,
-    SimulationSpec, KERNEL_DRIFT_WARN, MACH_LIMIT, ROOM_FACTOR, TAU_RANGE, TAU_WARN,
+    GuardSpec, MeshKind, MeshSpec, OutputSpec, SimulationSpec, MACH_LIMIT, ROOM_FACTOR, TAU_RANGE,
 };
 pub use spec::{CapsuleSpec, Integrator, PlotSpec, RunSpec, Scenario, TheorySpec};
 pub use study::{Study, STUDY_OBSERVABLES};

@@ -1,5 +1,6 @@
 //! The scenario schema. Every field documents its unit, default and valid range.
 
+use crate::error::core_error;
 use crate::simulation::SimulationSpec;
 use crate::ScenarioError;
 use capflow_core::{BendingSpec, FlowSpec, LawSpec};
@@ -375,16 +376,6 @@ impl Scenario {
             .build(&capflow_core::BuildContext::default())
             .map_err(|e| core_error(file, "flow", e))?;
         Ok(())
-    }
-}
-
-/// A plugin's error as a scenario error under the table `table`.
-pub(crate) fn core_error(file: &Path, table: &str, e: capflow_core::CoreError) -> ScenarioError {
-    match e {
-        capflow_core::CoreError::BadParameter { field, reason } => {
-            ScenarioError::at(file, &format!("{table}.{field}"), reason)
-        }
-        other => ScenarioError::at(file, table, other.to_string()),
     }
 }
 

@@ -1,6 +1,7 @@
 //! From a scenario to one case of the reduced-order model.
 
-use crate::spec::{core_error, Integrator};
+use crate::error::core_error;
+use crate::spec::Integrator;
 use crate::{Scenario, ScenarioError};
 use capflow_core::BuildContext;
 use capflow_theory::{Coefficients, Model, SolveOptions};

@@ -1,9 +1,9 @@
 //! Solving one case of the model: trajectory, mean tumbling rate (Eq. 36-37), regime,
 //! deformation period, and period averages of R, D_xy and the intrinsic viscosity.
 
+use crate::error::TheoryError;
 use crate::model::{state, Model};
 use crate::ode::{integrate, Integrator};
-use crate::TheoryError;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::fmt;

@@ -76,36 +76,12 @@
 pub mod analysis;
 pub mod carlson;
 pub mod ellipsoid;
+pub mod error;
 pub mod model;
 pub mod ode;
 
 pub use analysis::{solve, Regime, SolveOptions, Summary, Trajectory};
 pub use ellipsoid::{Ellipsoid, EllipsoidIntegrals};
+pub use error::TheoryError;
 pub use model::{Coefficients, Model, ShapeRelaxation};
 pub use ode::{Integrator, OdeError};
-
-/// Errors of the reduced-order model.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum TheoryError {
-    /// A parameter is outside the model's range.
-    #[error("{field}: {reason}")]
-    BadParameter {
-        /// Dotted scenario path of the parameter.
-        field: String,
-        /// Why.
-        reason: String,
-    },
-    /// The integration failed.
-    #[error(transparent)]
-    Ode(#[from] OdeError),
-}
-
-impl TheoryError {
-    /// Shorthand for [`TheoryError::BadParameter`].
-    pub fn bad(field: impl Into<String>, reason: impl Into<String>) -> Self {
-        Self::BadParameter {
-            field: field.into(),
-            reason: reason.into(),
-        }
-    }
-}

@@ -2,8 +2,8 @@
 //! and the intrinsic viscosity (39)-(40) as re-derived in the crate docs.
 
 use crate::ellipsoid::{Ellipsoid, EllipsoidIntegrals};
+use crate::error::TheoryError;
 use crate::ode::System;
-use crate::TheoryError;
 use std::f64::consts::PI;
 
 /// Every shape coefficient of the model for one capsule (r2, r3) and viscosity ratio.

@@ -5,7 +5,7 @@
 use capflow_core::KernelProperties;
 use std::f64::consts::FRAC_PI_2;
 
-crate::kernel_plugin!(
+crate::declare::kernel_plugin!(
     CosineSpec,
     Cosine,
     "cosine",
@@ -36,7 +36,7 @@ mod tests {
     #[test]
     fn weights_from_one_sin_cos_are_phi() {
         let k = Cosine;
-        crate::assert_weights_are_phi(&k, 2e-16);
+        crate::declare::assert_weights_are_phi(&k, 2e-16);
         let mut w = [0.0; 4];
         k.weights(0.0, &mut w);
         assert_eq!(w[3], 0.0);

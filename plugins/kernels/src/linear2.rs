@@ -3,7 +3,7 @@
 
 use capflow_core::KernelProperties;
 
-crate::kernel_plugin!(
+crate::declare::kernel_plugin!(
     Linear2Spec,
     Linear2,
     "linear2",

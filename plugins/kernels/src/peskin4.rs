@@ -11,7 +11,7 @@
 
 use capflow_core::KernelProperties;
 
-crate::kernel_plugin!(
+crate::declare::kernel_plugin!(
     Peskin4Spec,
     Peskin4,
     "peskin4",
@@ -46,6 +46,6 @@ mod tests {
     /// (4e-16: the two forms round differently), over the whole cell.
     #[test]
     fn weights_from_one_sqrt_are_phi() {
-        crate::assert_weights_are_phi(&Peskin4, 4e-16);
+        crate::declare::assert_weights_are_phi(&Peskin4, 4e-16);
     }
 }

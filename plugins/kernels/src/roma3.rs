@@ -7,7 +7,7 @@
 
 use capflow_core::KernelProperties;
 
-crate::kernel_plugin!(
+crate::declare::kernel_plugin!(
     Roma3Spec,
     Roma3,
     "roma3",
