@@ -451,8 +451,10 @@ pub fn pareto(
                 + Text::new(label.clone(), (9, -7), font)])
             .map_err(err)?;
     }
+    // upper right: expensive and inaccurate, the corner a Pareto plot leaves empty
     chart
         .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 14))
