@@ -247,20 +247,20 @@ fn run_lbm<S: Storage>(
     let mut lat: Box<dyn FnMut() + Send> = if pattern == Pattern::Aa && o.faces == BenchFaces::ZouHe
     {
         let mut b = zou_he_in_place::<S>(o.n, collision).with_sweep(sweep);
-        b.set_velocity_rows(rows);
+        b.fields_mut().set_velocity_rows(rows);
         Box::new(move || b.step())
     } else if pattern == Pattern::Aa {
         let mut b = InPlaceBlock::<S>::new([o.n; 3], 0.8, collision).with_sweep(sweep);
         b.initialise(benchmark_state(o.n));
-        b.set_velocity_rows(rows);
+        b.fields_mut().set_velocity_rows(rows);
         Box::new(move || b.step())
     } else if o.faces == BenchFaces::ZouHe {
         let mut b = zou_he_block::<S>(o.n, collision).with_sweep(sweep);
-        b.set_velocity_rows(rows);
+        b.fields_mut().set_velocity_rows(rows);
         Box::new(move || b.step())
     } else {
         let mut b = benchmark_block::<S>(o.n, collision).with_sweep(sweep);
-        b.set_velocity_rows(rows);
+        b.fields_mut().set_velocity_rows(rows);
         Box::new(move || b.step())
     };
     let sites = (o.n * o.n * o.n) as f64;

@@ -31,7 +31,7 @@ use crate::collision::{collide, collide_row, Collision};
 use crate::d3q19::{CS2, E, OPP, Q, W};
 use crate::fused::{self, wrap, Sweep};
 use crate::init::{imposed_state, smooth_state};
-use crate::rows::{keeps, row_force, RowRanges, VEL_SCRATCH};
+use crate::rows::{keeps, row_force, SiteFields, VEL_SCRATCH};
 use crate::state_io::{read_state, write_state};
 use crate::storage::Storage;
 use crate::vector;
@@ -49,16 +49,9 @@ pub struct UniformBlock<S: Storage = f64> {
     collision: Collision,
     f: Vec<S>,
     g: Vec<S>,
-    force: Option<Vec<[f64; 3]>>,
-    /// Rows (z range, y range) outside which the force is known to be zero, so the
-    /// step neither reads it nor adds source terms there; `None`: anywhere.
-    force_rows: Option<(std::ops::Range<usize>, std::ops::Range<usize>)>,
-    /// Rows whose velocities the steps write into the field (None: all).
-    velocity_rows: Option<RowRanges>,
+    /// The body force and the velocity field.
+    fields: SiteFields,
     imposed: Option<std::sync::Arc<Imposed>>,
-    /// The velocity field (Eq. 27) of the current state, x fastest, kept up to date by
-    /// the collision (which computes it anyway).
-    velocity: Vec<[f64; 3]>,
     sweep: Sweep,
     steps: u64,
 }
@@ -80,11 +73,8 @@ impl<S: Storage> UniformBlock<S> {
             collision,
             f: vec![S::store(0.0, 0.0); Q * sites],
             g: vec![S::store(0.0, 0.0); Q * sites],
-            force: None,
-            force_rows: None,
-            velocity_rows: None,
+            fields: SiteFields::new(sites),
             imposed: None,
-            velocity: vec![[0.0; 3]; sites],
             sweep: Sweep::default(),
             steps: 0,
         };
@@ -265,7 +255,7 @@ impl<S: Storage> UniformBlock<S> {
         let (plane, velocity) = (Q * nx * ny, nx * ny);
         set_in_plane(
             &mut self.f[z * plane..(z + 1) * plane],
-            Some(&mut self.velocity[z * velocity..(z + 1) * velocity]),
+            Some(&mut self.fields.velocity[z * velocity..(z + 1) * velocity]),
             [nx, ny],
             [x, y],
             f,
@@ -275,7 +265,7 @@ impl<S: Storage> UniformBlock<S> {
     /// [`UniformBlock::set_site`] for each site of `sites` (ordered by z) with the
     /// populations of `values`, the z planes in parallel: the same result as one call
     /// per site in any order, except that the velocities are stored only on the rows
-    /// the steps keep ([`UniformBlock::set_velocity_rows`]).
+    /// the steps keep ([`SiteFields::set_velocity_rows`]).
     ///
     /// # Panics
     /// If `values` is not one per site, a site lies outside the block, or the sites are
@@ -289,10 +279,10 @@ impl<S: Storage> UniformBlock<S> {
             "set_sites: one value per site, the sites inside the block and ordered by z"
         );
         let (plane, velocity) = (Q * nx * ny, nx * ny);
-        let rows = self.velocity_rows.as_ref();
+        let rows = self.fields.velocity_rows.as_ref();
         self.f
             .par_chunks_mut(plane)
-            .zip(self.velocity.par_chunks_mut(velocity))
+            .zip(self.fields.velocity.par_chunks_mut(velocity))
             .enumerate()
             .for_each(|(z, (f, v))| {
                 let (lo, hi) = (
@@ -312,72 +302,20 @@ impl<S: Storage> UniformBlock<S> {
         for z in 0..nz {
             for y in 0..ny {
                 for x in 0..nx {
-                    self.velocity[(z * ny + y) * nx + x] = self.moments(x, y, z).1;
+                    self.fields.velocity[(z * ny + y) * nx + x] = self.moments(x, y, z).1;
                 }
             }
         }
     }
 
-    /// The velocity field of the current state (Eq. 27, half-force corrected), x fastest:
-    /// the value [`UniformBlock::moments`] gives, computed once per step by the collision
-    /// (on the rows of [`UniformBlock::set_velocity_rows`]; the others keep the values
-    /// of the last step that wrote them).
-    pub fn velocity_field(&self) -> &[[f64; 3]] {
-        &self.velocity
+    /// The body force and the velocity field ([`SiteFields`]).
+    pub fn fields(&self) -> &SiteFields {
+        &self.fields
     }
 
-    /// The rows (z range, y range) whose velocities the following steps write into the
-    /// velocity field; None (the default): every row. The other rows' velocities are
-    /// computed all the same (the collision needs them) but not stored: a solver that
-    /// reads velocities only on some rows (an immersed boundary's stencils) saves the
-    /// field's memory traffic. The populations do not depend on it.
-    pub fn set_velocity_rows(&mut self, rows: Option<RowRanges>) {
-        self.velocity_rows = rows;
-    }
-
-    /// The rows set by [`UniformBlock::set_velocity_rows`].
-    pub fn velocity_rows(&self) -> Option<&RowRanges> {
-        self.velocity_rows.as_ref()
-    }
-
-    /// Set a per-site body-force density (lattice units), indexed x fastest; `None`
-    /// removes it.
-    pub fn set_force(&mut self, force: Option<Vec<[f64; 3]>>) {
-        if let Some(f) = &force {
-            assert_eq!(
-                f.len(),
-                self.n[0] * self.n[1] * self.n[2],
-                "one force per site"
-            );
-        }
-        self.force = force;
-    }
-
-    /// The body-force field (x fastest), created at zero if there was none. The step
-    /// then reads it on every row.
-    pub fn force_field_mut(&mut self) -> &mut [[f64; 3]] {
-        self.force_rows = None;
-        let sites = self.n[0] * self.n[1] * self.n[2];
-        self.force.get_or_insert_with(|| vec![[0.0; 3]; sites])
-    }
-
-    /// The body-force field, with the caller's promise that it stays zero outside the
-    /// rows with z in `z` and y in `y` until the next call of either `force_field`
-    /// method: the step skips the force on the other rows (the immersed boundary
-    /// touches only the rows around the capsule).
-    pub fn force_field_in_rows_mut(
-        &mut self,
-        z: std::ops::Range<usize>,
-        y: std::ops::Range<usize>,
-    ) -> &mut [[f64; 3]] {
-        let sites = self.n[0] * self.n[1] * self.n[2];
-        self.force_rows = Some((z, y));
-        self.force.get_or_insert_with(|| vec![[0.0; 3]; sites])
-    }
-
-    /// The body-force field (x fastest), if one is set.
-    pub fn force_field(&self) -> Option<&[[f64; 3]]> {
-        self.force.as_deref()
+    /// The body force and the velocity field, to set.
+    pub fn fields_mut(&mut self) -> &mut SiteFields {
+        &mut self.fields
     }
 
     /// The axis boundaries (x, y, z).
@@ -388,19 +326,32 @@ impl<S: Storage> UniformBlock<S> {
     /// Write the complete state (steps, populations, force and velocity fields) as
     /// little-endian bytes; [`UniformBlock::restore`] reads it back bit for bit.
     pub fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
-        let force = self.force.as_deref();
-        write_state(out, b"CFL2", self.steps, &self.f, force, &self.velocity)
+        let force = self.fields.force.as_deref();
+        write_state(
+            out,
+            b"CFL2",
+            self.steps,
+            &self.f,
+            force,
+            &self.fields.velocity,
+        )
     }
 
     /// Restore a state written by [`UniformBlock::checkpoint`] for a block of the same
     /// size and storage; a failed restore leaves the block as it was.
     pub fn restore(&mut self, input: &mut dyn std::io::Read) -> std::io::Result<()> {
         let what = "not a checkpoint of this lattice block and storage";
-        let st = read_state::<S>(input, b"CFL2", what, self.f.len(), self.velocity.len())?;
+        let st = read_state::<S>(
+            input,
+            b"CFL2",
+            what,
+            self.f.len(),
+            self.fields.velocity.len(),
+        )?;
         // the velocity field as the last collision computed it (with f32 storage it
         // differs in the last bits from the stored populations' moments)
-        (self.steps, self.f, self.force, self.velocity) = st;
-        self.force_rows = None;
+        (self.steps, self.f, self.fields.force, self.fields.velocity) = st;
+        self.fields.force_rows = None;
         Ok(())
     }
 
@@ -422,6 +373,7 @@ impl<S: Storage> UniformBlock<S> {
         }
         let s = (z * self.n[1] + y) * self.n[0] + x;
         let half = self
+            .fields
             .force
             .as_ref()
             .map_or([0.0; 3], |f| f[s].map(|v| 0.5 * v));
@@ -453,9 +405,9 @@ impl<S: Storage> UniformBlock<S> {
         let omega = 1.0 / self.tau;
         let omega_odd = 1.0 / self.tau_odd();
         let src = &self.f;
-        let force = self.force.as_deref();
-        let force_rows = self.force_rows.clone();
-        let velocity_rows = self.velocity_rows.clone();
+        let force = self.fields.force.as_deref();
+        let force_rows = self.fields.force_rows.clone();
+        let velocity_rows = self.fields.velocity_rows.clone();
         let bounds = self.boundaries;
         let imposed = self.imposed.as_deref();
         let time = (self.steps + 1) as f64;
@@ -467,7 +419,7 @@ impl<S: Storage> UniformBlock<S> {
         );
         self.g
             .par_chunks_mut(plane)
-            .zip(self.velocity.par_chunks_mut(nx * ny))
+            .zip(self.fields.velocity.par_chunks_mut(nx * ny))
             .enumerate()
             .for_each(|(z, (out, vel))| {
                 // Interface faces are overwritten after the step: their rows are skipped
@@ -904,7 +856,7 @@ mod tests {
         });
         let m0 = lat.mass();
         let g = 1e-5;
-        lat.set_force(Some(vec![[g, 0.0, 0.0]; sites]));
+        lat.fields_mut().set_force(Some(vec![[g, 0.0, 0.0]; sites]));
         let momentum = |l: &UniformBlock| {
             let mut p = 0.0;
             for z in 0..n[2] {
@@ -931,7 +883,7 @@ mod tests {
         for z in 0..n[2] {
             for y in 0..n[1] {
                 for x in 0..n[0] {
-                    let v = lat.velocity_field()[(z * n[1] + y) * n[0] + x];
+                    let v = lat.fields().velocity()[(z * n[1] + y) * n[0] + x];
                     let (_, u) = lat.moments(x, y, z);
                     for a in 0..3 {
                         assert!(
@@ -982,7 +934,7 @@ mod tests {
                     .with_boundaries(walls_on(axis, [0.0; 3], [0.0; 3]));
                 let mut force = [0.0; 3];
                 force[flow] = g;
-                lat.set_force(Some(vec![force; h]));
+                lat.fields_mut().set_force(Some(vec![force; h]));
                 let m0 = lat.mass();
                 for _ in 0..20000 {
                     lat.step();
@@ -1215,7 +1167,7 @@ mod tests {
                 let [nx, ny, _] = n;
                 let zr = 1..3;
                 let yr = 2..4;
-                let f = lat.force_field_in_rows_mut(zr.clone(), yr.clone());
+                let f = lat.fields_mut().force_in_rows_mut(zr.clone(), yr.clone());
                 for z in zr {
                     for y in yr.clone() {
                         for x in 0..nx {
@@ -1227,7 +1179,7 @@ mod tests {
             for _ in 0..3 {
                 lat.step();
             }
-            (lat.f.clone(), lat.velocity.clone())
+            (lat.f.clone(), lat.fields.velocity.clone())
         }
         let walls = AxisBoundary::Walls {
             lo: [0.0, 0.0, 0.01],

@@ -39,7 +39,7 @@ use crate::collision::{collide, Collision};
 use crate::d3q19::{E, OPP, Q, W};
 use crate::fused::{wrap, Sweep};
 use crate::init::{imposed_state, smooth_state};
-use crate::rows::{keeps, row_force, RowRanges, VEL_SCRATCH};
+use crate::rows::{keeps, row_force, SiteFields, VEL_SCRATCH};
 use crate::state_io::{read_state, write_state};
 use crate::storage::Storage;
 use crate::vector;
@@ -59,12 +59,8 @@ pub struct InPlaceBlock<S: Storage = f64> {
     a: Vec<S>,
     /// Slots per population plane: nx ny and a padding ([`plane_stride`]).
     plane: usize,
-    force: Option<Vec<[f64; 3]>>,
-    /// Rows (z range, y range) outside which the force is known to be zero.
-    force_rows: Option<(std::ops::Range<usize>, std::ops::Range<usize>)>,
-    /// Rows whose velocities the steps write into the field (None: all).
-    velocity_rows: Option<RowRanges>,
-    velocity: Vec<[f64; 3]>,
+    /// The body force and the velocity field.
+    fields: SiteFields,
     sweep: Sweep,
     steps: u64,
     bounds: [AxisBoundary; 3],
@@ -109,10 +105,7 @@ impl<S: Storage> InPlaceBlock<S> {
             collision,
             a: vec![S::store(0.0, 0.0); Q * n[2] * plane],
             plane,
-            force: None,
-            force_rows: None,
-            velocity_rows: None,
-            velocity: vec![[0.0; 3]; sites],
+            fields: SiteFields::new(sites),
             sweep: Sweep::default(),
             steps: 0,
             bounds: [AxisBoundary::Periodic; 3],
@@ -231,7 +224,7 @@ impl<S: Storage> InPlaceBlock<S> {
         for z in 0..nz {
             for y in 0..ny {
                 for x in 0..nx {
-                    self.velocity[(z * ny + y) * nx + x] = self.moments(x, y, z).1;
+                    self.fields.velocity[(z * ny + y) * nx + x] = self.moments(x, y, z).1;
                 }
             }
         }
@@ -276,53 +269,21 @@ impl<S: Storage> InPlaceBlock<S> {
         }
         let s = (z * self.n[1] + y) * self.n[0] + x;
         let half = self
+            .fields
             .force
             .as_ref()
             .map_or([0.0; 3], |f| f[s].map(|v| 0.5 * v));
         (rho, [0, 1, 2].map(|a| (m[a] - half[a]) / rho))
     }
 
-    /// The velocity field (x fastest) as the last collision computed it (on the rows of
-    /// [`InPlaceBlock::set_velocity_rows`]; the others keep the values of the last step
-    /// that wrote them).
-    pub fn velocity_field(&self) -> &[[f64; 3]] {
-        &self.velocity
+    /// The body force and the velocity field ([`SiteFields`]).
+    pub fn fields(&self) -> &SiteFields {
+        &self.fields
     }
 
-    /// The rows (z range, y range) whose velocities the following steps write into the
-    /// field; None (the default): every row. As
-    /// [`crate::UniformBlock::set_velocity_rows`].
-    pub fn set_velocity_rows(&mut self, rows: Option<RowRanges>) {
-        self.velocity_rows = rows;
-    }
-
-    /// The rows set by [`InPlaceBlock::set_velocity_rows`].
-    pub fn velocity_rows(&self) -> Option<&RowRanges> {
-        self.velocity_rows.as_ref()
-    }
-
-    /// The body-force field (x fastest), created at zero if there was none.
-    pub fn force_field_mut(&mut self) -> &mut [[f64; 3]] {
-        self.force_rows = None;
-        let sites = self.n[0] * self.n[1] * self.n[2];
-        self.force.get_or_insert_with(|| vec![[0.0; 3]; sites])
-    }
-
-    /// The body-force field, with the caller's promise that it stays zero outside the
-    /// rows with z in `z` and y in `y` (as [`crate::UniformBlock::force_field_in_rows_mut`]).
-    pub fn force_field_in_rows_mut(
-        &mut self,
-        z: std::ops::Range<usize>,
-        y: std::ops::Range<usize>,
-    ) -> &mut [[f64; 3]] {
-        self.force_rows = Some((z, y));
-        let sites = self.n[0] * self.n[1] * self.n[2];
-        self.force.get_or_insert_with(|| vec![[0.0; 3]; sites])
-    }
-
-    /// The body-force field (x fastest), if one is set.
-    pub fn force_field(&self) -> Option<&[[f64; 3]]> {
-        self.force.as_deref()
+    /// The body force and the velocity field, to set.
+    pub fn fields_mut(&mut self) -> &mut SiteFields {
+        &mut self.fields
     }
 
     /// The axis boundaries (x, y, z).
@@ -333,14 +294,14 @@ impl<S: Storage> InPlaceBlock<S> {
     /// Write the complete state (steps, the array, force and velocity fields) as
     /// little-endian bytes; [`InPlaceBlock::restore`] reads it back bit for bit.
     pub fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
-        let force = self.force.as_deref();
+        let force = self.fields.force.as_deref();
         write_state(
             out,
             b"CFA1",
             self.steps,
             &self.unpadded(),
             force,
-            &self.velocity,
+            &self.fields.velocity,
         )
     }
 
@@ -368,13 +329,13 @@ impl<S: Storage> InPlaceBlock<S> {
         let what = "not a checkpoint of this in-place lattice block and storage";
         let row = self.n[0] * self.n[1];
         let unpadded = Q * self.n[2] * row;
-        let st = read_state::<S>(input, b"CFA1", what, unpadded, self.velocity.len())?;
+        let st = read_state::<S>(input, b"CFA1", what, unpadded, self.fields.velocity.len())?;
         let a;
-        (self.steps, a, self.force, self.velocity) = st;
+        (self.steps, a, self.fields.force, self.fields.velocity) = st;
         for (plane, from) in self.a.chunks_mut(self.plane).zip(a.chunks(row)) {
             plane[..row].copy_from_slice(from);
         }
-        self.force_rows = None;
+        self.fields.force_rows = None;
         Ok(())
     }
 
@@ -492,14 +453,15 @@ impl<S: Storage> InPlaceBlock<S> {
         let (time, tau) = ((self.steps + 1) as f64, self.tau);
         let x_faces = bounds[0] == AxisBoundary::Velocity;
         let per_work = self.plane_work();
-        let force = self.force.as_deref();
-        let force_rows = self.force_rows.clone();
-        let velocity_rows = self.velocity_rows.clone();
+        let force = self.fields.force.as_deref();
+        let force_rows = self.fields.force_rows.clone();
+        let velocity_rows = self.fields.velocity_rows.clone();
         let len = self.a.len();
         let base = Shared(self.a.as_mut_ptr());
         let plane = self.plane;
         let row_index = |i: usize, y: usize, z: usize| (z * Q + i) * plane + y * nx;
-        self.velocity
+        self.fields
+            .velocity
             .par_chunks_mut(nx * ny)
             .zip(self.work.par_chunks_mut(per_work))
             .zip(self.face_u.par_chunks_mut(nx.max(1)))
@@ -862,7 +824,7 @@ mod tests {
                         [0.0; 3]
                     }
                 };
-                let (fa, fb) = (ab.force_field_mut(), aa.force_field_mut());
+                let (fa, fb) = (ab.fields_mut().force_mut(), aa.fields_mut().force_mut());
                 for z in 0..nz {
                     for y in 0..ny {
                         for x in 0..nx {
@@ -875,8 +837,8 @@ mod tests {
             let [nx, ny, nz] = n;
             // the same blocks storing no velocities: the same populations bit for bit
             let (mut ab_bare, mut aa_bare) = (ab.clone(), aa.clone());
-            ab_bare.set_velocity_rows(Some((0..0, 0..0)));
-            aa_bare.set_velocity_rows(Some((0..0, 0..0)));
+            ab_bare.fields_mut().set_velocity_rows(Some((0..0, 0..0)));
+            aa_bare.fields_mut().set_velocity_rows(Some((0..0, 0..0)));
             // f32 storage with the vector kernel computes in f32 on eight-site groups,
             // which the two blocks place differently at the row ends (two arrays: the
             // last group overlaps; in place: the rest one by one in f64): there the two
@@ -922,7 +884,7 @@ mod tests {
                         }
                     }
                 }
-                let (u, v) = (ab.velocity_field(), aa.velocity_field());
+                let (u, v) = (ab.fields().velocity(), aa.fields().velocity());
                 assert!(
                     u.iter()
                         .flatten()

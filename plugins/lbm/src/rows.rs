@@ -1,5 +1,6 @@
-//! Which rows of a block a step keeps velocities for and takes a body force on: the
-//! shared bookkeeping of the two-array and the in-place block.
+//! The fields a block keeps beside its populations ([`SiteFields`]: the body force and
+//! the velocity field), and which rows of a block a step keeps velocities for and
+//! takes a body force on: shared by the two-array and the in-place block.
 
 use std::cell::RefCell;
 
@@ -33,4 +34,92 @@ pub(crate) fn row_force<'a>(
         .filter(|_| in_rows)
         .map(|f| &f[(z * ny + y) * nx..(z * ny + y + 1) * nx])
         .filter(|r| r.iter().any(|f| f[0] != 0.0 || f[1] != 0.0 || f[2] != 0.0))
+}
+
+/// The per-site fields of a block beside its populations: the body-force density (with
+/// the rows it may touch) and the velocity field (with the rows whose velocities the
+/// steps store), x fastest. The two-array and the in-place block hold one each
+/// (`fields()`, `fields_mut()`).
+#[derive(Clone, Debug)]
+pub struct SiteFields {
+    pub(crate) force: Option<Vec<[f64; 3]>>,
+    /// Rows (z range, y range) outside which the force is known to be zero, so the
+    /// step neither reads it nor adds source terms there; `None`: anywhere.
+    pub(crate) force_rows: Option<RowRanges>,
+    /// Rows whose velocities the steps write into the field (None: all).
+    pub(crate) velocity_rows: Option<RowRanges>,
+    /// The velocity field (Eq. 27) of the current state, kept up to date by the
+    /// collision (which computes it anyway) on `velocity_rows`.
+    pub(crate) velocity: Vec<[f64; 3]>,
+}
+
+impl SiteFields {
+    /// The fields of a block of `sites` sites: no force, a zero velocity field, every
+    /// row's velocities stored.
+    pub(crate) fn new(sites: usize) -> Self {
+        Self {
+            force: None,
+            force_rows: None,
+            velocity_rows: None,
+            velocity: vec![[0.0; 3]; sites],
+        }
+    }
+
+    /// The velocity field of the current state (Eq. 27, half-force corrected), x
+    /// fastest: the value the block's `moments` gives, computed once per step by the
+    /// collision (on the rows of [`SiteFields::set_velocity_rows`]; the others keep the
+    /// values of the last step that wrote them).
+    pub fn velocity(&self) -> &[[f64; 3]] {
+        &self.velocity
+    }
+
+    /// The rows (z range, y range) whose velocities the following steps write into the
+    /// velocity field; None (the default): every row. The other rows' velocities are
+    /// computed all the same (the collision needs them) but not stored: a solver that
+    /// reads velocities only on some rows (an immersed boundary's stencils) saves the
+    /// field's memory traffic. The populations do not depend on it.
+    pub fn set_velocity_rows(&mut self, rows: Option<RowRanges>) {
+        self.velocity_rows = rows;
+    }
+
+    /// The rows set by [`SiteFields::set_velocity_rows`].
+    pub fn velocity_rows(&self) -> Option<&RowRanges> {
+        self.velocity_rows.as_ref()
+    }
+
+    /// Set a per-site body-force density (lattice units), x fastest; `None` removes it.
+    /// Panics unless there is one force per site.
+    pub fn set_force(&mut self, force: Option<Vec<[f64; 3]>>) {
+        if let Some(f) = &force {
+            assert_eq!(f.len(), self.velocity.len(), "one force per site");
+        }
+        self.force = force;
+    }
+
+    /// The body-force field (x fastest), created at zero if there was none. The step
+    /// then reads it on every row.
+    pub fn force_mut(&mut self) -> &mut [[f64; 3]] {
+        self.force_rows = None;
+        let sites = self.velocity.len();
+        self.force.get_or_insert_with(|| vec![[0.0; 3]; sites])
+    }
+
+    /// The body-force field, with the caller's promise that it stays zero outside the
+    /// rows with z in `z` and y in `y` until the next call of either `force` method:
+    /// the step skips the force on the other rows (the immersed boundary touches only
+    /// the rows around the capsule).
+    pub fn force_in_rows_mut(
+        &mut self,
+        z: std::ops::Range<usize>,
+        y: std::ops::Range<usize>,
+    ) -> &mut [[f64; 3]] {
+        self.force_rows = Some((z, y));
+        let sites = self.velocity.len();
+        self.force.get_or_insert_with(|| vec![[0.0; 3]; sites])
+    }
+
+    /// The body-force field (x fastest), if one is set.
+    pub fn force(&self) -> Option<&[[f64; 3]]> {
+        self.force.as_deref()
+    }
 }

@@ -121,51 +121,133 @@ unsafe fn transpose_store(x: __m256d, y: __m256d, z: __m256d, out: *mut f64) {
     _mm256_storeu_pd(out.add(8), _mm256_permute2f128_pd::<0x31>(zx, yz_hi)); // z2 x3 y3 z3
 }
 
+/// The items of a [`Lanes`] implementation that are one intrinsic each: the width `N`,
+/// `DEVIATIONS`, `splat` (the value rounded to the lane type `$t`) and the four
+/// operations.
+macro_rules! lane_arith {
+    ($n:expr, $dev:expr, $t:ty, $set1:ident, $add:ident, $sub:ident, $mul:ident, $div:ident) => {
+        const N: usize = $n;
+        const DEVIATIONS: bool = $dev;
+        #[inline(always)]
+        unsafe fn splat(v: f64) -> Self {
+            Self($set1(v as $t))
+        }
+        #[inline(always)]
+        unsafe fn add(self, o: Self) -> Self {
+            Self($add(self.0, o.0))
+        }
+        #[inline(always)]
+        unsafe fn sub(self, o: Self) -> Self {
+            Self($sub(self.0, o.0))
+        }
+        #[inline(always)]
+        unsafe fn mul(self, o: Self) -> Self {
+            Self($mul(self.0, o.0))
+        }
+        #[inline(always)]
+        unsafe fn div(self, o: Self) -> Self {
+            Self($div(self.0, o.0))
+        }
+    };
+}
+
+/// `neg`, `with_first` and `with_last` of an AVX2 [`Lanes`] type of lane type `$t`:
+/// the sign flipped by xor with -0 (`$xor`), an end lane replaced by a blend (`$blend`,
+/// lane 0 by mask 1, the last lane by `$last`).
+macro_rules! lane_edges_avx2 {
+    ($t:ty, $set1:ident, $xor:ident, $blend:ident, $last:literal) => {
+        #[inline(always)]
+        unsafe fn neg(self) -> Self {
+            Self($xor(self.0, $set1(-0.0)))
+        }
+        #[inline(always)]
+        unsafe fn with_first(self, v: f64) -> Self {
+            Self($blend::<1>(self.0, $set1(v as $t)))
+        }
+        #[inline(always)]
+        unsafe fn with_last(self, v: f64) -> Self {
+            Self($blend::<$last>(self.0, $set1(v as $t)))
+        }
+    };
+}
+
+/// The same for an AVX-512F [`Lanes`] type: the sign flipped by an integer xor with
+/// `$sign` (AVX-512F has no floating-point xor; it is AVX-512DQ), through the casts
+/// `$to_int` and `$from_int`; the end lanes by a masked blend (`$last`: the last lane's
+/// mask).
+macro_rules! lane_edges_avx512 {
+    ($t:ty, $set1:ident, $blend:ident, $last:literal, $sign:expr, $to_int:ident, $from_int:ident) => {
+        #[inline(always)]
+        unsafe fn neg(self) -> Self {
+            Self($from_int(_mm512_xor_si512($to_int(self.0), $sign)))
+        }
+        #[inline(always)]
+        unsafe fn with_first(self, v: f64) -> Self {
+            Self($blend(1, self.0, $set1(v as $t)))
+        }
+        #[inline(always)]
+        unsafe fn with_last(self, v: f64) -> Self {
+            Self($blend($last, self.0, $set1(v as $t)))
+        }
+    };
+}
+
+/// `lanes` and `from_f64` of a [`Lanes`] type of f64 lanes: one unaligned store or
+/// load (`$store`, `$load`).
+macro_rules! f64_lane_io {
+    ($load:ident, $store:ident) => {
+        #[inline(always)]
+        unsafe fn lanes(self) -> [f64; 16] {
+            let mut out = [0.0; 16];
+            $store(out.as_mut_ptr(), self.0);
+            out
+        }
+        #[inline(always)]
+        unsafe fn from_f64(v: *const f64) -> Self {
+            Self($load(v))
+        }
+    };
+}
+
+/// An [`Io`] of a storage type `$t` whose lanes `$lanes` hold the stored values as they
+/// are (loaded by `$load`, stored by `$store`; no weight added).
+macro_rules! plain_io {
+    ($(#[$doc:meta])* $lanes:ident, $t:ty, $load:ident, $store:ident) => {
+        $(#[$doc])*
+        impl Io<$lanes> for $t {
+            #[inline(always)]
+            unsafe fn load(p: *const $t, _w: f64) -> $lanes {
+                $lanes($load(p))
+            }
+            #[inline(always)]
+            unsafe fn store(p: *mut $t, v: $lanes, _w: f64) {
+                $store(p, v.0)
+            }
+            #[inline(always)]
+            fn scalar_in(self, _w: f64) -> f64 {
+                self as f64
+            }
+            #[inline(always)]
+            fn scalar_out(v: f64, _w: f64) -> $t {
+                v as $t
+            }
+        }
+    };
+}
+
 impl Lanes for F64x4 {
-    const N: usize = 4;
-    const DEVIATIONS: bool = false;
-    #[inline(always)]
-    unsafe fn splat(v: f64) -> Self {
-        Self(_mm256_set1_pd(v))
-    }
-    #[inline(always)]
-    unsafe fn add(self, o: Self) -> Self {
-        Self(_mm256_add_pd(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn sub(self, o: Self) -> Self {
-        Self(_mm256_sub_pd(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn mul(self, o: Self) -> Self {
-        Self(_mm256_mul_pd(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn div(self, o: Self) -> Self {
-        Self(_mm256_div_pd(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn neg(self) -> Self {
-        Self(_mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)))
-    }
-    #[inline(always)]
-    unsafe fn with_first(self, v: f64) -> Self {
-        Self(_mm256_blend_pd::<1>(self.0, _mm256_set1_pd(v)))
-    }
-    #[inline(always)]
-    unsafe fn with_last(self, v: f64) -> Self {
-        Self(_mm256_blend_pd::<8>(self.0, _mm256_set1_pd(v)))
-    }
-    #[inline(always)]
-    unsafe fn lanes(self) -> [f64; 16] {
-        let mut out = [0.0; 16];
-        _mm256_storeu_pd(out.as_mut_ptr(), self.0);
-        out
-    }
-    #[inline(always)]
-    unsafe fn from_f64(v: *const f64) -> Self {
-        Self(_mm256_loadu_pd(v))
-    }
+    lane_arith!(
+        4,
+        false,
+        f64,
+        _mm256_set1_pd,
+        _mm256_add_pd,
+        _mm256_sub_pd,
+        _mm256_mul_pd,
+        _mm256_div_pd
+    );
+    lane_edges_avx2!(f64, _mm256_set1_pd, _mm256_xor_pd, _mm256_blend_pd, 8);
+    f64_lane_io!(_mm256_loadu_pd, _mm256_storeu_pd);
     #[inline(always)]
     unsafe fn store_xyz(x: Self, y: Self, z: Self, out: *mut f64) {
         transpose_store(x.0, y.0, z.0, out);
@@ -173,55 +255,26 @@ impl Lanes for F64x4 {
 }
 
 impl Lanes for F64x8 {
-    const N: usize = 8;
-    const DEVIATIONS: bool = false;
-    #[inline(always)]
-    unsafe fn splat(v: f64) -> Self {
-        Self(_mm512_set1_pd(v))
-    }
-    #[inline(always)]
-    unsafe fn add(self, o: Self) -> Self {
-        Self(_mm512_add_pd(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn sub(self, o: Self) -> Self {
-        Self(_mm512_sub_pd(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn mul(self, o: Self) -> Self {
-        Self(_mm512_mul_pd(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn div(self, o: Self) -> Self {
-        Self(_mm512_div_pd(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn neg(self) -> Self {
-        // integer xor (AVX-512F; the f64 xor is AVX-512DQ)
-        let sign = _mm512_set1_epi64(i64::MIN);
-        Self(_mm512_castsi512_pd(_mm512_xor_si512(
-            _mm512_castpd_si512(self.0),
-            sign,
-        )))
-    }
-    #[inline(always)]
-    unsafe fn with_first(self, v: f64) -> Self {
-        Self(_mm512_mask_blend_pd(1, self.0, _mm512_set1_pd(v)))
-    }
-    #[inline(always)]
-    unsafe fn with_last(self, v: f64) -> Self {
-        Self(_mm512_mask_blend_pd(0x80, self.0, _mm512_set1_pd(v)))
-    }
-    #[inline(always)]
-    unsafe fn lanes(self) -> [f64; 16] {
-        let mut out = [0.0; 16];
-        _mm512_storeu_pd(out.as_mut_ptr(), self.0);
-        out
-    }
-    #[inline(always)]
-    unsafe fn from_f64(v: *const f64) -> Self {
-        Self(_mm512_loadu_pd(v))
-    }
+    lane_arith!(
+        8,
+        false,
+        f64,
+        _mm512_set1_pd,
+        _mm512_add_pd,
+        _mm512_sub_pd,
+        _mm512_mul_pd,
+        _mm512_div_pd
+    );
+    lane_edges_avx512!(
+        f64,
+        _mm512_set1_pd,
+        _mm512_mask_blend_pd,
+        0x80,
+        _mm512_set1_epi64(i64::MIN),
+        _mm512_castpd_si512,
+        _mm512_castsi512_pd
+    );
+    f64_lane_io!(_mm512_loadu_pd, _mm512_storeu_pd);
     #[inline(always)]
     unsafe fn store_xyz(x: Self, y: Self, z: Self, out: *mut f64) {
         // (macros, not closures: no SIMD values through a function without the
@@ -242,40 +295,17 @@ impl Lanes for F64x8 {
 }
 
 impl Lanes for F32x8 {
-    const N: usize = 8;
-    const DEVIATIONS: bool = true;
-    #[inline(always)]
-    unsafe fn splat(v: f64) -> Self {
-        Self(_mm256_set1_ps(v as f32))
-    }
-    #[inline(always)]
-    unsafe fn add(self, o: Self) -> Self {
-        Self(_mm256_add_ps(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn sub(self, o: Self) -> Self {
-        Self(_mm256_sub_ps(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn mul(self, o: Self) -> Self {
-        Self(_mm256_mul_ps(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn div(self, o: Self) -> Self {
-        Self(_mm256_div_ps(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn neg(self) -> Self {
-        Self(_mm256_xor_ps(self.0, _mm256_set1_ps(-0.0)))
-    }
-    #[inline(always)]
-    unsafe fn with_first(self, v: f64) -> Self {
-        Self(_mm256_blend_ps::<1>(self.0, _mm256_set1_ps(v as f32)))
-    }
-    #[inline(always)]
-    unsafe fn with_last(self, v: f64) -> Self {
-        Self(_mm256_blend_ps::<128>(self.0, _mm256_set1_ps(v as f32)))
-    }
+    lane_arith!(
+        8,
+        true,
+        f32,
+        _mm256_set1_ps,
+        _mm256_add_ps,
+        _mm256_sub_ps,
+        _mm256_mul_ps,
+        _mm256_div_ps
+    );
+    lane_edges_avx2!(f32, _mm256_set1_ps, _mm256_xor_ps, _mm256_blend_ps, 128);
     #[inline(always)]
     unsafe fn lanes(self) -> [f64; 16] {
         let mut l = [0.0f32; 8];
@@ -310,48 +340,25 @@ impl Lanes for F32x8 {
 }
 
 impl Lanes for F32x16 {
-    const N: usize = 16;
-    const DEVIATIONS: bool = true;
-    #[inline(always)]
-    unsafe fn splat(v: f64) -> Self {
-        Self(_mm512_set1_ps(v as f32))
-    }
-    #[inline(always)]
-    unsafe fn add(self, o: Self) -> Self {
-        Self(_mm512_add_ps(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn sub(self, o: Self) -> Self {
-        Self(_mm512_sub_ps(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn mul(self, o: Self) -> Self {
-        Self(_mm512_mul_ps(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn div(self, o: Self) -> Self {
-        Self(_mm512_div_ps(self.0, o.0))
-    }
-    #[inline(always)]
-    unsafe fn neg(self) -> Self {
-        let sign = _mm512_set1_epi32(i32::MIN);
-        Self(_mm512_castsi512_ps(_mm512_xor_si512(
-            _mm512_castps_si512(self.0),
-            sign,
-        )))
-    }
-    #[inline(always)]
-    unsafe fn with_first(self, v: f64) -> Self {
-        Self(_mm512_mask_blend_ps(1, self.0, _mm512_set1_ps(v as f32)))
-    }
-    #[inline(always)]
-    unsafe fn with_last(self, v: f64) -> Self {
-        Self(_mm512_mask_blend_ps(
-            0x8000,
-            self.0,
-            _mm512_set1_ps(v as f32),
-        ))
-    }
+    lane_arith!(
+        16,
+        true,
+        f32,
+        _mm512_set1_ps,
+        _mm512_add_ps,
+        _mm512_sub_ps,
+        _mm512_mul_ps,
+        _mm512_div_ps
+    );
+    lane_edges_avx512!(
+        f32,
+        _mm512_set1_ps,
+        _mm512_mask_blend_ps,
+        0x8000,
+        _mm512_set1_epi32(i32::MIN),
+        _mm512_castps_si512,
+        _mm512_castsi512_ps
+    );
     #[inline(always)]
     unsafe fn lanes(self) -> [f64; 16] {
         let mut l = [0.0f32; 16];
@@ -382,24 +389,7 @@ impl Lanes for F32x16 {
     }
 }
 
-impl Io<F64x4> for f64 {
-    #[inline(always)]
-    unsafe fn load(p: *const f64, _w: f64) -> F64x4 {
-        F64x4(_mm256_loadu_pd(p))
-    }
-    #[inline(always)]
-    unsafe fn store(p: *mut f64, v: F64x4, _w: f64) {
-        _mm256_storeu_pd(p, v.0)
-    }
-    #[inline(always)]
-    fn scalar_in(self, _w: f64) -> f64 {
-        self
-    }
-    #[inline(always)]
-    fn scalar_out(v: f64, _w: f64) -> f64 {
-        v
-    }
-}
+plain_io!(F64x4, f64, _mm256_loadu_pd, _mm256_storeu_pd);
 
 /// f32 storage (deviations) with f64 arithmetic on the populations.
 impl Io<F64x4> for f32 {
@@ -424,63 +414,14 @@ impl Io<F64x4> for f32 {
     }
 }
 
-impl Io<F64x8> for f64 {
-    #[inline(always)]
-    unsafe fn load(p: *const f64, _w: f64) -> F64x8 {
-        F64x8(_mm512_loadu_pd(p))
-    }
-    #[inline(always)]
-    unsafe fn store(p: *mut f64, v: F64x8, _w: f64) {
-        _mm512_storeu_pd(p, v.0)
-    }
-    #[inline(always)]
-    fn scalar_in(self, _w: f64) -> f64 {
-        self
-    }
-    #[inline(always)]
-    fn scalar_out(v: f64, _w: f64) -> f64 {
-        v
-    }
-}
+plain_io!(F64x8, f64, _mm512_loadu_pd, _mm512_storeu_pd);
 
-/// f32 storage with f32 arithmetic, both on the deviations.
-impl Io<F32x8> for f32 {
-    #[inline(always)]
-    unsafe fn load(p: *const f32, _w: f64) -> F32x8 {
-        F32x8(_mm256_loadu_ps(p))
-    }
-    #[inline(always)]
-    unsafe fn store(p: *mut f32, v: F32x8, _w: f64) {
-        _mm256_storeu_ps(p, v.0)
-    }
-    #[inline(always)]
-    fn scalar_in(self, _w: f64) -> f64 {
-        self as f64
-    }
-    #[inline(always)]
-    fn scalar_out(v: f64, _w: f64) -> f32 {
-        v as f32
-    }
-}
+plain_io!(
+    /// f32 storage with f32 arithmetic, both on the deviations.
+    F32x8, f32, _mm256_loadu_ps, _mm256_storeu_ps
+);
 
-impl Io<F32x16> for f32 {
-    #[inline(always)]
-    unsafe fn load(p: *const f32, _w: f64) -> F32x16 {
-        F32x16(_mm512_loadu_ps(p))
-    }
-    #[inline(always)]
-    unsafe fn store(p: *mut f32, v: F32x16, _w: f64) {
-        _mm512_storeu_ps(p, v.0)
-    }
-    #[inline(always)]
-    fn scalar_in(self, _w: f64) -> f64 {
-        self as f64
-    }
-    #[inline(always)]
-    fn scalar_out(v: f64, _w: f64) -> f32 {
-        v as f32
-    }
-}
+plain_io!(F32x16, f32, _mm512_loadu_ps, _mm512_storeu_ps);
 
 /// A row's pointers and the collision's constants, as lanes.
 struct Ctx<L, U, T> {
@@ -994,6 +935,25 @@ macro_rules! forced_vel {
     };
 }
 
+/// `$core` (a two-array build, pattern 0) on the row `$row` with the relaxation rates
+/// `$o`, `$oo`: the row's pointers, indices and flags as the core takes them.
+macro_rules! on_row {
+    ($($core:ident)::+, $row:expr, $o:expr, $oo:expr) => {{
+        let r = &mut *$row;
+        let (sp, op) = (r.src.as_ptr(), r.out.as_mut_ptr());
+        let (from, to, nx, wrap, force) = (r.from, r.to, r.nx, r.wrap, r.force);
+        let ends = r.ends.as_ref();
+        let vel = &mut *r.vel;
+        forced_vel!(
+            $($core)::+,
+            0,
+            force,
+            vel,
+            (sp, &from, op, &to, vel, force, nx, wrap, ends, $o, $oo, 0)
+        )
+    }};
+}
+
 /// Two-array row (pattern 0) of f64 storage; false where no vector build runs. An
 /// empty `row.vel` stores no velocities.
 pub(crate) fn f64_row(row: &mut Row<'_, f64>, omega: f64, omega_odd: f64) -> bool {
@@ -1002,30 +962,13 @@ pub(crate) fn f64_row(row: &mut Row<'_, f64>, omega: f64, omega_odd: f64) -> boo
         return false;
     }
     assert!(row.in_bounds(), "row outside its arrays");
-    let (sp, op) = (row.src.as_ptr(), row.out.as_mut_ptr());
-    let (from, to, nx, wrap, force) = (row.from, row.to, row.nx, row.wrap, row.force);
-    let ends = row.ends.as_ref();
-    let vel = &mut *row.vel;
-    let (o, oo) = (omega, omega_odd);
     // SAFETY: the CPU has the build's instruction set (`pick`); the row's indices are
     // checked (`in_bounds`), and the two arrays are distinct
     unsafe {
         if p == Pick::Avx512 {
-            forced_vel!(
-                avx512::f64_core,
-                0,
-                force,
-                vel,
-                (sp, &from, op, &to, vel, force, nx, wrap, ends, o, oo, 0)
-            )
+            on_row!(avx512::f64_core, row, omega, omega_odd)
         } else {
-            forced_vel!(
-                avx2::f64_core,
-                0,
-                force,
-                vel,
-                (sp, &from, op, &to, vel, force, nx, wrap, ends, o, oo, 0)
-            )
+            on_row!(avx2::f64_core, row, omega, omega_odd)
         };
     }
     true
@@ -1040,35 +983,12 @@ pub(crate) fn f32_row(row: &mut Row<'_, f32>, omega: f64, omega_odd: f64) -> boo
         return false;
     }
     assert!(row.in_bounds(), "row outside its arrays");
-    let (sp, op) = (row.src.as_ptr(), row.out.as_mut_ptr());
-    let (from, to, nx, wrap, force) = (row.from, row.to, row.nx, row.wrap, row.force);
-    let ends = row.ends.as_ref();
-    let vel = &mut *row.vel;
-    let (o, oo) = (omega, omega_odd);
     // SAFETY: as for `f64_row`
     unsafe {
-        match (p, nx >= 8) {
-            (Pick::Avx512, _) => forced_vel!(
-                avx512::f32x16_core,
-                0,
-                force,
-                vel,
-                (sp, &from, op, &to, vel, force, nx, wrap, ends, o, oo, 0)
-            ),
-            (_, true) => forced_vel!(
-                avx2::f32x8_core,
-                0,
-                force,
-                vel,
-                (sp, &from, op, &to, vel, force, nx, wrap, ends, o, oo, 0)
-            ),
-            (_, false) => forced_vel!(
-                avx2::f32_core,
-                0,
-                force,
-                vel,
-                (sp, &from, op, &to, vel, force, nx, wrap, ends, o, oo, 0)
-            ),
+        match (p, row.nx >= 8) {
+            (Pick::Avx512, _) => on_row!(avx512::f32x16_core, row, omega, omega_odd),
+            (_, true) => on_row!(avx2::f32x8_core, row, omega, omega_odd),
+            (_, false) => on_row!(avx2::f32_core, row, omega, omega_odd),
         };
     }
     true
@@ -1081,20 +1001,9 @@ pub(crate) fn f32_pulled_row(row: &mut Row<'_, f32, f64>, omega: f64, omega_odd:
         return false;
     }
     assert!(row.in_bounds(), "row outside its arrays");
-    let (sp, op) = (row.src.as_ptr(), row.out.as_mut_ptr());
-    let (from, to, nx, wrap, force) = (row.from, row.to, row.nx, row.wrap, row.force);
-    let ends = row.ends.as_ref();
-    let (o, oo) = (omega, omega_odd);
-    let vel = &mut *row.vel;
     // SAFETY: as for `f64_row`
     unsafe {
-        forced_vel!(
-            avx2::f32_pulled_core,
-            0,
-            force,
-            vel,
-            (sp, &from, op, &to, vel, force, nx, wrap, ends, o, oo, 0)
-        );
+        on_row!(avx2::f32_pulled_core, row, omega, omega_odd);
     }
     true
 }

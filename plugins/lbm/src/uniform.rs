@@ -20,6 +20,7 @@ use crate::inplace::InPlaceBlock;
 use crate::options::{
     default_face_mass_correction, default_magic, Choices, CollisionChoice, Faces, Precision,
 };
+use crate::rows::SiteFields;
 use crate::storage::Storage;
 use capflow_core::glam::DVec3;
 use capflow_core::{
@@ -147,21 +148,10 @@ pub trait Lattice: Send + Sync + std::fmt::Debug {
     fn steps(&self) -> u64;
     /// One time step.
     fn step(&mut self);
-    /// The velocity field (x fastest).
-    fn velocity_field(&self) -> &[[f64; 3]];
-    /// The rows (z range, y range) whose velocities the following steps store; None:
-    /// every row ([`UniformBlock::set_velocity_rows`]).
-    fn set_velocity_rows(&mut self, rows: Option<crate::rows::RowRanges>);
-    /// The body-force field, if set.
-    fn force_field(&self) -> Option<&[[f64; 3]]>;
-    /// The body-force field, read on every row.
-    fn force_field_mut(&mut self) -> &mut [[f64; 3]];
-    /// The body-force field, zero outside these rows.
-    fn force_field_in_rows_mut(
-        &mut self,
-        z: std::ops::Range<usize>,
-        y: std::ops::Range<usize>,
-    ) -> &mut [[f64; 3]];
+    /// The body force and the velocity field.
+    fn fields(&self) -> &SiteFields;
+    /// The body force and the velocity field, to set.
+    fn fields_mut(&mut self) -> &mut SiteFields;
     /// Density and velocity of a site.
     fn moments(&self, x: usize, y: usize, z: usize) -> (f64, [f64; 3]);
     /// Total mass.
@@ -215,24 +205,11 @@ macro_rules! lattice {
             fn step(&mut self) {
                 $t::step(self)
             }
-            fn velocity_field(&self) -> &[[f64; 3]] {
-                $t::velocity_field(self)
+            fn fields(&self) -> &SiteFields {
+                $t::fields(self)
             }
-            fn set_velocity_rows(&mut self, rows: Option<crate::rows::RowRanges>) {
-                $t::set_velocity_rows(self, rows)
-            }
-            fn force_field(&self) -> Option<&[[f64; 3]]> {
-                $t::force_field(self)
-            }
-            fn force_field_mut(&mut self) -> &mut [[f64; 3]] {
-                $t::force_field_mut(self)
-            }
-            fn force_field_in_rows_mut(
-                &mut self,
-                z: std::ops::Range<usize>,
-                y: std::ops::Range<usize>,
-            ) -> &mut [[f64; 3]] {
-                $t::force_field_in_rows_mut(self, z, y)
+            fn fields_mut(&mut self) -> &mut SiteFields {
+                $t::fields_mut(self)
             }
             fn moments(&self, x: usize, y: usize, z: usize) -> (f64, [f64; 3]) {
                 $t::moments(self, x, y, z)
@@ -407,8 +384,11 @@ impl<S: Storage, B: Lattice> UniformSolver<S, B> {
             _ => None,
         };
         let field = match &self.touched {
-            Some((z, y)) => self.block.force_field_in_rows_mut(z.clone(), y.clone()),
-            None => self.block.force_field_mut(),
+            Some((z, y)) => self
+                .block
+                .fields_mut()
+                .force_in_rows_mut(z.clone(), y.clone()),
+            None => self.block.fields_mut().force_mut(),
         };
         capflow_core::stencil::spread(stencils, forces, field);
     }
@@ -436,7 +416,7 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
         let [nx, ny, _] = self.block.dims();
         match self.touched.take() {
             Some((zr, yr)) => {
-                let field = self.block.force_field_in_rows_mut(0..0, 0..0);
+                let field = self.block.fields_mut().force_in_rows_mut(0..0, 0..0);
                 for z in zr {
                     for y in yr.clone() {
                         field[(z * ny + y) * nx..(z * ny + y + 1) * nx].fill([0.0; 3]);
@@ -445,7 +425,8 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
             }
             None => {
                 self.block
-                    .force_field_in_rows_mut(0..0, 0..0)
+                    .fields_mut()
+                    .force_in_rows_mut(0..0, 0..0)
                     .fill([0.0; 3]);
             }
         }
@@ -484,7 +465,7 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
             }),
         };
         self.stored = rows.clone();
-        self.block.set_velocity_rows(rows);
+        self.block.fields_mut().set_velocity_rows(rows);
         self.block.step();
         if let Some((hold, sites)) = &mut self.hold {
             let block = &self.block;
@@ -499,7 +480,7 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
     fn interpolate_coupled(&self, out: &mut [DVec3]) {
         let stencils = &self.coupled;
         if self.stored_covers(stencils) {
-            capflow_core::stencil::interpolate(stencils, self.block.velocity_field(), out);
+            capflow_core::stencil::interpolate(stencils, self.block.fields().velocity(), out);
         } else {
             capflow_core::stencil::interpolate(stencils, &self.recomputed_velocity(), out);
         }
@@ -508,7 +489,7 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
     fn interpolate(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut [DVec3]) {
         if self.stored_covers_points(kernel.half_width(), points) {
             self.grid()
-                .interpolate_at(kernel, points, self.block.velocity_field(), out);
+                .interpolate_at(kernel, points, self.block.fields().velocity(), out);
         } else {
             self.grid()
                 .interpolate_at(kernel, points, &self.recomputed_velocity(), out);
@@ -550,7 +531,7 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
             })
         };
         let max_u2 = if self.stored.is_none() {
-            fold(self.block.velocity_field())
+            fold(self.block.fields().velocity())
         } else {
             fold(&self.recomputed_velocity())
         };
@@ -710,7 +691,7 @@ mod tests {
             let mut s = solver::<f64>();
             s.clear_forces();
             s.spread(&*k, &POINTS, &forces);
-            let field = s.block.force_field().unwrap();
+            let field = s.block.fields().force().unwrap();
             let sum = field
                 .iter()
                 .fold(DVec3::ZERO, |acc, f| acc + DVec3::from_array(*f));
@@ -779,7 +760,8 @@ mod tests {
         s.spread(&k, &POINTS, &[f; 3]);
         let total = s
             .block()
-            .force_field()
+            .fields()
+            .force()
             .unwrap()
             .iter()
             .fold(DVec3::ZERO, |t, v| t + DVec3::from_array(*v));
@@ -874,8 +856,8 @@ mod tests {
                     assert_eq!(bits(&ab), bits(&aa), "step {step} {boundary:?}");
                 }
                 assert_eq!(
-                    ab.block().velocity_field().len(),
-                    aa.block().velocity_field().len()
+                    ab.block().fields().velocity().len(),
+                    aa.block().fields().velocity().len()
                 );
                 // the mass the correction measures, in one order for both blocks
                 let (ma, mb) = (ab.block().ordered_mass(), aa.block().ordered_mass());

@@ -160,7 +160,7 @@ impl Interface {
     /// the nodes off the face planes are left as they are).
     fn interface_into<S: Storage>(&self, coarse: &UniformBlock<S>, out: &mut [InterfaceState]) {
         let nc = coarse.dims();
-        let vel = coarse.velocity_field();
+        let vel = coarse.fields().velocity();
         let at = |c: [usize; 3]| vel[(c[2] * nc[1] + c[1]) * nc[0] + c[0]];
         let factors = [coarse.tau(), coarse.tau_odd()];
         let nest = self.nest;

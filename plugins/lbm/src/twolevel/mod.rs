@@ -200,7 +200,7 @@ impl<S: Storage> TwoLevelSolver<S> {
         coarse.initialise_to_imposed_flow();
         // the coarse velocities are read from the populations (the interface, the
         // diagnostics), the stored field only before the first step: the steps store none
-        coarse.set_velocity_rows(Some((0..0, 0..0)));
+        coarse.fields_mut().set_velocity_rows(Some((0..0, 0..0)));
         let m = k.map(|v| 2 * v + 1);
         let centre_f = k.map(|v| v as f64);
         let mut fine = UniformBlock::<S>::new(m, tau_fine, collision)
@@ -375,7 +375,7 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
     fn step(&mut self) -> Result<(), CoreError> {
         // Body force on a surface node would be lost (the surface is overwritten from
         // the coarse block): the capsule has grown or drifted out of the fine block.
-        if let Some(force) = self.fine.block().force_field() {
+        if let Some(force) = self.fine.block().fields().force() {
             let m = self.fine.block().dims();
             if let Some(p) = self
                 .iface
