@@ -611,7 +611,9 @@ fn kernel_conformance() {
 /// restores the state bit for bit, and the mass holds: after settling at an offset
 /// (measured -3.5e-5 uniform, -3.0e-4 two-level at Xi = 4) it changes over the second
 /// 600 of 1200 steps by less than a tenth of the offset (measured 0.1 % and 3 %), where
-/// a drifting mass would change by the whole offset again. The box is 24^3 with R0 = 2 cells (a two-level
+/// a drifting mass would change by the whole offset again. Every registered kernel goes
+/// through the solver's coupling (coupled and direct interpolation the same bits, the
+/// linear flow within the kernel's first-moment error). The box is 24^3 with R0 = 2 cells (a two-level
 /// solver's default fine block of 4 R0 is then 9^3 nodes); the points checked are the
 /// coupling grid's, two nodes clear of its faces.
 #[test]
@@ -666,6 +668,53 @@ fn fluid_conformance() {
                     "{} Xi = {xi} at {p}: {v} vs {want}",
                     d.tag
                 );
+            }
+            // every registered kernel through the solver's coupling: at off-grid points
+            // the coupled interpolation (the solver's own stencils) gives the same bits as
+            // the direct one, and the linear flow to within the kernel's first-moment
+            // error (a linear field interpolates to G (X + m), |m| per axis at most the
+            // kernel's `first_moment_error`) plus the lattice's own deviation above
+            // (within 1.5 nodes of the coupling grid's centre: inside a two-level fine block
+            // of 9^3 nodes with a 4-point support to spare)
+            let centre = DVec3::from_array(g.dims.map(|n| (n - 1) as f64 / 2.0));
+            let points: Vec<DVec3> = [
+                [0.13, -0.41, 0.27],
+                [-1.27, 0.62, -0.05],
+                [1.31, 1.49, -0.93],
+                [-0.5, -1.25, 1.5],
+            ]
+            .iter()
+            .map(|q| g.origin + (DVec3::from_array(*q) + centre) * g.spacing)
+            .collect();
+            let grad = capflow::core::FlowField::gradient(&exact, DVec3::ZERO, 0.0);
+            for kd in registry().iter().filter(|k| k.family == Family::Kernel) {
+                let k = example::<dyn KernelSpec>(kd.example).build(&ctx).unwrap();
+                let m = capflow::core::kernel::first_moment_error(&*k);
+                let (mut coupled, mut direct) = (
+                    vec![DVec3::ZERO; points.len()],
+                    vec![DVec3::ZERO; points.len()],
+                );
+                s.couple(&*k, &points);
+                s.interpolate_coupled(&mut coupled);
+                s.interpolate(&*k, &points, &mut direct);
+                for ((p, a), b) in points.iter().zip(&coupled).zip(&direct) {
+                    assert_eq!(
+                        a.to_array().map(f64::to_bits),
+                        b.to_array().map(f64::to_bits),
+                        "{} with {}: coupled and direct interpolation at {p}",
+                        d.tag,
+                        kd.tag
+                    );
+                    let want = capflow::core::FlowField::velocity(&exact, *p, 0.0);
+                    let bound = grad * DVec3::splat(m * g.spacing);
+                    let tol = bound.abs().length() * 3f64.sqrt() + 1e-3 * peak;
+                    assert!(
+                        (*a - want).length() <= tol,
+                        "{} with {} at {p}: {a} vs {want} (tolerance {tol:.2e})",
+                        d.tag,
+                        kd.tag
+                    );
+                }
             }
             let mut restored = spec
                 .build(
