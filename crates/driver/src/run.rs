@@ -298,34 +298,44 @@ fn nan() -> f64 {
 
 /// The deformation period T_D of `d` = D_xy at times `t`: the mean spacing of its
 /// maxima after the first tenth of the time (the start's transient), from the first
-/// to the last. A maximum counts where D_xy has risen by a quarter of its range since
-/// the last one (so that wiggles of a nearly steady shape are not periods); NaN with
-/// fewer than three maxima, or for a shape steady to 1e-3.
+/// to the last. The maxima are found with hysteresis of a quarter of the late range:
+/// a maximum counts once D_xy has risen by that much from the last minimum and then
+/// fallen by that much from the maximum (so that a shoulder or wiggle on a flank is
+/// not a period, and a maximum the run ends on is not counted). NaN with fewer than
+/// three maxima, or for a shape steady to 1e-3.
 pub fn deformation_period(t: &[f64], d: &[f64]) -> f64 {
     let t0 = 0.1 * t.last().copied().unwrap_or(0.0);
     let late = || {
         t.iter()
             .zip(d)
             .filter(|(ti, _)| **ti >= t0)
-            .map(|(_, di)| *di)
+            .map(|(ti, di)| (*ti, *di))
     };
-    let (lo, hi) = late().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+    let (lo, hi) = late().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (_, v)| {
         (a.min(v), b.max(v))
     });
     let span = hi - lo;
     if span.is_nan() || span <= 1e-3 * hi.abs() {
         return f64::NAN;
     }
+    let threshold = 0.25 * span;
     let mut peaks = Vec::new();
-    let mut valley = f64::INFINITY;
-    for i in 1..d.len().saturating_sub(1) {
-        if t[i] < t0 {
-            continue;
-        }
-        valley = valley.min(d[i]);
-        if d[i] > d[i - 1] && d[i] >= d[i + 1] && d[i] - valley >= 0.25 * span {
-            peaks.push(t[i]);
-            valley = f64::INFINITY;
+    // rising: seeking a maximum (its value and time so far); else seeking a minimum
+    let (mut rising, mut low, mut high, mut at) = (false, f64::INFINITY, f64::NEG_INFINITY, 0.0);
+    for (ti, v) in late() {
+        if rising {
+            if v > high {
+                (high, at) = (v, ti);
+            }
+            if high - v >= threshold {
+                peaks.push(at);
+                (rising, low) = (false, v);
+            }
+        } else {
+            low = low.min(v);
+            if v - low >= threshold {
+                (rising, high, at) = (true, v, ti);
+            }
         }
     }
     match (peaks.first(), peaks.last()) {
@@ -1763,8 +1773,8 @@ mod tests {
 
     /// The deformation period of a sampled oscillation (rows every 0.05, as the
     /// scenarios write them) to the sampling's resolution, wiggles of a tenth of its
-    /// amplitude at a sixth of the period not counted; a steady shape and one period
-    /// give none.
+    /// amplitude at a sixth of the period and shoulders on its flanks not counted; a
+    /// steady shape and one period give none.
     #[test]
     fn deformation_period_of_a_sampled_oscillation() {
         let t: Vec<f64> = (0..=400).map(|k| k as f64 * 0.05).collect();
@@ -1782,6 +1792,24 @@ mod tests {
         assert!(deformation_period(&t, &vec![0.3; t.len()]).is_nan());
         let one: Vec<f64> = t.iter().map(|t| (t / 20.0 * 3.0).sin()).collect();
         assert!(deformation_period(&t, &one).is_nan());
+        // a shoulder on each rising flank (a third harmonic of 0.4 the amplitude): a
+        // local maximum after a rise of more than a quarter of the range, which a
+        // detector without hysteresis on the fall counts as a second period (2.3
+        // instead of 5)
+        for phase in [1.0, 1.5, 2.0] {
+            let d: Vec<f64> = t
+                .iter()
+                .map(|t| {
+                    let w = std::f64::consts::TAU * t / 5.0;
+                    w.sin() + 0.4 * (3.0 * w + phase).sin()
+                })
+                .collect();
+            let got = deformation_period(&t, &d);
+            assert!(
+                (got - 5.0).abs() <= 0.05,
+                "shoulder at phase {phase}: {got}"
+            );
+        }
     }
 
     /// A summary reads back as it was written, a NaN (null in JSON) included, and one
