@@ -651,7 +651,7 @@ fn pull_site<S: Storage>(c: &SiteCtx<'_, S>, [x, y, z]: [usize; 3]) -> [f64; Q] 
 }
 
 /// One row (y, z) whose pull crosses no y or z wall and whose sites lie on no y or z
-/// face, by the fused kernel ([`kernel`]; the vector build where `simd`), its two end
+/// face, by the fused kernel ([`crate::fused`]; the vector build where `simd`), its two end
 /// sites by the same kernel with the periodic wrap, or by the general rules (x walls,
 /// Zou-He faces). `out` is the plane's output slice, `vel` the row's velocities,
 /// `force` the row's body force where it carries one; the vector kernel stores the

@@ -22,6 +22,15 @@
 //! for periodic boxes and Zou-He faces, both bit-identical to the reference row passes
 //! (f64; f32 storage to its round-off); measured against
 //! this machine's memory roofline (`capflow bench memory`) in docs/lbm.md.
+//!
+//! One file per concept, each using only the files below it (docs/design.md has the
+//! layers; tests/architecture.rs checks that no file imports one that imports it back):
+//! [`d3q19`] and [`storage`] at the bottom; [`collision`], [`init`], [`rows`] (the
+//! force and velocity fields), [`isa`]; [`boundary`] and [`fused`] (the portable
+//! pull-collide row kernel); the vector builds (`simd`, one core over a lane type, and
+//! `vector`, which picks them by storage type); the blocks [`block`] and [`inplace`];
+//! [`facemass`] and [`options`]; the plugins [`uniform`] and [`twolevel`] (its
+//! interface and mass bookkeeping in their own files).
 #![warn(missing_docs)]
 
 pub mod block;

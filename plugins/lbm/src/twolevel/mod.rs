@@ -38,7 +38,7 @@
 //! Fine to coarse, the coarse node takes the equilibrium of the fine node's density and
 //! velocity and keeps its own non-equilibrium part: the fine solution sets the conserved
 //! moments, the coarse lattice the non-equilibrium part that belongs to its spacing
-//! (`restrict`).
+//! (`Interface::restrict`, twolevel/interface.rs).
 //!
 //! Measured against the alternatives (docs/lbm.md): linear interpolation along the
 //! surface left a Taylor-Green vortex of 24 coarse nodes per wavelength 7 times less
