@@ -39,27 +39,32 @@ impl Isa {
     }
 }
 
-/// The widest instruction set the kernels may use, as set by [`limit_isa`] (none: the
-/// widest detected).
-static LIMIT: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(u8::MAX);
+/// The instruction set the kernels use, chosen once per process: the widest detected
+/// at the first [`isa`] call, or what [`limit_isa`] set (`u8::MAX`: not chosen yet).
+static CHOSEN: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(u8::MAX);
 
 /// Limit the kernels of this process to `isa` or narrower (benchmarks compare the
 /// builds on one machine this way). The f64 results do not depend on it (every build
 /// gives the reference's bits), nor do the f32 results between the AVX2 and AVX-512
 /// builds; the portable kernel's f32 results are rounded differently (f64 arithmetic).
 pub fn limit_isa(isa: Isa) {
-    LIMIT.store(isa as u8, std::sync::atomic::Ordering::Relaxed);
+    let chosen = isa.min(Isa::detected());
+    CHOSEN.store(chosen as u8, std::sync::atomic::Ordering::Relaxed);
 }
 
-/// The instruction set the kernels use: the widest detected, within [`limit_isa`].
+/// The instruction set the kernels use: the widest detected (once per process), within
+/// [`limit_isa`].
 pub fn isa() -> Isa {
-    let limit = LIMIT.load(std::sync::atomic::Ordering::Relaxed);
-    let detected = Isa::detected();
-    [Isa::Portable, Isa::Avx2, Isa::Avx512]
-        .into_iter()
-        .filter(|i| *i <= detected && (*i as u8) <= limit)
-        .max()
-        .unwrap_or(Isa::Portable)
+    match CHOSEN.load(std::sync::atomic::Ordering::Relaxed) {
+        0 => Isa::Portable,
+        1 => Isa::Avx2,
+        2 => Isa::Avx512,
+        _ => {
+            let detected = Isa::detected();
+            CHOSEN.store(detected as u8, std::sync::atomic::Ordering::Relaxed);
+            detected
+        }
+    }
 }
 
 /// Whether the vector kernels may run on this CPU (AVX2 and FMA detected at run time,
