@@ -118,18 +118,13 @@ fn inline_modules(code: &str) -> Vec<std::ops::Range<usize>> {
     let mut out = Vec::new();
     let starts = code
         .match_indices("mod ")
-        .map(|(at, k)| at + k.len())
-        .chain(
-            code.match_indices("macro_rules! ")
-                .map(|(at, k)| at + k.len()),
-        );
-    for start in starts {
-        let at = code[..start].rfind(' ').unwrap_or(0);
-        let kw = code[..at].rfind(|c: char| !(c.is_alphanumeric() || c == '_' || c == '!'));
-        let kw_start = kw.map_or(0, |k| k + 1);
-        if kw_start > 0 && (b[kw_start - 1].is_ascii_alphanumeric() || b[kw_start - 1] == b'_') {
+        .chain(code.match_indices("macro_rules! "));
+    for (at, keyword) in starts {
+        // the keyword itself, not the end of a longer name
+        if at > 0 && (b[at - 1].is_ascii_alphanumeric() || b[at - 1] == b'_') {
             continue;
         }
+        let start = at + keyword.len();
         let (name, end) = path_at(code, start);
         if name.len() != 1 || !code[end..].trim_start().starts_with('{') {
             continue;

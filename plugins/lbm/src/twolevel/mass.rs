@@ -86,18 +86,19 @@ impl MassBook {
         self.defect = 0.0;
     }
 
-    /// Hold the current total mass `mass` against the outer velocity faces' defect
-    /// (`on`, where the coarse block has such faces) or not.
+    /// Hold the current total mass (`mass()`, asked for only where a hold is set up)
+    /// against the outer velocity faces' defect (`on`, where the coarse block has such
+    /// faces) or not.
     pub(crate) fn set_face_hold<S: Storage>(
         &mut self,
         on: bool,
         coarse: &UniformBlock<S>,
-        mass: f64,
+        mass: impl FnOnce() -> f64,
     ) {
         let velocity = coarse.boundaries().map(|b| b == AxisBoundary::Velocity);
         self.hold = (on && velocity.contains(&true)).then(|| {
             let slots = rest_slots(coarse.dims(), velocity);
-            (FaceMass::new(mass), slots)
+            (FaceMass::new(mass()), slots)
         });
     }
 

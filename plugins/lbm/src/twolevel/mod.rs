@@ -257,8 +257,9 @@ impl<S: Storage> TwoLevelSolver<S> {
     /// Hold the total mass against the outer velocity faces' defect (the default; see
     /// [`crate::FaceMass`]) or not. The mass held is the current one.
     pub fn set_face_mass_correction(&mut self, on: bool) {
-        let mass = self.mass();
-        self.book.set_face_hold(on, &self.coarse, mass);
+        let (nest, coarse, fine) = (self.nest, &self.coarse, self.fine.block());
+        self.book
+            .set_face_hold(on, coarse, || diagnostics_of(nest, coarse, fine).mass);
     }
 
     /// Whether the total mass is held against the outer velocity faces' defect.
