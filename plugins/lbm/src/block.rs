@@ -28,7 +28,7 @@
 
 use crate::boundary::{face_site, outside, site_density, velocity_faces, AxisBoundary, Imposed};
 use crate::collision::{collide, collide_row, Collision};
-use crate::d3q19::{CS2, E, OPP, Q, W};
+use crate::d3q19::{density_momentum, CS2, E, OPP, Q, W};
 use crate::fused::{self, wrap, Sweep};
 use crate::init::{imposed_state, smooth_state};
 use crate::rows::{keeps, row_force, SiteFields, VEL_SCRATCH};
@@ -225,7 +225,7 @@ impl<S: Storage> UniformBlock<S> {
 
     /// The 19 (post-collision) populations of site (x, y, z).
     pub fn site(&self, x: usize, y: usize, z: usize) -> [f64; Q] {
-        std::array::from_fn(|i| self.f[self.index(i, x, y, z)].load(W[i]))
+        column(&self.f, self.index(0, x, y, z), self.n[0] * self.n[1])
     }
 
     /// The 19 pre-collision populations of site (x, y, z) at the current time: what the
@@ -235,6 +235,17 @@ impl<S: Storage> UniformBlock<S> {
     pub fn pre_collision_site(&self, x: usize, y: usize, z: usize) -> [f64; Q] {
         let n = self.n;
         let p = [x, y, z];
+        if (0..3).all(|a| p[a] > 0 && p[a] + 1 < n[a]) {
+            // no wrap: population i comes from the site at -e_i, a fixed offset
+            let base = self.index(0, x, y, z);
+            let plane = n[0] * n[1];
+            return std::array::from_fn(|i| {
+                let back = (E[i][2] as isize * Q as isize * n[1] as isize + E[i][1] as isize)
+                    * n[0] as isize
+                    + E[i][0] as isize;
+                self.g[(base + i * plane).wrapping_add_signed(-back)].load(W[i])
+            });
+        }
         std::array::from_fn(|i| {
             let s = [0, 1, 2].map(|a| match E[i][a] {
                 1 if p[a] == 0 => n[a] - 1,
@@ -362,15 +373,7 @@ impl<S: Storage> UniformBlock<S> {
     /// adds omega F/2, the source term (1 - omega/2) F). The physical velocity
     /// (m_pre + F/2)/rho is therefore (m_post - F/2)/rho.
     pub fn moments(&self, x: usize, y: usize, z: usize) -> (f64, [f64; 3]) {
-        let mut rho = 0.0;
-        let mut m = [0.0; 3];
-        for (i, e) in E.iter().enumerate() {
-            let fi = self.f[self.index(i, x, y, z)].load(W[i]);
-            rho += fi;
-            for a in 0..3 {
-                m[a] += fi * e[a] as f64;
-            }
-        }
+        let (rho, m) = density_momentum(&self.site(x, y, z));
         let s = (z * self.n[1] + y) * self.n[0] + x;
         let half = self
             .fields
@@ -591,6 +594,14 @@ impl<S: Storage> UniformBlock<S> {
 
 /// [`UniformBlock::set_site`] on the site (x, y) of one z plane: `f` the plane's
 /// populations, `velocity` its velocities (`None`: the velocity is not stored).
+/// The 19 populations of one site from a population array: `base` the slot of its
+/// population 0, `plane` the stride between populations (one plane of rows).
+#[inline]
+fn column<S: Storage>(f: &[S], base: usize, plane: usize) -> [f64; Q] {
+    let f = &f[base..=base + (Q - 1) * plane];
+    std::array::from_fn(|i| f[i * plane].load(W[i]))
+}
+
 fn set_in_plane<S: Storage>(
     f: &mut [S],
     velocity: Option<&mut [[f64; 3]]>,
@@ -598,17 +609,14 @@ fn set_in_plane<S: Storage>(
     [x, y]: [usize; 2],
     pop: &[f64; Q],
 ) {
+    let plane = nx * ny;
+    let base = y * nx + x;
+    let f = &mut f[base..=base + (Q - 1) * plane];
     for (i, fi) in pop.iter().enumerate() {
-        f[(i * ny + y) * nx + x] = S::store(*fi, W[i]);
+        f[i * plane] = S::store(*fi, W[i]);
     }
     if let Some(velocity) = velocity {
-        let (mut rho, mut m) = (0.0, [0.0; 3]);
-        for (i, fi) in pop.iter().enumerate() {
-            rho += fi;
-            for a in 0..3 {
-                m[a] += fi * E[i][a] as f64;
-            }
-        }
+        let (rho, m) = density_momentum(pop);
         velocity[y * nx + x] = m.map(|v| v / rho);
     }
 }

@@ -103,9 +103,81 @@ pub fn equilibria(rho: f64, u: [f64; 3]) -> [f64; Q] {
     })
 }
 
+/// Density and momentum of the populations `f`: rho = sum_i f_i and m = sum_i f_i e_i,
+/// each summed over i in order from 0.0, bit for bit the plain sums over all 19 terms
+/// (the terms with e_ia = 0 add a signed zero, which changes no sum that starts at +0.0,
+/// and f_i e_ia is exactly +-f_i), written out so that no product or conversion is left.
+#[inline(always)]
+pub fn density_momentum(f: &[f64; Q]) -> (f64, [f64; 3]) {
+    let [f0, f1, f2, f3, f4, f5, f6, f7, f8, f9, f10, f11, f12, f13, f14, f15, f16, f17, f18] = *f;
+    let rho = 0.0
+        + f0
+        + f1
+        + f2
+        + f3
+        + f4
+        + f5
+        + f6
+        + f7
+        + f8
+        + f9
+        + f10
+        + f11
+        + f12
+        + f13
+        + f14
+        + f15
+        + f16
+        + f17
+        + f18;
+    let mx = 0.0 + f1 - f2 + f7 + f8 - f9 - f10 + f11 - f12 + f13 - f14;
+    let my = 0.0 + f3 - f4 + f7 - f8 + f9 - f10 + f15 + f16 - f17 - f18;
+    let mz = 0.0 + f5 - f6 + f11 + f12 - f13 - f14 + f15 - f16 + f17 - f18;
+    (rho, [mx, my, mz])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `density_momentum` gives the plain sums' bits (every term, in order, from 0.0),
+    /// signed zeros included.
+    #[test]
+    fn density_momentum_is_the_plain_sum_bit_for_bit() {
+        let plain = |f: &[f64; Q]| {
+            let (mut rho, mut m) = (0.0, [0.0; 3]);
+            for (i, fi) in f.iter().enumerate() {
+                rho += fi;
+                for a in 0..3 {
+                    m[a] += fi * E[i][a] as f64;
+                }
+            }
+            (rho, m)
+        };
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        let values = [0.0, -0.0, 1.0 / 3.0, 1.0 / 18.0, -1e-3, 2.5e-17, 0.0277];
+        for _ in 0..20_000 {
+            let f: [f64; Q] = std::array::from_fn(|_| {
+                let r = next();
+                if r % 3 == 0 {
+                    values[(r >> 8) as usize % values.len()]
+                } else {
+                    (r >> 11) as f64 / (1u64 << 53) as f64 * 0.1 - 0.01
+                }
+            });
+            let ((r1, m1), (r2, m2)) = (density_momentum(&f), plain(&f));
+            assert_eq!(r1.to_bits(), r2.to_bits(), "{f:?}");
+            for a in 0..3 {
+                assert_eq!(m1[a].to_bits(), m2[a].to_bits(), "axis {a}: {f:?}");
+            }
+        }
+    }
 
     /// `equilibria` gives `equilibrium`'s bits, zeros and signed zeros included.
     #[test]

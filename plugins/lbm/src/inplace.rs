@@ -36,7 +36,7 @@
 
 use crate::boundary::{face_site, zou_he_row, AxisBoundary, Imposed};
 use crate::collision::{collide, Collision};
-use crate::d3q19::{E, OPP, Q, W};
+use crate::d3q19::{density_momentum, E, OPP, Q, W};
 use crate::fused::{wrap, Sweep};
 use crate::init::{imposed_state, smooth_state};
 use crate::rows::{keeps, row_force, SiteFields, VEL_SCRATCH};
@@ -258,15 +258,7 @@ impl<S: Storage> InPlaceBlock<S> {
     /// Density and velocity at a site, half-force corrected (Eq. 27), as
     /// [`crate::UniformBlock::moments`].
     pub fn moments(&self, x: usize, y: usize, z: usize) -> (f64, [f64; 3]) {
-        let f = self.site(x, y, z);
-        let mut rho = 0.0;
-        let mut m = [0.0; 3];
-        for (i, e) in E.iter().enumerate() {
-            rho += f[i];
-            for a in 0..3 {
-                m[a] += f[i] * e[a] as f64;
-            }
-        }
+        let (rho, m) = density_momentum(&self.site(x, y, z));
         let s = (z * self.n[1] + y) * self.n[0] + x;
         let half = self
             .fields

@@ -5,68 +5,56 @@
 //! solution onto the coarse nodes inside the block.
 
 use crate::block::UniformBlock;
-use crate::d3q19::{equilibria, E, OPP, Q};
+use crate::d3q19::{density_momentum, equilibria, OPP, Q};
 use crate::init::smooth_state;
 use crate::storage::Storage;
 use crate::twolevel::nest::Nest;
 use rayon::prelude::*;
 
 /// The state exchanged at the interface: density, velocity and the pre-collision
-/// non-equilibrium populations f_i - f_eq_i(rho, u) of a coarse node.
+/// non-equilibrium populations f_i - f_eq_i(rho, u) of a coarse node, as one array
+/// (`rho, u_x, u_y, u_z, neq_0 .. neq_18`) so that the weighted sums run over it in one
+/// loop.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub(crate) struct InterfaceState {
-    rho: f64,
-    u: [f64; 3],
-    neq: [f64; Q],
+    v: [f64; Self::VALUES],
 }
 
 impl InterfaceState {
+    const VALUES: usize = 4 + Q;
+
+    /// Add `w` times `o`, value by value.
+    #[inline]
     fn add(&mut self, o: &InterfaceState, w: f64) {
-        self.rho += w * o.rho;
-        for a in 0..3 {
-            self.u[a] += w * o.u[a];
+        for (a, b) in self.v.iter_mut().zip(&o.v) {
+            *a += w * b;
         }
-        for i in 0..Q {
-            self.neq[i] += w * o.neq[i];
-        }
+    }
+
+    fn rho(&self) -> f64 {
+        self.v[0]
+    }
+
+    fn u(&self) -> [f64; 3] {
+        [self.v[1], self.v[2], self.v[3]]
+    }
+
+    fn neq(&self, i: usize) -> f64 {
+        self.v[4 + i]
     }
 
     /// From pre-collision populations.
     fn from_populations(f: &[f64; Q]) -> Self {
-        let (mut rho, mut m) = (0.0, [0.0; 3]);
-        for (i, fi) in f.iter().enumerate() {
-            rho += fi;
-            for a in 0..3 {
-                m[a] += fi * E[i][a] as f64;
-            }
-        }
+        let (rho, m) = density_momentum(f);
         let u = m.map(|v| v / rho);
-        Self {
-            rho,
-            u,
-            neq: {
-                let eq = equilibria(rho, u);
-                std::array::from_fn(|i| f[i] - eq[i])
-            },
-        }
-    }
-
-    const VALUES: usize = 4 + Q;
-
-    fn values(&self) -> [f64; Self::VALUES] {
+        let eq = equilibria(rho, u);
         let mut v = [0.0; Self::VALUES];
-        v[0] = self.rho;
-        v[1..4].copy_from_slice(&self.u);
-        v[4..].copy_from_slice(&self.neq);
-        v
-    }
-
-    fn from_values(v: &[f64; Self::VALUES]) -> Self {
-        Self {
-            rho: v[0],
-            u: [v[1], v[2], v[3]],
-            neq: std::array::from_fn(|i| v[4 + i]),
+        v[0] = rho;
+        v[1..4].copy_from_slice(&u);
+        for ((n, fi), e) in v[4..].iter_mut().zip(f).zip(&eq) {
+            *n = fi - e;
         }
+        Self { v }
     }
 }
 
@@ -89,8 +77,6 @@ pub(crate) struct Interface {
     surface: Vec<[usize; 3]>,
     /// Work space: the populations of the surface nodes (or restricted coarse nodes).
     buf: Vec<[f64; Q]>,
-    /// Work space: the surface nodes' state between the two time levels.
-    blend: Vec<InterfaceState>,
     /// The coarse nodes strictly inside the block, ordered by z.
     inner: Vec<[usize; 3]>,
     /// The interpolation onto each surface node, fixed by the geometry: the taps
@@ -130,7 +116,6 @@ impl Interface {
             now: vec![InterfaceState::default(); cube],
             next: vec![InterfaceState::default(); cube],
             buf: Vec::with_capacity(surface.len()),
-            blend: Vec::with_capacity(surface.len()),
             inner: (1..k[2])
                 .flat_map(|dz| (1..k[1]).flat_map(move |dy| (1..k[0]).map(move |dx| [dx, dy, dz])))
                 .map(|d| [0, 1, 2].map(|a| c0[a] + d[a]))
@@ -297,38 +282,31 @@ impl Interface {
                 (f.tau_odd() - 1.0) / (2.0 * c.tau_odd()),
             ]
         };
-        let src: &[InterfaceState] = if theta == 0.0 {
-            &self.surf_now
-        } else {
-            // the surface nodes' states blended in time
-            self.blend.clear();
-            self.blend.par_extend(
-                self.surf_now
-                    .par_iter()
-                    .zip(self.surf_next.par_iter())
-                    .with_min_len(64)
-                    .map(|(a, b)| {
-                        let mut m = InterfaceState::default();
-                        m.add(a, 1.0 - theta);
-                        m.add(b, theta);
-                        m
-                    }),
-            );
-            &self.blend
+        // the populations of a surface node from its state
+        let set = |out: &mut [f64; Q], m: &InterfaceState| {
+            let eq = equilibria(m.rho(), m.u());
+            *out = std::array::from_fn(|i| {
+                let (a, b) = (m.neq(i), m.neq(OPP[i]));
+                let (even, odd) = (0.5 * (a + b), 0.5 * (a - b));
+                eq[i] + scale[0] * even + scale[1] * odd
+            });
         };
         self.buf.resize(self.surface.len(), [0.0; Q]);
-        self.buf
-            .par_iter_mut()
-            .zip(src.par_iter())
-            .with_min_len(64)
-            .for_each(|(out, m)| {
-                let eq = equilibria(m.rho, m.u);
-                *out = std::array::from_fn(|i| {
-                    let j = OPP[i];
-                    let (even, odd) = (0.5 * (m.neq[i] + m.neq[j]), 0.5 * (m.neq[i] - m.neq[j]));
-                    eq[i] + scale[0] * even + scale[1] * odd
+        let out = self.buf.par_iter_mut().with_min_len(64);
+        if theta == 0.0 {
+            out.zip(self.surf_now.par_iter())
+                .for_each(|(out, m)| set(out, m));
+        } else {
+            // the surface nodes' states blended in time (the next level is set once a
+            // coarse step has begun)
+            out.zip(self.surf_now.par_iter().zip(self.surf_next.par_iter()))
+                .for_each(|(out, (now, next))| {
+                    let mut m = InterfaceState::default();
+                    m.add(now, 1.0 - theta);
+                    m.add(next, theta);
+                    set(out, &m);
                 });
-            });
+        }
         fine.set_sites(&self.surface, &self.buf);
     }
 
@@ -377,7 +355,7 @@ impl Interface {
     pub(crate) fn checkpoint(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
         out.write_all(&(self.now.len() as u64).to_le_bytes())?;
         for m in self.now.iter().chain(&self.next) {
-            for v in m.values() {
+            for v in m.v {
                 out.write_all(&v.to_bits().to_le_bytes())?;
             }
         }
@@ -403,7 +381,7 @@ impl Interface {
                 input.read_exact(&mut b8)?;
                 *x = f64::from_bits(u64::from_le_bytes(b8));
             }
-            levels.push(InterfaceState::from_values(&v));
+            levels.push(InterfaceState { v });
         }
         let next = levels.split_off(self.now.len());
         Ok([levels, next])
