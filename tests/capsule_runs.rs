@@ -1211,7 +1211,7 @@ fn bench_plugins_lists_every_registered_plugin() {
 fn a_study_scores_resolutions_for_speed_against_error() {
     let dir = tmp("study");
     let text = format!(
-        "{}[study]\nvary = {{ \"simulation.r0_cells\" = [4, 5, 6] }}\nobservables = [\"late_mean_d_xy\", \"max_volume_drift\"]\nreference = {{ late_mean_d_xy = 0.2 }}\n",
+        "{}[study]\nvary = {{ \"simulation.r0_cells\" = [4, 5, 6] }}\nobservables = [\"late_mean_d_xy\", \"max_volume_drift\", \"mean_d_xy(0.1, 0.3)\"]\nreference = {{ late_mean_d_xy = 0.2 }}\n",
         SMALL.replace("t_end = 1.0", "t_end = 0.3")
     );
     let file = scenario(&dir, &text);
@@ -1221,6 +1221,11 @@ fn a_study_scores_resolutions_for_speed_against_error() {
     for c in &r.choices {
         assert!(c.wall_s > 0.0 && c.site_updates > 0.0, "{c:?}");
         assert!(c.error_reference[0].is_finite() && c.error_reference[1].is_nan());
+        // the window's mean: that of the case's own time series over 0.1 <= T <= 0.3
+        let series = read(&out.join(&c.case).join("timeseries.csv"));
+        let own = capflow::driver::study::window_mean(&series, "D_xy", 0.1, 0.3);
+        assert!(own.is_finite() && own > 0.0);
+        assert_eq!(c.observed[2], own);
     }
     for f in ["study.csv", "study.md", "study.png", "runs.csv"] {
         assert!(out.join(f).exists(), "{f}");
@@ -1247,7 +1252,7 @@ fn a_study_scores_resolutions_for_speed_against_error() {
             "vary = { \"simulation.r0_cells\" = [4, 5, 6] }",
             "design = \"one_at_a_time\"\nvary = { \"simulation.r0_cells\" = [4, 5, 6], \"simulation.box\" = [6, 7] }",
         )
-        .replace("\"max_volume_drift\"]", "\"max_volume_drift\", \"mean_eta\"]");
+        .replace("\"mean_d_xy(0.1, 0.3)\"]", "\"mean_eta\"]");
     let o = run::study(&scenario(&dir, &oat), &dir.join("oat"), quiet()).unwrap();
     assert_eq!(o.choices.len(), 4, "{}", o.text);
     assert_eq!(o.choices[3].values, ["4", "7"]);
@@ -1304,6 +1309,22 @@ fn a_study_scores_resolutions_for_speed_against_error() {
         err.contains("study.observables") && err.contains("max_drift"),
         "{err}"
     );
+    // a window that is not 0 <= a < b, or ends after the run, is refused the same way
+    for (window, why) in [
+        ("mean_d_xy(0.3, 0.1)", "not an observable"),
+        ("mean_d_xy(0.1, 2)", "ends after the run"),
+    ] {
+        std::fs::write(&bad_file, text.replace("mean_d_xy(0.1, 0.3)", window)).unwrap();
+        let o = capflow(&[
+            "study",
+            bad_file.to_str().unwrap(),
+            "--out",
+            dir.join("b").to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(window) && err.contains(why), "{err}");
+    }
 }
 
 /// `[simulation] target_error`: `capflow check` names the set-up the committed studies'

@@ -71,8 +71,13 @@ pub struct StudyReport {
     pub estimates: Vec<Estimate>,
 }
 
-/// The observable `name` of a summary (one of `capflow_scenario::STUDY_OBSERVABLES`).
-fn observable(s: &RunSummary, name: &str) -> f64 {
+/// The observable `name` of the run in `dir` with summary `s`: one of
+/// `capflow_scenario::STUDY_OBSERVABLES`, or a window's mean ([`window_mean`]).
+fn observable(s: &RunSummary, dir: &Path, name: &str) -> f64 {
+    if let Some((column, a, b)) = capflow_scenario::windowed_observable(name) {
+        let text = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap_or_default();
+        return window_mean(&text, column, a, b);
+    }
     match name {
         "late_mean_d_xy" => s.late_mean_d_xy,
         "period_mean_d_xy" => s.period_mean_d_xy,
@@ -85,6 +90,35 @@ fn observable(s: &RunSummary, name: &str) -> f64 {
         "max_volume_drift" => s.max_volume_drift,
         _ => f64::NAN,
     }
+}
+
+/// The mean of `column` over the rows of a timeseries.csv `text` with a <= T <= b (the
+/// rows are at a fixed interval); NaN where the column is missing or the series does
+/// not reach the window's end (a run stopped early).
+pub fn window_mean(text: &str, column: &str, a: f64, b: f64) -> f64 {
+    let mut lines = text.lines();
+    let header = csv_cells(lines.next().unwrap_or_default());
+    let at = |name: &str| header.iter().position(|h| h == name);
+    let (Some(t), Some(c)) = (at("T"), at(column)) else {
+        return f64::NAN;
+    };
+    let (mut sum, mut n, mut last) = (0.0, 0usize, f64::NEG_INFINITY);
+    for line in lines {
+        let cells = csv_cells(line);
+        let value = |k: usize| cells.get(k).and_then(|v| v.parse::<f64>().ok());
+        let Some(time) = value(t) else { continue };
+        last = last.max(time);
+        if (a..=b).contains(&time) {
+            sum += value(c).unwrap_or(f64::NAN);
+            n += 1;
+        }
+    }
+    // the last row within half a row interval of the end counts as reaching it
+    let dt = (b - a) / n.max(1) as f64;
+    if n == 0 || last < b - dt {
+        return f64::NAN;
+    }
+    sum / n as f64
 }
 
 /// Richardson extrapolation of `f` at resolutions `r0` (any order; the module docs).
@@ -186,6 +220,7 @@ pub fn run_study(
         let Some(s) = RunSummary::read(&out.join(&case)).filter(RunSummary::finished) else {
             continue; // failed or not finished: in runs.csv with its status
         };
+        let dir = out.join(&case);
         choices.push(Choice {
             case,
             values,
@@ -194,7 +229,7 @@ pub fn run_study(
             observed: study
                 .observables
                 .iter()
-                .map(|o| observable(&s, o))
+                .map(|o| observable(&s, &dir, o))
                 .collect(),
             error_estimate: Vec::new(),
             error_reference: Vec::new(),
@@ -401,6 +436,24 @@ mod tests {
         assert!((g0 - 2.0).abs() < 1e-9 && (q - 2.0).abs() < 1e-6);
         assert!(richardson(&[4.0, 5.0, 6.0], &[1.0, 1.2, 1.1]).is_none());
         assert!(richardson(&[4.0, 5.0], &[1.0, 1.2]).is_none());
+    }
+
+    /// A window's mean: the rows inside the window only, NaN for a missing column or a
+    /// series that stops before the window's end.
+    #[test]
+    fn a_window_mean_averages_the_rows_inside_it() {
+        let mut text = String::from("step,T,D_xy,theta\n");
+        for k in 0..=100 {
+            let t = k as f64 * 0.1;
+            text.push_str(&format!("{k},{t},{},0.5\n", if t < 4.0 { 9.0 } else { t }));
+        }
+        // T = 4.0 .. 6.0 in steps of 0.1 (the rows at 4.0 and 6.0 included): mean 5.0
+        let m = window_mean(&text, "D_xy", 4.0, 6.0);
+        assert!((m - 5.0).abs() < 1e-12, "{m}");
+        assert_eq!(window_mean(&text, "theta", 0.0, 10.0), 0.5);
+        assert!(window_mean(&text, "eta", 4.0, 6.0).is_nan());
+        assert!(window_mean(&text, "D_xy", 4.0, 12.0).is_nan());
+        assert!(window_mean("", "D_xy", 4.0, 6.0).is_nan());
     }
 
     #[test]

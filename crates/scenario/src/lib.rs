@@ -47,7 +47,7 @@ pub use simulation::{
     GuardSpec, MeshKind, MeshSpec, OutputSpec, SimulationSpec, MACH_LIMIT, ROOM_FACTOR, TAU_RANGE,
 };
 pub use spec::{CapsuleSpec, Integrator, PlotSpec, RunSpec, Scenario, TheorySpec};
-pub use study::{Study, STUDY_OBSERVABLES};
+pub use study::{windowed_observable, Study, STUDY_OBSERVABLES, WINDOWED_SERIES};
 pub use sweep::{get_path, set_path, toml_number, Case, Design, Sweep, SweepAxis, SweepValue};
 pub use theory_case::{theory_error, TheoryCase};
 

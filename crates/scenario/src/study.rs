@@ -3,7 +3,7 @@
 //! ```toml
 //! [study]
 //! vary = { "simulation.r0_cells" = [4, 5, 6, 8] }      # axes as in [sweep]: any field, any values
-//! observables = ["late_mean_d_xy", "mean_eta"]          # summary.json figures to score
+//! observables = ["late_mean_d_xy", "mean_d_xy(4, 16)"] # summary.json figures, or a window's mean
 //! reference = { late_mean_d_xy = 0.29 }                 # optional published values
 //! design = "one_at_a_time"                              # optional; default "product"
 //! estimate = { late_mean_d_xy = [0.268, 0.016] }        # optional: from another study
@@ -33,6 +33,24 @@ pub const STUDY_OBSERVABLES: [&str; 9] = [
     "final_theta",
     "max_volume_drift",
 ];
+
+/// The time series a windowed observable `mean_<name>(a, b)` averages: its name in the
+/// observable and its column in a run's timeseries.csv.
+pub const WINDOWED_SERIES: [(&str, &str); 3] =
+    [("d_xy", "D_xy"), ("theta", "theta"), ("eta", "eta")];
+
+/// A windowed observable `mean_<name>(a, b)`, the mean of a time series over
+/// a <= T <= b (for a D_xy that drifts late in a run, as when a membrane without bending
+/// wrinkles): its timeseries.csv column and the window, or `None` where `name` is not of
+/// that form or the window is not 0 <= a < b.
+pub fn windowed_observable(name: &str) -> Option<(&'static str, f64, f64)> {
+    let rest = name.strip_prefix("mean_")?;
+    let (series, args) = rest.split_once('(')?;
+    let (a, b) = args.strip_suffix(')')?.split_once(',')?;
+    let (a, b) = (a.trim().parse::<f64>().ok()?, b.trim().parse::<f64>().ok()?);
+    let column = WINDOWED_SERIES.iter().find(|(n, _)| *n == series)?.1;
+    (a.is_finite() && b.is_finite() && 0.0 <= a && a < b).then_some((column, a, b))
+}
 
 /// A parsed `[study]` (its axes are the file's [`Sweep`]).
 #[derive(Clone, Debug, PartialEq)]
@@ -89,11 +107,22 @@ impl Study {
                 .iter()
                 .map(|o| match o.as_str() {
                     Some(s) if STUDY_OBSERVABLES.contains(&s) => Ok(s.to_string()),
+                    Some(s) if windowed_observable(s).is_some() => {
+                        let (_, _, b) = windowed_observable(s).unwrap_or_default();
+                        match raw.get("run").and_then(|r| r.get("t_end")).and_then(toml_number) {
+                            Some(t_end) if b > t_end => Err(at(
+                                "observables",
+                                format!("`{s}`: the window ends after the run (t_end = {t_end})"),
+                            )),
+                            _ => Ok(s.to_string()),
+                        }
+                    }
                     _ => Err(at(
                         "observables",
                         format!(
-                            "`{o}` is not an observable (expected some of {})",
-                            STUDY_OBSERVABLES.join(", ")
+                            "`{o}` is not an observable (expected some of {}, or mean_<series>(a, b) with 0 <= a < b for the mean of {} over a <= T <= b)",
+                            STUDY_OBSERVABLES.join(", "),
+                            WINDOWED_SERIES.map(|(n, _)| n).join(", ")
                         ),
                     )),
                 })
