@@ -373,7 +373,13 @@ impl<S: Storage> UniformBlock<S> {
     /// adds omega F/2, the source term (1 - omega/2) F). The physical velocity
     /// (m_pre + F/2)/rho is therefore (m_post - F/2)/rho.
     pub fn moments(&self, x: usize, y: usize, z: usize) -> (f64, [f64; 3]) {
-        let (rho, m) = density_momentum(&self.site(x, y, z));
+        self.moments_of(&self.site(x, y, z), x, y, z)
+    }
+
+    /// [`UniformBlock::moments`] of site (x, y, z) from its populations `f`, as
+    /// [`UniformBlock::site`] gave them (for a caller that holds them already).
+    pub fn moments_of(&self, f: &[f64; Q], x: usize, y: usize, z: usize) -> (f64, [f64; 3]) {
+        let (rho, m) = density_momentum(f);
         let s = (z * self.n[1] + y) * self.n[0] + x;
         let half = self
             .fields

@@ -337,7 +337,7 @@ impl Interface {
                 let p = [0, 1, 2].map(|a| 2 * (c[a] - c0[a]));
                 let (rho, u) = fine.moments(p[0], p[1], p[2]);
                 let old = old_coarse.site(c[0], c[1], c[2]);
-                let (rc, uc) = old_coarse.moments(c[0], c[1], c[2]);
+                let (rc, uc) = old_coarse.moments_of(&old, c[0], c[1], c[2]);
                 let (eq, eqc) = (equilibria(rho, u), equilibria(rc, uc));
                 *out = std::array::from_fn(|i| eq[i] + (old[i] - eqc[i]));
             });
