@@ -122,4 +122,10 @@ impl SiteFields {
     pub fn force(&self) -> Option<&[[f64; 3]]> {
         self.force.as_deref()
     }
+
+    /// The rows (z range, y range) outside which the force is known to be zero
+    /// ([`SiteFields::force_in_rows_mut`]); `None`: it may be nonzero anywhere.
+    pub fn force_rows(&self) -> Option<&RowRanges> {
+        self.force_rows.as_ref()
+    }
 }

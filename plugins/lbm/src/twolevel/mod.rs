@@ -376,12 +376,16 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
     fn step(&mut self) -> Result<(), CoreError> {
         // Body force on a surface node would be lost (the surface is overwritten from
         // the coarse block): the capsule has grown or drifted out of the fine block.
-        if let Some(force) = self.fine.block().fields().force() {
+        let fields = self.fine.block().fields();
+        if let Some(force) = fields.force() {
             let m = self.fine.block().dims();
+            // only the rows the force may touch are read (the surface list is in order)
+            let rows = fields.force_rows();
             if let Some(p) = self
                 .iface
                 .surface()
                 .iter()
+                .filter(|p| crate::rows::keeps(rows, p[1], p[2]))
                 .find(|p| force[(p[2] * m[1] + p[1]) * m[0] + p[0]] != [0.0; 3])
             {
                 return Err(CoreError::Unsupported(format!(
