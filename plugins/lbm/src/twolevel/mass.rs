@@ -40,15 +40,14 @@ pub(crate) struct MassBook {
     /// inward at the surface node, i, the slot of its opposite at the inner node it
     /// enters).
     fine_links: Vec<(usize, usize, usize)>,
-    /// The block's coarse surface nodes, and the volume (fine cells) they stand for.
-    coarse_surface: Vec<[usize; 3]>,
+    /// The slots of the rest populations of the block's coarse surface nodes, and the
+    /// volume (fine cells) those nodes stand for.
+    surface_rest: Vec<usize>,
     surface_volume: f64,
     /// The total mass held against the outer velocity faces' defect ([`FaceMass`], on
     /// the coarse block's face sites, each standing for 8 fine cells); `None` with
     /// periodic faces or with the correction off.
     hold: Option<(FaceMass, Vec<usize>)>,
-    /// Work space: the populations of the coarse surface nodes.
-    buf: Vec<[f64; Q]>,
 }
 
 impl MassBook {
@@ -66,10 +65,9 @@ impl MassBook {
             defect: 0.0,
             coarse_links: Vec::new(),
             fine_links: Vec::new(),
-            coarse_surface: Vec::new(),
+            surface_rest: Vec::new(),
             surface_volume: 0.0,
             hold: None,
-            buf: Vec::new(),
         };
         book.links(coarse, fine, surface);
         book
@@ -178,21 +176,21 @@ impl MassBook {
         }
         self.coarse_links = coarse_links;
         self.fine_links = fine_links;
-        self.coarse_surface.clear();
+        let mut coarse_surface = Vec::new();
         for cz in c0[2]..=c0[2] + k[2] {
             for cy in c0[1]..=c0[1] + k[1] {
                 for cx in c0[0]..=c0[0] + k[0] {
                     if nest.on_surface([cx, cy, cz]) {
-                        self.coarse_surface.push([cx, cy, cz]);
+                        coarse_surface.push([cx, cy, cz]);
                     }
                 }
             }
         }
-        self.surface_volume = self
-            .coarse_surface
+        self.surface_volume = coarse_surface.iter().map(|&c| nest.coarse_weight(c)).sum();
+        self.surface_rest = coarse_surface
             .iter()
-            .map(|&c| nest.coarse_weight(c))
-            .sum();
+            .map(|c| coarse.slot(0, c[0], c[1], c[2]))
+            .collect();
     }
 
     /// Add to `defect` the weighted-mass change that the coarse step from the stored
@@ -219,14 +217,9 @@ impl MassBook {
     /// rest populations (mass only; the same density change on every surface node).
     pub(crate) fn give_back<S: Storage>(&mut self, coarse: &mut UniformBlock<S>) {
         let drho = std::mem::take(&mut self.defect) / self.surface_volume;
-        let old = &*coarse;
-        self.buf.clear();
-        self.buf.par_extend(self.coarse_surface.par_iter().map(|c| {
-            let mut f = old.site(c[0], c[1], c[2]);
-            f[0] -= drho;
-            f
-        }));
-        coarse.set_sites(&self.coarse_surface, &self.buf);
+        // f_0 - drho on each node (its other populations, and the coarse block's
+        // velocities, which it does not store, are left as they are)
+        coarse.add_rest_density(&self.surface_rest, -drho);
     }
 
     /// The booked defect and the held mass, in the checkpoint's layout.
