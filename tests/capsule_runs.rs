@@ -1235,6 +1235,16 @@ fn a_study_scores_resolutions_for_speed_against_error() {
         csv.starts_with("case,simulation.r0_cells,wall_s,site_updates,late_mean_d_xy,"),
         "{csv}"
     );
+    // the window's name holds a comma: quoted, so that every row has the header's cells
+    let lines: Vec<Vec<String>> = csv
+        .lines()
+        .map(capflow::driver::output::csv_cells)
+        .collect();
+    assert!(
+        lines[0].contains(&"mean_d_xy(0.1, 0.3)".to_string()),
+        "{csv}"
+    );
+    assert!(lines.iter().all(|l| l.len() == lines[0].len()), "{csv}");
     // the finest resolution costs the most; nothing is both slower and worse than the
     // point of least error, which is on the front
     let best = r.choices.iter().filter(|c| c.pareto).count();

@@ -52,10 +52,12 @@ pub struct Csv {
 }
 
 impl Csv {
-    /// A table with these column names.
+    /// A table with these column names (each quoted where it holds a comma, as a
+    /// windowed observable's name does).
     pub fn new(columns: &[&str]) -> Self {
+        let names: Vec<String> = columns.iter().map(|c| quote(c)).collect();
         Self {
-            text: columns.join(",") + "\n",
+            text: names.join(",") + "\n",
         }
     }
 
