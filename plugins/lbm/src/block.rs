@@ -307,6 +307,60 @@ impl<S: Storage> UniformBlock<S> {
             });
     }
 
+    /// [`UniformBlock::set_sites`] for runs of sites along x: run `(start, len)` the
+    /// sites `start` .. `start + len - 1` along x, `values` one per site in run order,
+    /// the runs ordered by z. Each population's run is written in one sweep (one stream
+    /// at a time, rather than 19 for each site): the same result as `set_sites`.
+    ///
+    /// # Panics
+    /// If `values` is not one per site, a run leaves the block, or the runs are not
+    /// ordered by z.
+    pub fn set_runs(&mut self, runs: &[([usize; 3], usize)], values: &[[f64; Q]]) {
+        let [nx, ny, nz] = self.n;
+        assert!(
+            runs.iter().map(|r| r.1).sum::<usize>() == values.len()
+                && runs.windows(2).all(|w| w[0].0[2] <= w[1].0[2])
+                && runs
+                    .iter()
+                    .all(|(p, len)| p[0] + len <= nx && p[1] < ny && p[2] < nz),
+            "set_runs: one value per site, the runs inside the block and ordered by z"
+        );
+        // where each run's values start
+        let mut offset = Vec::with_capacity(runs.len());
+        let mut at = 0;
+        for r in runs {
+            offset.push(at);
+            at += r.1;
+        }
+        let (plane, velocity) = (Q * nx * ny, nx * ny);
+        let rows = self.fields.velocity_rows.as_ref();
+        self.f
+            .par_chunks_mut(plane)
+            .zip(self.fields.velocity.par_chunks_mut(velocity))
+            .enumerate()
+            .for_each(|(z, (f, v))| {
+                let (lo, hi) = (
+                    runs.partition_point(|r| r.0[2] < z),
+                    runs.partition_point(|r| r.0[2] <= z),
+                );
+                for (&([x, y, _], len), &from) in runs[lo..hi].iter().zip(&offset[lo..hi]) {
+                    let vals = &values[from..from + len];
+                    for (i, w) in W.iter().enumerate() {
+                        let row = (i * ny + y) * nx + x;
+                        for (slot, pop) in f[row..row + len].iter_mut().zip(vals) {
+                            *slot = S::store(pop[i], *w);
+                        }
+                    }
+                    if keeps(rows, y, z) {
+                        for (u, pop) in v[y * nx + x..y * nx + x + len].iter_mut().zip(vals) {
+                            let (rho, m) = density_momentum(pop);
+                            *u = m.map(|c| c / rho);
+                        }
+                    }
+                }
+            });
+    }
+
     /// Recompute the stored velocity field from the populations.
     fn refresh_velocity(&mut self) {
         let [nx, ny, nz] = self.n;
@@ -1267,6 +1321,47 @@ mod tests {
             }
         }
         println!("f32 arithmetic against the f64 reference: largest difference {worst:.2e}");
+    }
+
+    /// `set_runs` leaves the block as `set_sites` of the same sites does (populations
+    /// and stored velocities, bit for bit, both storages), runs of one site and of
+    /// many, with velocities kept on some rows only.
+    #[test]
+    fn set_runs_is_set_sites() {
+        fn check<S: Storage>() {
+            let n = [9, 6, 5];
+            let mut runs = Vec::new();
+            for z in 0..n[2] {
+                for y in 0..n[1] {
+                    match (y + z) % 3 {
+                        0 => runs.push(([0, y, z], n[0])),
+                        1 => runs.extend([([0, y, z], 1), ([8, y, z], 1)]),
+                        _ => runs.push(([2, y, z], 4)),
+                    }
+                }
+            }
+            let sites: Vec<[usize; 3]> = runs
+                .iter()
+                .flat_map(|&([x, y, z], len)| (x..x + len).map(move |x| [x, y, z]))
+                .collect();
+            let values: Vec<[f64; Q]> = (0..sites.len())
+                .map(|k| std::array::from_fn(|i| W[i] * (1.0 + 0.01 * ((k * 7 + i) % 13) as f64)))
+                .collect();
+            let mut a = UniformBlock::<S>::new(n, 0.8, Collision::Bgk);
+            a.initialise(|_| (1.0, [0.01, 0.0, 0.0], [[0.0; 3]; 3]));
+            a.fields_mut().set_velocity_rows(Some((1..4, 2..5)));
+            let mut b = a.clone();
+            a.set_sites(&sites, &values);
+            b.set_runs(&runs, &values);
+            for (p, q) in a.f.iter().zip(&b.f) {
+                assert_eq!(p.load(0.0).to_bits(), q.load(0.0).to_bits());
+            }
+            for (u, v) in a.fields().velocity().iter().zip(b.fields().velocity()) {
+                assert_eq!(u.map(f64::to_bits), v.map(f64::to_bits));
+            }
+        }
+        check::<f64>();
+        check::<f32>();
     }
 
     #[test]

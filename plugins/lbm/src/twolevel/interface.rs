@@ -58,6 +58,18 @@ impl InterfaceState {
     }
 }
 
+/// Sites ordered by z, y, x as runs of consecutive x (start, length).
+fn runs(sites: &[[usize; 3]]) -> Vec<([usize; 3], usize)> {
+    let mut out: Vec<([usize; 3], usize)> = Vec::new();
+    for p in sites {
+        match out.last_mut() {
+            Some((s, len)) if s[1] == p[1] && s[2] == p[2] && s[0] + *len == p[0] => *len += 1,
+            _ => out.push((*p, 1)),
+        }
+    }
+    out
+}
+
 /// 1/16: the cubic (four-point) interpolation at a midpoint has weights
 /// (-1, 9, 9, -1) / 16.
 const MID: f64 = 1.0 / 16.0;
@@ -77,8 +89,12 @@ pub(crate) struct Interface {
     surface: Vec<[usize; 3]>,
     /// Work space: the populations of the surface nodes (or restricted coarse nodes).
     buf: Vec<[f64; Q]>,
-    /// The coarse nodes strictly inside the block, ordered by z.
+    /// The coarse nodes strictly inside the block, ordered by z, and the same as runs
+    /// along x ([`UniformBlock::set_runs`]).
     inner: Vec<[usize; 3]>,
+    inner_runs: Vec<([usize; 3], usize)>,
+    /// The fine surface nodes as runs along x.
+    surface_runs: Vec<([usize; 3], usize)>,
     /// The interpolation onto each surface node, fixed by the geometry: the taps
     /// (index into the interface cube, weight) of surface node `s` are
     /// `taps[tap_start[s]..tap_start[s + 1]]`, in the order they are summed.
@@ -120,6 +136,8 @@ impl Interface {
                 .flat_map(|dz| (1..k[1]).flat_map(move |dy| (1..k[0]).map(move |dx| [dx, dy, dz])))
                 .map(|d| [0, 1, 2].map(|a| c0[a] + d[a]))
                 .collect(),
+            inner_runs: Vec::new(),
+            surface_runs: runs(&surface),
             surface,
             taps: Vec::new(),
             tap_start: Vec::new(),
@@ -127,6 +145,7 @@ impl Interface {
             surf_now: Vec::new(),
             surf_next: Vec::new(),
         };
+        s.inner_runs = runs(&s.inner);
         s.plan_interface();
         s
     }
@@ -307,7 +326,7 @@ impl Interface {
                     set(out, &m);
                 });
         }
-        fine.set_sites(&self.surface, &self.buf);
+        fine.set_runs(&self.surface_runs, &self.buf);
     }
 
     /// Set every coarse node strictly inside the fine block from its coincident fine
@@ -325,23 +344,40 @@ impl Interface {
         fine: &UniformBlock<S>,
         coarse: &mut UniformBlock<S>,
     ) {
-        let c0 = self.nest.c0;
+        let (c0, k) = (self.nest.c0, self.nest.k);
         let old_coarse = &*coarse;
         self.buf.resize(self.inner.len(), [0.0; Q]);
+        // row by row (the inner nodes are ordered by z, y, x): each population's row
+        // read in one sweep, one stream at a time, from both blocks
+        let (kx, ky) = (k[0] - 1, k[1] - 1);
+        if kx == 0 || ky == 0 {
+            return;
+        }
+        let (ncx, nfx) = (old_coarse.dims()[0], fine.dims()[0]);
         self.buf
-            .par_iter_mut()
-            .zip(self.inner.par_iter())
-            .with_min_len(64)
-            .for_each(|(out, c)| {
-                // the coincident fine node
-                let p = [0, 1, 2].map(|a| 2 * (c[a] - c0[a]));
-                let (rho, u) = fine.moments(p[0], p[1], p[2]);
-                let old = old_coarse.site(c[0], c[1], c[2]);
-                let (rc, uc) = old_coarse.moments_of(&old, c[0], c[1], c[2]);
-                let (eq, eqc) = (equilibria(rho, u), equilibria(rc, uc));
-                *out = std::array::from_fn(|i| eq[i] + (old[i] - eqc[i]));
+            .par_chunks_mut(kx)
+            .enumerate()
+            .for_each(|(r, out)| {
+                let (dy, dz) = (1 + r % ky, 1 + r / ky);
+                let (cy, cz) = (c0[1] + dy, c0[2] + dz);
+                let mut crow = vec![0.0; Q * ncx];
+                let mut frow = vec![0.0; Q * nfx];
+                for i in 0..Q {
+                    old_coarse.population_row(i, cy, cz, &mut crow[i * ncx..(i + 1) * ncx]);
+                    fine.population_row(i, 2 * dy, 2 * dz, &mut frow[i * nfx..(i + 1) * nfx]);
+                }
+                for (j, out) in out.iter_mut().enumerate() {
+                    let (dx, cx) = (1 + j, c0[0] + 1 + j);
+                    // the coincident fine node
+                    let f: [f64; Q] = std::array::from_fn(|i| frow[i * nfx + 2 * dx]);
+                    let (rho, u) = fine.moments_of(&f, 2 * dx, 2 * dy, 2 * dz);
+                    let old: [f64; Q] = std::array::from_fn(|i| crow[i * ncx + cx]);
+                    let (rc, uc) = old_coarse.moments_of(&old, cx, cy, cz);
+                    let (eq, eqc) = (equilibria(rho, u), equilibria(rc, uc));
+                    *out = std::array::from_fn(|i| eq[i] + (old[i] - eqc[i]));
+                }
             });
-        coarse.set_sites(&self.inner, &self.buf);
+        coarse.set_runs(&self.inner_runs, &self.buf);
     }
 
     /// The next level becomes the current one (the end of a coarse step).
