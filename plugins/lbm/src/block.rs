@@ -344,6 +344,12 @@ impl<S: Storage> UniformBlock<S> {
                     runs.partition_point(|r| r.0[2] <= z),
                 );
                 for (&([x, y, _], len), &from) in runs[lo..hi].iter().zip(&offset[lo..hi]) {
+                    if len == 1 {
+                        // one site: its 19 slots directly
+                        let v = keeps(rows, y, z).then_some(&mut *v);
+                        set_in_plane(f, v, [nx, ny], [x, y], &values[from]);
+                        continue;
+                    }
                     let vals = &values[from..from + len];
                     for (i, w) in W.iter().enumerate() {
                         let row = (i * ny + y) * nx + x;

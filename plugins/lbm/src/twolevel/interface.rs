@@ -354,14 +354,11 @@ impl Interface {
             return;
         }
         let (ncx, nfx) = (old_coarse.dims()[0], fine.dims()[0]);
-        self.buf
-            .par_chunks_mut(kx)
-            .enumerate()
-            .for_each(|(r, out)| {
+        self.buf.par_chunks_mut(kx).enumerate().for_each_init(
+            || (vec![0.0; Q * ncx], vec![0.0; Q * nfx]),
+            |(crow, frow), (r, out)| {
                 let (dy, dz) = (1 + r % ky, 1 + r / ky);
                 let (cy, cz) = (c0[1] + dy, c0[2] + dz);
-                let mut crow = vec![0.0; Q * ncx];
-                let mut frow = vec![0.0; Q * nfx];
                 for i in 0..Q {
                     old_coarse.population_row(i, cy, cz, &mut crow[i * ncx..(i + 1) * ncx]);
                     fine.population_row(i, 2 * dy, 2 * dz, &mut frow[i * nfx..(i + 1) * nfx]);
@@ -376,7 +373,8 @@ impl Interface {
                     let (eq, eqc) = (equilibria(rho, u), equilibria(rc, uc));
                     *out = std::array::from_fn(|i| eq[i] + (old[i] - eqc[i]));
                 }
-            });
+            },
+        );
         coarse.set_runs(&self.inner_runs, &self.buf);
     }
 
