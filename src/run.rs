@@ -534,7 +534,11 @@ pub fn study(
 ) -> Result<capflow_driver::study::StudyReport, CommandError> {
     let mut report =
         capflow_driver::study::run_study(path, out, &opts.driver(), &mut Terminal::new(opts))?;
-    let file = ScenarioFile::load(path).map_err(input)?;
+    // the text the study ran with (its copy in DIR), not the file as it may be now
+    let text = std::fs::read_to_string(out.join("scenario.toml")).map_err(|e| {
+        CommandError::Input(format!("{}: {e}", out.join("scenario.toml").display()))
+    })?;
+    let file = ScenarioFile::parse(path, &text).map_err(input)?;
     let first = file
         .study
         .as_ref()
