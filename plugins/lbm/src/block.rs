@@ -282,29 +282,8 @@ impl<S: Storage> UniformBlock<S> {
     /// If `values` is not one per site, a site lies outside the block, or the sites are
     /// not ordered by z.
     pub fn set_sites(&mut self, sites: &[[usize; 3]], values: &[[f64; Q]]) {
-        let [nx, ny, nz] = self.n;
-        assert!(
-            sites.len() == values.len()
-                && sites.windows(2).all(|w| w[0][2] <= w[1][2])
-                && sites.iter().all(|p| p[0] < nx && p[1] < ny && p[2] < nz),
-            "set_sites: one value per site, the sites inside the block and ordered by z"
-        );
-        let (plane, velocity) = (Q * nx * ny, nx * ny);
-        let rows = self.fields.velocity_rows.as_ref();
-        self.f
-            .par_chunks_mut(plane)
-            .zip(self.fields.velocity.par_chunks_mut(velocity))
-            .enumerate()
-            .for_each(|(z, (f, v))| {
-                let (lo, hi) = (
-                    sites.partition_point(|p| p[2] < z),
-                    sites.partition_point(|p| p[2] <= z),
-                );
-                for (p, pop) in sites[lo..hi].iter().zip(&values[lo..hi]) {
-                    let v = keeps(rows, p[1], z).then_some(&mut *v);
-                    set_in_plane(f, v, [nx, ny], [p[0], p[1]], pop);
-                }
-            });
+        let runs: Vec<([usize; 3], usize)> = sites.iter().map(|&p| (p, 1)).collect();
+        self.set_runs(&runs, values);
     }
 
     /// [`UniformBlock::set_sites`] for runs of sites along x: run `(start, len)` the
@@ -1329,9 +1308,9 @@ mod tests {
         println!("f32 arithmetic against the f64 reference: largest difference {worst:.2e}");
     }
 
-    /// `set_runs` leaves the block as `set_sites` of the same sites does (populations
-    /// and stored velocities, bit for bit, both storages), runs of one site and of
-    /// many, with velocities kept on some rows only.
+    /// `set_runs` leaves the block as `set_sites` of the same sites does (each site its
+    /// own run, set slot by slot): populations and stored velocities bit for bit, both
+    /// storages, runs of one site and of many, velocities kept on some rows only.
     #[test]
     fn set_runs_is_set_sites() {
         fn check<S: Storage>() {
