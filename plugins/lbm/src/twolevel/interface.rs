@@ -89,9 +89,8 @@ pub(crate) struct Interface {
     surface: Vec<[usize; 3]>,
     /// Work space: the populations of the surface nodes (or restricted coarse nodes).
     buf: Vec<[f64; Q]>,
-    /// The coarse nodes strictly inside the block, ordered by z, and the same as runs
-    /// along x ([`UniformBlock::set_runs`]).
-    inner: Vec<[usize; 3]>,
+    /// The coarse nodes strictly inside the block, as runs along x (one per row, z then
+    /// y ascending; [`UniformBlock::set_runs`]).
     inner_runs: Vec<([usize; 3], usize)>,
     /// The fine surface nodes as runs along x.
     surface_runs: Vec<([usize; 3], usize)>,
@@ -132,11 +131,11 @@ impl Interface {
             now: vec![InterfaceState::default(); cube],
             next: vec![InterfaceState::default(); cube],
             buf: Vec::with_capacity(surface.len()),
-            inner: (1..k[2])
-                .flat_map(|dz| (1..k[1]).flat_map(move |dy| (1..k[0]).map(move |dx| [dx, dy, dz])))
-                .map(|d| [0, 1, 2].map(|a| c0[a] + d[a]))
+            inner_runs: (1..k[2])
+                .flat_map(|dz| (1..k[1]).map(move |dy| [c0[0] + 1, c0[1] + dy, c0[2] + dz]))
+                .filter(|_| k[0] > 1)
+                .map(|start| (start, k[0] - 1))
                 .collect(),
-            inner_runs: Vec::new(),
             surface_runs: runs(&surface),
             surface,
             taps: Vec::new(),
@@ -145,7 +144,6 @@ impl Interface {
             surf_now: Vec::new(),
             surf_next: Vec::new(),
         };
-        s.inner_runs = runs(&s.inner);
         s.plan_interface();
         s
     }
@@ -344,37 +342,40 @@ impl Interface {
         fine: &UniformBlock<S>,
         coarse: &mut UniformBlock<S>,
     ) {
-        let (c0, k) = (self.nest.c0, self.nest.k);
+        let c0 = self.nest.c0;
         let old_coarse = &*coarse;
-        self.buf.resize(self.inner.len(), [0.0; Q]);
-        // row by row (the inner nodes are ordered by z, y, x): each population's row
-        // read in one sweep, one stream at a time, from both blocks
-        let (kx, ky) = (k[0] - 1, k[1] - 1);
-        if kx == 0 || ky == 0 {
+        // row by row: each population's row read in one sweep, one stream at a time,
+        // from both blocks (every run has the same length)
+        let len = self.inner_runs.first().map_or(0, |r| r.1);
+        self.buf.resize(self.inner_runs.len() * len, [0.0; Q]);
+        if len == 0 {
             return;
         }
         let (ncx, nfx) = (old_coarse.dims()[0], fine.dims()[0]);
-        self.buf.par_chunks_mut(kx).enumerate().for_each_init(
-            || (vec![0.0; Q * ncx], vec![0.0; Q * nfx]),
-            |(crow, frow), (r, out)| {
-                let (dy, dz) = (1 + r % ky, 1 + r / ky);
-                let (cy, cz) = (c0[1] + dy, c0[2] + dz);
-                for i in 0..Q {
-                    old_coarse.population_row(i, cy, cz, &mut crow[i * ncx..(i + 1) * ncx]);
-                    fine.population_row(i, 2 * dy, 2 * dz, &mut frow[i * nfx..(i + 1) * nfx]);
-                }
-                for (j, out) in out.iter_mut().enumerate() {
-                    let (dx, cx) = (1 + j, c0[0] + 1 + j);
-                    // the coincident fine node
-                    let f: [f64; Q] = std::array::from_fn(|i| frow[i * nfx + 2 * dx]);
-                    let (rho, u) = fine.moments_of(&f, 2 * dx, 2 * dy, 2 * dz);
-                    let old: [f64; Q] = std::array::from_fn(|i| crow[i * ncx + cx]);
-                    let (rc, uc) = old_coarse.moments_of(&old, cx, cy, cz);
-                    let (eq, eqc) = (equilibria(rho, u), equilibria(rc, uc));
-                    *out = std::array::from_fn(|i| eq[i] + (old[i] - eqc[i]));
-                }
-            },
-        );
+        self.buf
+            .par_chunks_mut(len)
+            .zip(self.inner_runs.par_iter())
+            .for_each_init(
+                || (vec![0.0; Q * ncx], vec![0.0; Q * nfx]),
+                |(crow, frow), (out, &([cx0, cy, cz], _))| {
+                    // the coincident fine nodes' row
+                    let (fy, fz) = (2 * (cy - c0[1]), 2 * (cz - c0[2]));
+                    for i in 0..Q {
+                        old_coarse.population_row(i, cy, cz, &mut crow[i * ncx..(i + 1) * ncx]);
+                        fine.population_row(i, fy, fz, &mut frow[i * nfx..(i + 1) * nfx]);
+                    }
+                    for (j, out) in out.iter_mut().enumerate() {
+                        let cx = cx0 + j;
+                        let fx = 2 * (cx - c0[0]);
+                        let f: [f64; Q] = std::array::from_fn(|i| frow[i * nfx + fx]);
+                        let (rho, u) = fine.moments_of(&f, fx, fy, fz);
+                        let old: [f64; Q] = std::array::from_fn(|i| crow[i * ncx + cx]);
+                        let (rc, uc) = old_coarse.moments_of(&old, cx, cy, cz);
+                        let (eq, eqc) = (equilibria(rho, u), equilibria(rc, uc));
+                        *out = std::array::from_fn(|i| eq[i] + (old[i] - eqc[i]));
+                    }
+                },
+            );
         coarse.set_runs(&self.inner_runs, &self.buf);
     }
 

@@ -379,7 +379,7 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
         let fields = self.fine.block().fields();
         if let Some(force) = fields.force() {
             let m = self.fine.block().dims();
-            // only the rows the force may touch are read (the surface list is in order)
+            // the force read only on the surface sites of the rows it may touch
             let rows = fields.force_rows();
             if let Some(p) = self
                 .iface
