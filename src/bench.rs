@@ -611,13 +611,44 @@ pub struct TwoLevelBench {
     pub threads: Option<usize>,
     /// Repetitions; the median is reported.
     pub repeat: usize,
+    /// The fine block's and the uniform lattice's memory pattern (None: what the
+    /// scenarios run on this CPU).
+    pub pattern: Option<Pattern>,
 }
 
 /// The seed's lattice against a uniform fine one on the same box, carrying the imposed
 /// shear (Xi = 1, peak speed 0.05 at the box faces; TRT, f64, Zou-He faces): site
 /// updates and wall time per fine step (= per unit of physical time), and the largest
-/// deviation from the analytic field in the fine block's region and outside it.
+/// deviation from the analytic field in the fine block's region and outside it. The
+/// fine block and the uniform lattice take the same memory pattern: in place (AA)
+/// where the vector kernel runs, as the scenarios do, unless `pattern` says otherwise.
 pub fn two_level(o: &TwoLevelBench) -> Result<String, CommandError> {
+    use capflow_lbm::{InPlaceBlock, UniformSolver};
+    let vector = capflow_lbm::isa::has_avx2();
+    match o
+        .pattern
+        .unwrap_or(if vector { Pattern::Aa } else { Pattern::Ab })
+    {
+        Pattern::Aa => two_level_on::<InPlaceBlock<f64>>(o, "one array in place", |g, c, b, f| {
+            UniformSolver::new_in_place(g, c, b, f)
+        }),
+        Pattern::Ab => two_level_on::<UniformBlock<f64>>(o, "two arrays", |g, c, b, f| {
+            UniformSolver::new(g, c, b, f)
+        }),
+    }
+}
+
+/// [`two_level`] with fine block (and uniform lattice) `B`, made by `uniform`.
+fn two_level_on<B: capflow_lbm::twolevel::FineLattice + 'static>(
+    o: &TwoLevelBench,
+    pattern: &str,
+    uniform: impl Fn(
+        &capflow_core::GridSetup,
+        Collision,
+        capflow_lbm::AxisBoundary,
+        Box<dyn capflow_core::FlowField>,
+    ) -> capflow_lbm::UniformSolver<f64, B>,
+) -> Result<String, CommandError> {
     use capflow_core::{FlowSpec, FluidSolver, GridSetup};
     if !(o.r0 >= 2.0 && o.box_r0 > 0.0 && o.fine_block > 0.0 && o.steps > 0 && o.repeat > 0) {
         return Err(CommandError::Input(
@@ -653,7 +684,7 @@ pub fn two_level(o: &TwoLevelBench) -> Result<String, CommandError> {
     };
     let (nc, k) = spec.lattice(&grid).map_err(bad)?;
     let trt = Collision::Trt { magic: 3.0 / 16.0 };
-    let mut two = capflow_lbm::TwoLevelSolver::<f64>::new(
+    let mut two = capflow_lbm::TwoLevelSolver::<f64, B>::new(
         nc,
         k,
         o.tau,
@@ -662,7 +693,7 @@ pub fn two_level(o: &TwoLevelBench) -> Result<String, CommandError> {
         flow().map_err(bad)?,
     )
     .map_err(bad)?;
-    let mut uni = capflow_lbm::UniformSolver::<f64>::new(
+    let mut uni = uniform(
         &grid,
         trt,
         capflow_lbm::AxisBoundary::Velocity,
@@ -726,7 +757,7 @@ pub fn two_level(o: &TwoLevelBench) -> Result<String, CommandError> {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "seed box {} R0, R0 = {} fine cells, fine block {} R0; imposed shear Xi = 1, s = {s:.3e} per fine step, tau_f = {}, TRT, f64, {} threads",
+        "seed box {} R0, R0 = {} fine cells, fine block {} R0; imposed shear Xi = 1, s = {s:.3e} per fine step, tau_f = {}, TRT, f64, {} threads; fine block and uniform lattice: {pattern}",
         o.box_r0,
         o.r0,
         o.fine_block,

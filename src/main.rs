@@ -230,6 +230,12 @@ enum BenchTarget {
         /// Repetitions (the median is reported).
         #[arg(long, default_value_t = 3)]
         repeat: usize,
+        /// Memory pattern of the fine block and of the uniform lattice it is compared
+        /// with: ab (two arrays) or aa (one array in place). Default: what the
+        /// scenarios run on this CPU (aa where the vector kernel runs); the report says
+        /// which ran
+        #[arg(long, value_enum)]
+        pattern: Option<bench::Pattern>,
     },
     /// A scenario's coupled step by stage (membrane forces, stencils, spreading, the
     /// fluid step, interpolation and advection), per step; the last line is
@@ -563,6 +569,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                 tau,
                 threads,
                 repeat,
+                pattern,
             } => {
                 print!(
                     "{}",
@@ -574,7 +581,8 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                         warmup,
                         tau,
                         threads,
-                        repeat
+                        repeat,
+                        pattern,
                     })?
                 )
             }

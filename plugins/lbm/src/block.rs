@@ -209,6 +209,12 @@ impl<S: Storage> UniformBlock<S> {
         self.index(i, x, y, z)
     }
 
+    /// [`UniformBlock::slot`] of population `i` of site `p`, the same after any step
+    /// count (the in-place block's [`crate::InPlaceBlock::slot_after`] depends on it).
+    pub fn slot_after(&self, i: usize, p: [usize; 3], _steps: u64) -> usize {
+        self.slot(i, p[0], p[1], p[2])
+    }
+
     /// [`UniformBlock::population`] `i` from its [`UniformBlock::slot`].
     #[inline]
     pub fn population_in_slot(&self, slot: usize, i: usize) -> f64 {
@@ -295,22 +301,9 @@ impl<S: Storage> UniformBlock<S> {
     /// If `values` is not one per site, a run leaves the block, or the runs are not
     /// ordered by z.
     pub fn set_runs(&mut self, runs: &[([usize; 3], usize)], values: &[[f64; Q]]) {
-        let [nx, ny, nz] = self.n;
-        assert!(
-            runs.iter().map(|r| r.1).sum::<usize>() == values.len()
-                && runs.windows(2).all(|w| w[0].0[2] <= w[1].0[2])
-                && runs
-                    .iter()
-                    .all(|(p, len)| p[0] + len <= nx && p[1] < ny && p[2] < nz),
-            "set_runs: one value per site, the runs inside the block and ordered by z"
-        );
+        let [nx, ny, _] = self.n;
         // where each run's values start
-        let mut offset = Vec::with_capacity(runs.len());
-        let mut at = 0;
-        for r in runs {
-            offset.push(at);
-            at += r.1;
-        }
+        let offset = crate::rows::run_offsets(runs, values.len(), self.n);
         let (plane, velocity) = (Q * nx * ny, nx * ny);
         let rows = self.fields.velocity_rows.as_ref();
         self.f
@@ -387,20 +380,41 @@ impl<S: Storage> UniformBlock<S> {
         )
     }
 
-    /// Restore a state written by [`UniformBlock::checkpoint`] for a block of the same
-    /// size and storage; a failed restore leaves the block as it was.
+    /// Restore a state written by [`UniformBlock::checkpoint`], or by
+    /// [`crate::InPlaceBlock::checkpoint`] (the same populations in the in-place
+    /// layout, converted), for a block of the same size and storage; a failed restore
+    /// leaves the block as it was.
     pub fn restore(&mut self, input: &mut dyn std::io::Read) -> std::io::Result<()> {
         let what = "not a checkpoint of this lattice block and storage";
-        let st = read_state::<S>(
+        let (tag, st) = read_state::<S>(
             input,
-            b"CFL2",
+            &[b"CFL2", crate::inplace::CHECKPOINT_TAG],
             what,
             self.f.len(),
             self.fields.velocity.len(),
         )?;
         // the velocity field as the last collision computed it (with f32 storage it
         // differs in the last bits from the stored populations' moments)
-        (self.steps, self.f, self.fields.force, self.fields.velocity) = st;
+        let f;
+        (self.steps, f, self.fields.force, self.fields.velocity) = st;
+        self.f = if tag == 0 {
+            f
+        } else {
+            // population i of site p from the in-place slot it was held in
+            let (n, row) = (self.n, self.n[0] * self.n[1]);
+            let mut out = f.clone();
+            for z in 0..n[2] {
+                for i in 0..Q {
+                    for y in 0..n[1] {
+                        for x in 0..n[0] {
+                            let k = crate::inplace::post_slot(n, row, self.steps, i, [x, y, z]);
+                            out[self.index(i, x, y, z)] = f[k];
+                        }
+                    }
+                }
+            }
+            out
+        };
         self.fields.force_rows = None;
         Ok(())
     }

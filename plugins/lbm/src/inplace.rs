@@ -30,9 +30,12 @@
 //! CPU has AVX2), so a step gives the same populations, bit for bit, as the two-array
 //! block (tested; with f32 storage the rebuilt face populations are rounded to f32
 //! before the collision reads them, where the two-array block collides them in f64:
-//! within 1e-8). What it does not do: bounce-back walls and the multi-block interface,
-//! and the pre-collision access that the two-level interface needs. `lbm_uniform` runs
-//! on it where the CPU has AVX2; `capflow bench lbm --pattern aa` measures it.
+//! within 1e-8). Interface faces (the two-level lattice's fine block) are skipped by the
+//! step and set by [`InPlaceBlock::set_runs`] after it, in whichever of the two layouts
+//! the step count gives. What it does not do: bounce-back walls, and the pre-collision
+//! access that the two-level lattice's coarse block needs. `lbm_uniform` runs on it
+//! where the CPU has AVX2, and so does the two-level lattice's fine block;
+//! `capflow bench lbm --pattern aa` measures it.
 
 use crate::boundary::{face_site, zou_he_row, AxisBoundary, Imposed};
 use crate::collision::{collide, Collision};
@@ -124,11 +127,12 @@ impl<S: Storage> InPlaceBlock<S> {
         self.face_u = vec![[0.0; 3]; self.n[0].max(1) * self.n[2]];
     }
 
-    /// The same block with these boundaries (x, y, z): periodic axes and Zou-He
-    /// velocity faces (`AxisBoundary::Velocity`, at least 3 sites), driven by the
-    /// imposed flow ([`InPlaceBlock::with_imposed_flow`]) by the same rules as the
-    /// two-array block's. Walls and interface faces are the two-array block's only:
-    /// asking for them here panics.
+    /// The same block with these boundaries (x, y, z): periodic axes, Zou-He velocity
+    /// faces (`AxisBoundary::Velocity`, at least 3 sites), driven by the imposed flow
+    /// ([`InPlaceBlock::with_imposed_flow`]) by the same rules as the two-array block's,
+    /// and interface faces (`AxisBoundary::Interface`: a multi-block solver sets the
+    /// face sites after every step, [`InPlaceBlock::set_runs`]). Walls are the
+    /// two-array block's only: asking for them here panics.
     pub fn with_boundaries(mut self, bounds: [AxisBoundary; 3]) -> Self {
         for (axis, b) in bounds.iter().enumerate() {
             match b {
@@ -136,8 +140,11 @@ impl<S: Storage> InPlaceBlock<S> {
                 AxisBoundary::Velocity => {
                     assert!(self.n[axis] >= 3, "velocity faces need at least 3 sites")
                 }
+                AxisBoundary::Interface => {
+                    assert!(self.n[axis] >= 3, "interface faces need at least 3 sites")
+                }
                 other => panic!(
-                    "the in-place block takes periodic axes and velocity faces, not {other:?}"
+                    "the in-place block takes periodic axes, velocity and interface faces, not {other:?}"
                 ),
             }
         }
@@ -202,6 +209,109 @@ impl<S: Storage> InPlaceBlock<S> {
         post_slot(self.n, self.plane, self.steps, i, p)
     }
 
+    /// Where the post-collision population `i` of site `p` is held after a step count
+    /// of the parity of `steps` (the layout alternates with the steps): the slot for
+    /// [`InPlaceBlock::population_in_slot`].
+    ///
+    /// # Panics
+    /// If `i` or the site is out of range.
+    pub fn slot_after(&self, i: usize, p: [usize; 3], steps: u64) -> usize {
+        assert!(
+            i < Q && (0..3).all(|a| p[a] < self.n[a]),
+            "slot of a site outside the block"
+        );
+        post_slot(self.n, self.plane, steps, i, p)
+    }
+
+    /// The value in `slot` ([`InPlaceBlock::slot_after`]) as population `i`.
+    #[inline]
+    pub fn population_in_slot(&self, slot: usize, i: usize) -> f64 {
+        self.a[slot].load(W[i])
+    }
+
+    /// Relaxation time (of the even moments).
+    pub fn tau(&self) -> f64 {
+        self.tau
+    }
+
+    /// Overwrite the post-collision populations of the sites of `runs` (run
+    /// `(start, len)`: the sites `start` .. `start + len - 1` along x) with `values`,
+    /// one per site in run order, the runs ordered by z, as
+    /// [`crate::UniformBlock::set_runs`] does: in the layout of the current step count
+    /// (after an even count each population in its neighbour's slot along e_i, after
+    /// an odd one in the site's opposite slot), the stored velocity of a set site
+    /// momentum / density on the rows the steps keep. How a multi-block solver sets
+    /// the interface values of a block; the destination planes in parallel.
+    ///
+    /// # Panics
+    /// If `values` is not one per site, a run leaves the block, or the runs are not
+    /// ordered by z.
+    pub fn set_runs(&mut self, runs: &[([usize; 3], usize)], values: &[[f64; Q]]) {
+        let [nx, ny, nz] = self.n;
+        // where each run's values start
+        let offset = crate::rows::run_offsets(runs, values.len(), self.n);
+        let in_plane = |z: usize| {
+            (
+                runs.partition_point(|r| r.0[2] < z),
+                runs.partition_point(|r| r.0[2] <= z),
+            )
+        };
+        let (plane, even) = (self.plane, self.steps.is_multiple_of(2));
+        let len_a = self.a.len();
+        let base = Shared(self.a.as_mut_ptr());
+        // the runs of each plane in parallel, each run population by population (run
+        // by run: measured faster than population by population over the destination
+        // planes): the slots of population i of a run's sites lie along one row of the
+        // array, the row y + e_iy of plane z + e_iz shifted by e_ix and wrapped after an
+        // even count (each population in its neighbour's slot along e_i), the site's
+        // own row after an odd one (its opposite slot)
+        (0..nz).into_par_iter().for_each(|z| {
+            let (lo, hi) = in_plane(z);
+            for (&([x, y, _], len), &from) in runs[lo..hi].iter().zip(&offset[lo..hi]) {
+                let vals = &values[from..from + len];
+                for (i, w) in W.iter().enumerate() {
+                    let [ex, ey, ez] = E[i].map(|e| e as isize);
+                    let (row, start) = if even {
+                        let (yd, zd) = (wrap(y as isize + ey, ny), wrap(z as isize + ez, nz));
+                        ((zd * Q + i) * plane + yd * nx, x as isize + ex)
+                    } else {
+                        ((z * Q + OPP[i]) * plane + y * nx, x as isize)
+                    };
+                    assert!(row + nx <= len_a);
+                    for (k, v) in vals.iter().enumerate() {
+                        // x + k + e_ix lies in -1 ..= nx: wrapped into the row
+                        let slot = row + wrap(start + k as isize, nx);
+                        // SAFETY: `slot` lies in the row checked above; distinct
+                        // (site, population) pairs have distinct slots in either layout
+                        // (each slot holds one population of one site), and a site lies
+                        // in one plane, so no two tasks write one slot
+                        #[allow(unsafe_code)]
+                        unsafe {
+                            *base.ptr().add(slot) = S::store(v[i], *w)
+                        };
+                    }
+                }
+            }
+        });
+        let rows = self.fields.velocity_rows.as_ref();
+        self.fields
+            .velocity
+            .par_chunks_mut(nx * ny)
+            .enumerate()
+            .for_each(|(z, v)| {
+                let (lo, hi) = in_plane(z);
+                for (&([x, y, _], len), &from) in runs[lo..hi].iter().zip(&offset[lo..hi]) {
+                    if keeps(rows, y, z) {
+                        let vals = &values[from..from + len];
+                        for (u, pop) in v[y * nx + x..y * nx + x + len].iter_mut().zip(vals) {
+                            let (rho, m) = density_momentum(pop);
+                            *u = m.map(|c| c / rho);
+                        }
+                    }
+                }
+            });
+    }
+
     /// Set every site from `state(x) = (rho, u, grad u)`, as
     /// [`crate::UniformBlock::initialise`] does (post-collision populations with the
     /// first-order non-equilibrium part); the step count restarts at 0.
@@ -245,20 +355,52 @@ impl<S: Storage> InPlaceBlock<S> {
         };
         let start = (q[1] * Q + j) * self.plane + q[0] * nx;
         let row = &self.a[start..start + nx];
-        for (x, o) in out.iter_mut().enumerate().take(nx) {
-            *o = row[wrap(x as isize + shift, nx)].load(W[i]);
+        let (w, out) = (W[i], &mut out[..nx]);
+        let load = |o: &mut [f64], r: &[S]| o.iter_mut().zip(r).for_each(|(o, v)| *o = v.load(w));
+        // out[x] = row[wrap(x + shift)]: one contiguous part and the wrapped end
+        match shift {
+            0 => load(out, row),
+            1 => {
+                load(&mut out[..nx - 1], &row[1..]);
+                out[nx - 1] = row[0].load(w);
+            }
+            _ => {
+                load(&mut out[1..], &row[..nx - 1]);
+                out[0] = row[nx - 1].load(w);
+            }
         }
     }
 
     /// The 19 post-collision populations of site (x, y, z).
     pub fn site(&self, x: usize, y: usize, z: usize) -> [f64; Q] {
+        let n = self.n;
+        let plane = self.plane;
+        let base = z * Q * plane + y * n[0] + x;
+        if self.steps % 2 == 1 {
+            // in the site's opposite slots
+            return std::array::from_fn(|i| self.a[base + OPP[i] * plane].load(W[i]));
+        }
+        if (0..3).all(|a| [x, y, z][a] > 0 && [x, y, z][a] + 1 < n[a]) {
+            // in the neighbours' slots along e_i, no wrap: fixed offsets
+            return std::array::from_fn(|i| {
+                let [ex, ey, ez] = E[i].map(|e| e as isize);
+                let off = (ez * Q as isize + i as isize) * plane as isize + ey * n[0] as isize + ex;
+                self.a[base.wrapping_add_signed(off)].load(W[i])
+            });
+        }
         std::array::from_fn(|i| self.a[self.slot(i, [x, y, z])].load(W[i]))
     }
 
     /// Density and velocity at a site, half-force corrected (Eq. 27), as
     /// [`crate::UniformBlock::moments`].
     pub fn moments(&self, x: usize, y: usize, z: usize) -> (f64, [f64; 3]) {
-        let (rho, m) = density_momentum(&self.site(x, y, z));
+        self.moments_of(&self.site(x, y, z), x, y, z)
+    }
+
+    /// [`InPlaceBlock::moments`] of site (x, y, z) from its post-collision populations
+    /// `f` (for a caller that holds them already).
+    pub fn moments_of(&self, f: &[f64; Q], x: usize, y: usize, z: usize) -> (f64, [f64; 3]) {
+        let (rho, m) = density_momentum(f);
         let s = (z * self.n[1] + y) * self.n[0] + x;
         let half = self
             .fields
@@ -289,7 +431,7 @@ impl<S: Storage> InPlaceBlock<S> {
         let force = self.fields.force.as_deref();
         write_state(
             out,
-            b"CFA1",
+            CHECKPOINT_TAG,
             self.steps,
             &self.unpadded(),
             force,
@@ -315,15 +457,40 @@ impl<S: Storage> InPlaceBlock<S> {
         k / row * self.plane + k % row
     }
 
-    /// Restore a state written by [`InPlaceBlock::checkpoint`] for a block of the same
-    /// size and storage; a failed restore leaves the block as it was.
+    /// Restore a state written by [`InPlaceBlock::checkpoint`], or by
+    /// [`crate::UniformBlock::checkpoint`] (the same populations in the two-array
+    /// layout, converted: a run checkpointed on either block continues on the other),
+    /// for a block of the same size and storage; a failed restore leaves the block as
+    /// it was.
     pub fn restore(&mut self, input: &mut dyn std::io::Read) -> std::io::Result<()> {
-        let what = "not a checkpoint of this in-place lattice block and storage";
+        let what = "not a checkpoint of this lattice block and storage";
         let row = self.n[0] * self.n[1];
         let unpadded = Q * self.n[2] * row;
-        let st = read_state::<S>(input, b"CFA1", what, unpadded, self.fields.velocity.len())?;
-        let a;
+        let (tag, st) = read_state::<S>(
+            input,
+            &[CHECKPOINT_TAG, b"CFL2"],
+            what,
+            unpadded,
+            self.fields.velocity.len(),
+        )?;
+        let mut a;
         (self.steps, a, self.fields.force, self.fields.velocity) = st;
+        if tag == 1 {
+            // the two-array layout, index ((z Q + i) ny + y) nx + x: each population
+            // to the (unpadded) in-place slot the step count gives
+            let n = self.n;
+            let from = a.clone();
+            for z in 0..n[2] {
+                for i in 0..Q {
+                    for y in 0..n[1] {
+                        for x in 0..n[0] {
+                            let k = ((z * Q + i) * n[1] + y) * n[0] + x;
+                            a[post_slot(n, row, self.steps, i, [x, y, z])] = from[k];
+                        }
+                    }
+                }
+            }
+        }
         for (plane, from) in self.a.chunks_mut(self.plane).zip(a.chunks(row)) {
             plane[..row].copy_from_slice(from);
         }
@@ -459,11 +626,22 @@ impl<S: Storage> InPlaceBlock<S> {
             .zip(self.face_u.par_chunks_mut(nx.max(1)))
             .enumerate()
             .for_each(|(z, ((vel, work), face_u))| {
+                // interface faces are set after the step: their planes and rows are
+                // skipped, the end sites of the other rows computed with the periodic
+                // wrap; what either leaves in the face sites' slots is overwritten then
+                // (every slot a face site's update touches holds one of its own
+                // post-collision populations between steps)
+                let skip = |axis: usize, c: usize| {
+                    bounds[axis] == AxisBoundary::Interface && (c == 0 || c + 1 == n[axis])
+                };
+                if skip(2, z) {
+                    return;
+                }
                 VEL_SCRATCH.with(|scratch| {
                     let mut scratch = scratch.borrow_mut();
                     scratch.resize(nx, [0.0; 3]);
                     let fz = Self::normal(bounds, n, 2, z);
-                    for y in 0..ny {
+                    for y in (0..ny).filter(|&y| !skip(1, y)) {
                         let frow = row_force(force, force_rows.as_ref(), [nx, ny], y, z);
                         // the row starts of each population's source and destination slots
                         let (from, to): ([usize; Q], [usize; Q]) = if odd {
@@ -704,10 +882,13 @@ pub(crate) fn plane_stride<S>(sites: usize) -> usize {
         .unwrap_or(sites)
 }
 
+/// The tag of the in-place block's checkpoints.
+pub(crate) const CHECKPOINT_TAG: &[u8; 4] = b"CFA1";
+
 /// Where the post-collision population `i` of site `p` of a block of `n` sites (planes
 /// of `plane` slots) is held after `steps` steps (see the module docs).
 #[inline]
-fn post_slot(n: [usize; 3], plane: usize, steps: u64, i: usize, p: [usize; 3]) -> usize {
+pub(crate) fn post_slot(n: [usize; 3], plane: usize, steps: u64, i: usize, p: [usize; 3]) -> usize {
     let index = |i: usize, q: [usize; 3]| (q[2] * Q + i) * plane + q[1] * n[0] + q[0];
     if steps.is_multiple_of(2) {
         index(
@@ -924,6 +1105,132 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// `set_runs` sets what the two-array block's `set_runs` sets, in either layout:
+    /// after an even and an odd number of steps, runs of one site and of several
+    /// (whole rows among them, on every face, where the shifted slots wrap), f64 and f32
+    /// storage: every site's post-collision populations and velocities the same bits,
+    /// and the step after it too.
+    #[test]
+    fn set_runs_as_two_arrays() {
+        fn check<S: Storage>(steps: usize) {
+            let n = [7, 6, 5];
+            let mut ab = UniformBlock::<S>::new(n, 0.8, Collision::Trt { magic: 0.1875 });
+            let mut aa = InPlaceBlock::<S>::new(n, 0.8, Collision::Trt { magic: 0.1875 });
+            let state = |p: [usize; 3]| {
+                let r = p.map(|v| v as f64);
+                (
+                    1.0 + 0.01 * r[2],
+                    [0.01 * r[1], -0.02 * r[0], 0.005],
+                    [[0.001; 3]; 3],
+                )
+            };
+            ab.initialise(state);
+            aa.initialise(state);
+            for _ in 0..steps {
+                ab.step();
+                aa.step();
+            }
+            // runs in every plane, touching all six faces
+            let runs = vec![
+                ([0, 0, 0], 7),
+                ([3, 2, 0], 1),
+                ([0, 5, 1], 7),
+                ([0, 2, 2], 1),
+                ([6, 3, 2], 1),
+                ([2, 1, 3], 4),
+                ([1, 4, 4], 6),
+                ([6, 0, 4], 1),
+            ];
+            let sites: usize = runs.iter().map(|r| r.1).sum();
+            let values: Vec<[f64; Q]> = (0..sites)
+                .map(|k| std::array::from_fn(|i| W[i] * (1.0 + 0.01 * k as f64 - 0.003 * i as f64)))
+                .collect();
+            ab.set_runs(&runs, &values);
+            aa.set_runs(&runs, &values);
+            let same = |ab: &UniformBlock<S>, aa: &InPlaceBlock<S>| {
+                for z in 0..n[2] {
+                    for y in 0..n[1] {
+                        for x in 0..n[0] {
+                            let (a, b) = (ab.site(x, y, z), aa.site(x, y, z));
+                            assert!(
+                                a.map(f64::to_bits) == b.map(f64::to_bits),
+                                "site {x} {y} {z} after {steps} steps"
+                            );
+                            let k = (z * n[1] + y) * n[0] + x;
+                            let (u, v) = (ab.fields().velocity()[k], aa.fields().velocity()[k]);
+                            assert!(u.map(f64::to_bits) == v.map(f64::to_bits));
+                        }
+                    }
+                }
+            };
+            same(&ab, &aa);
+            ab.step();
+            aa.step();
+            same(&ab, &aa);
+        }
+        for steps in [0, 1, 2, 3] {
+            check::<f64>(steps);
+            check::<f32>(steps);
+        }
+    }
+
+    /// A checkpoint of either block restores into the other (the layout converted) and
+    /// the run continues with the same bits, after an even and an odd number of steps,
+    /// f64 and f32.
+    #[test]
+    fn checkpoints_cross_the_layouts() {
+        fn check<S: Storage>(steps: usize) {
+            let n = [6, 5, 7];
+            let make_ab = || UniformBlock::<S>::new(n, 0.7, Collision::Bgk);
+            let make_aa = || InPlaceBlock::<S>::new(n, 0.7, Collision::Bgk);
+            let state = |p: [usize; 3]| {
+                let r = p.map(|v| v as f64);
+                (
+                    1.0 - 0.01 * r[0],
+                    [0.02 * r[2], 0.01, -0.01 * r[1]],
+                    [[0.0; 3]; 3],
+                )
+            };
+            let (mut ab, mut aa) = (make_ab(), make_aa());
+            ab.initialise(state);
+            aa.initialise(state);
+            for _ in 0..steps {
+                ab.step();
+                aa.step();
+            }
+            let (mut from_ab, mut from_aa) = (Vec::new(), Vec::new());
+            ab.checkpoint(&mut from_ab).unwrap();
+            aa.checkpoint(&mut from_aa).unwrap();
+            let (mut ab2, mut aa2) = (make_ab(), make_aa());
+            ab2.restore(&mut from_aa.as_slice()).unwrap();
+            aa2.restore(&mut from_ab.as_slice()).unwrap();
+            for _ in 0..3 {
+                ab.step();
+                ab2.step();
+                aa2.step();
+            }
+            for z in 0..n[2] {
+                for y in 0..n[1] {
+                    for x in 0..n[0] {
+                        let a = ab.site(x, y, z).map(f64::to_bits);
+                        assert!(
+                            a == ab2.site(x, y, z).map(f64::to_bits),
+                            "in place -> two arrays"
+                        );
+                        assert!(
+                            a == aa2.site(x, y, z).map(f64::to_bits),
+                            "two arrays -> in place"
+                        );
+                    }
+                }
+            }
+        }
+        for steps in [2, 3] {
+            check::<f64>(steps);
+            check::<f32>(steps);
         }
     }
 }

@@ -19,6 +19,35 @@ thread_local! {
     pub(crate) static VEL_SCRATCH: RefCell<Vec<[f64; 3]>> = const { RefCell::new(Vec::new()) };
 }
 
+/// Where the values of each run of `set_runs` start (runs `(start, len)` along x in a
+/// block of `n` sites, `values` values in all).
+///
+/// # Panics
+/// If `values` is not one per site, a run leaves the block, or the runs are not ordered
+/// by z.
+pub(crate) fn run_offsets(
+    runs: &[([usize; 3], usize)],
+    values: usize,
+    n: [usize; 3],
+) -> Vec<usize> {
+    let [nx, ny, nz] = n;
+    assert!(
+        runs.iter().map(|r| r.1).sum::<usize>() == values
+            && runs.windows(2).all(|w| w[0].0[2] <= w[1].0[2])
+            && runs
+                .iter()
+                .all(|(p, len)| p[0] + len <= nx && p[1] < ny && p[2] < nz),
+        "set_runs: one value per site, the runs inside the block and ordered by z"
+    );
+    let mut offset = Vec::with_capacity(runs.len());
+    let mut at = 0;
+    for r in runs {
+        offset.push(at);
+        at += r.1;
+    }
+    offset
+}
+
 /// The body force of row (y, z) of a block of `nx` x `ny` rows per plane, where the row
 /// carries one: inside the rows the force may touch (`rows`; `None`: anywhere) and not
 /// zero on every site (such rows take the collision without source terms).

@@ -33,22 +33,24 @@ pub(crate) fn write_state<S: Storage>(
 /// The state [`write_state`] wrote: (steps, populations, force, velocity).
 pub(crate) type State<S> = (u64, Vec<S>, Option<Vec<[f64; 3]>>, Vec<[f64; 3]>);
 
-/// Read a state written by [`write_state`] with this `tag` for `pops` populations and
-/// `sites` sites, everything before returning (so that a failed read changes nothing);
-/// `what` is the error for another tag or storage.
+/// Read a state written by [`write_state`] with one of `tags` for `pops` populations
+/// and `sites` sites, everything before returning (so that a failed read changes
+/// nothing); `what` is the error for another tag or storage. Returns the index of the
+/// tag found with the state.
 pub(crate) fn read_state<S: Storage>(
     input: &mut dyn std::io::Read,
-    tag: &[u8; 4],
+    tags: &[&[u8; 4]],
     what: &str,
     pops: usize,
     sites: usize,
-) -> std::io::Result<State<S>> {
+) -> std::io::Result<(usize, State<S>)> {
     let bad = |m: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, m.to_string());
     let mut head = [0u8; 7];
     input.read_exact(&mut head)?;
-    if &head[..4] != tag || &head[4..] != S::NAME.as_bytes() {
+    let found = tags.iter().position(|t| &head[..4] == *t);
+    let Some(found) = found.filter(|_| &head[4..] == S::NAME.as_bytes()) else {
         return Err(bad(what));
-    }
+    };
     let mut b8 = [0u8; 8];
     let mut u64_ = |r: &mut dyn std::io::Read| -> std::io::Result<u64> {
         r.read_exact(&mut b8)?;
@@ -77,5 +79,5 @@ pub(crate) fn read_state<S: Storage>(
     };
     let force = if nf == 0 { None } else { Some(read3(nf)?) };
     let velocity = read3(sites)?;
-    Ok((steps, f, force, velocity))
+    Ok((found, (steps, f, force, velocity)))
 }

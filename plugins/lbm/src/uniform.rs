@@ -303,7 +303,7 @@ impl<S: Storage> UniformSolver<S, InPlaceBlock<S>> {
 
 impl<S: Storage, B: Lattice> UniformSolver<S, B> {
     /// A solver on a block, its coupling grid centred on the block's centre.
-    fn on(block: B) -> Self {
+    pub(crate) fn on(block: B) -> Self {
         let centre = block.dims().map(|n| (n - 1) as f64 / 2.0);
         Self {
             block,
@@ -876,10 +876,31 @@ mod tests {
                 forcing(&mut again, step);
             }
             assert_eq!(bits(&again), bits(&aa), "after restore");
-            // another block's checkpoint is refused
+            // the two-array block's checkpoint restores too, the layout converted (a
+            // run continues on either block)
             let mut other = Vec::new();
             ab.checkpoint(&mut other).unwrap();
-            assert!(again.restore(&mut other.as_slice()).is_err());
+            again.restore(&mut other.as_slice()).unwrap();
+            let rows = |b: &dyn Lattice| {
+                let n = b.dims();
+                let mut out = Vec::new();
+                let mut r = vec![0.0; n[0]];
+                for z in 0..n[2] {
+                    for y in 0..n[1] {
+                        for i in 0..Q {
+                            b.population_row(i, y, z, &mut r);
+                            out.extend(r.iter().map(|v| v.to_bits()));
+                        }
+                    }
+                }
+                out
+            };
+            assert!(
+                rows(again.block()) == rows(ab.block()),
+                "from the two-array block's checkpoint"
+            );
+            // a cut checkpoint is refused
+            assert!(again.restore(&mut &other[..other.len() / 2]).is_err());
         }
         for boundary in [AxisBoundary::Periodic, AxisBoundary::Velocity] {
             run::<f64>(boundary);

@@ -8,6 +8,7 @@ use crate::block::UniformBlock;
 use crate::d3q19::{density_momentum, equilibria, OPP, Q};
 use crate::init::smooth_state;
 use crate::storage::Storage;
+use crate::twolevel::fine::FineLattice;
 use crate::twolevel::nest::Nest;
 use rayon::prelude::*;
 
@@ -282,10 +283,10 @@ impl Interface {
 
     /// Set the fine surface nodes from the interface state at the time fraction `theta`
     /// (0: t, 1/2: t + 1/2) of the coarse step.
-    pub(crate) fn set_surface<S: Storage>(
+    pub(crate) fn set_surface<S: Storage, B: FineLattice>(
         &mut self,
         coarse: &UniformBlock<S>,
-        fine: &mut UniformBlock<S>,
+        fine: &mut B,
         theta: f64,
     ) {
         // the pre-collision non-equilibrium part scales as tau times the gradient in
@@ -337,9 +338,9 @@ impl Interface {
     /// then feed each other an error that grows linearly: measured with the
     /// gradient-based surface state of docs/lbm.md, 0.44 % of the amplitude after 300
     /// fine steps against 0.005 % this way.)
-    pub(crate) fn restrict<S: Storage>(
+    pub(crate) fn restrict<S: Storage, B: FineLattice>(
         &mut self,
-        fine: &UniformBlock<S>,
+        fine: &B,
         coarse: &mut UniformBlock<S>,
     ) {
         let c0 = self.nest.c0;

@@ -10,6 +10,7 @@ use crate::boundary::AxisBoundary;
 use crate::d3q19::{E, OPP, Q};
 use crate::facemass::{rest_slots, FaceMass};
 use crate::storage::Storage;
+use crate::twolevel::fine::FineLattice;
 use crate::twolevel::nest::Nest;
 use rayon::prelude::*;
 
@@ -38,8 +39,9 @@ pub(crate) struct MassBook {
     coarse_links: Vec<(usize, usize, f64)>,
     /// The fine links across the block's surface: (the slot of population i pointing
     /// inward at the surface node, i, the slot of its opposite at the inner node it
-    /// enters).
-    fine_links: Vec<(usize, usize, usize)>,
+    /// enters), after an even and after an odd fine step count (the in-place block's
+    /// layout alternates; the two-array block's lists are the same).
+    fine_links: [Vec<(usize, usize, usize)>; 2],
     /// The slots of the rest populations of the block's coarse surface nodes, and the
     /// volume (fine cells) those nodes stand for.
     surface_rest: Vec<usize>,
@@ -53,10 +55,10 @@ pub(crate) struct MassBook {
 impl MassBook {
     /// The bookkeeping of a fine block placed as `nest` with the fine surface nodes
     /// `surface`: its links found, the correction on, nothing held yet.
-    pub(crate) fn new<S: Storage>(
+    pub(crate) fn new<S: Storage, B: FineLattice>(
         nest: Nest,
         coarse: &UniformBlock<S>,
-        fine: &UniformBlock<S>,
+        fine: &B,
         surface: &[[usize; 3]],
     ) -> Self {
         let mut book = Self {
@@ -64,7 +66,7 @@ impl MassBook {
             on: true,
             defect: 0.0,
             coarse_links: Vec::new(),
-            fine_links: Vec::new(),
+            fine_links: [Vec::new(), Vec::new()],
             surface_rest: Vec::new(),
             surface_volume: 0.0,
             hold: None,
@@ -128,10 +130,10 @@ impl MassBook {
     /// The links that change the total mass, found once: coarse pairs (y, y + e_i)
     /// with different weights (next to the block's surface), and fine pairs between a
     /// surface node and an inner node.
-    fn links<S: Storage>(
+    fn links<S: Storage, B: FineLattice>(
         &mut self,
         coarse: &UniformBlock<S>,
-        fine: &UniformBlock<S>,
+        fine: &B,
         surface: &[[usize; 3]],
     ) {
         let nest = self.nest;
@@ -160,17 +162,20 @@ impl MassBook {
         let fb = fine;
         let m = fb.dims();
         let inner = |p: [i64; 3]| (0..3).all(|a| p[a] > 0 && p[a] < m[a] as i64 - 1);
-        let mut fine_links = Vec::new();
-        for s in surface {
-            for i in 1..Q {
-                let n = [0, 1, 2].map(|a| s[a] as i64 + E[i][a] as i64);
-                if inner(n) {
-                    let n = n.map(|v| v as usize);
-                    fine_links.push((
-                        fb.slot(i, s[0], s[1], s[2]),
-                        i,
-                        fb.slot(OPP[i], n[0], n[1], n[2]),
-                    ));
+        let mut fine_links = [Vec::new(), Vec::new()];
+        for (parity, links) in fine_links.iter_mut().enumerate() {
+            let steps = parity as u64;
+            for s in surface {
+                for i in 1..Q {
+                    let n = [0, 1, 2].map(|a| s[a] as i64 + E[i][a] as i64);
+                    if inner(n) {
+                        let n = n.map(|v| v as usize);
+                        links.push((
+                            fb.slot_after(i, *s, steps),
+                            i,
+                            fb.slot_after(OPP[i], n, steps),
+                        ));
+                    }
                 }
             }
         }
@@ -205,8 +210,9 @@ impl MassBook {
     /// Add to `defect` the change of the fine inner nodes' mass that the fine step from
     /// the stored state will make: what they pull from the surface less what they send
     /// onto it.
-    pub(crate) fn fine_defect<S: Storage>(&mut self, f: &UniformBlock<S>) {
-        self.defect += chunked_sum(&self.fine_links, |&(s, i, n)| {
+    pub(crate) fn fine_defect<B: FineLattice>(&mut self, f: &B) {
+        let links = &self.fine_links[(f.steps() % 2) as usize];
+        self.defect += chunked_sum(links, |&(s, i, n)| {
             // f_i(s) enters the inner node n, which sends f_opp(n) back onto s
             f.population_in_slot(s, i) - f.population_in_slot(n, OPP[i])
         });

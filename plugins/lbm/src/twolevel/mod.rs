@@ -49,6 +49,12 @@
 //! higher-order non-equilibrium terms (a capsule's D_xy 0.26 % off the uniform lattice's
 //! against 0.004 %, and twice the uniform error for BGK at tau_f = 3/2).
 //!
+//! Memory: the fine block runs in place (the AA pattern, [`crate::InPlaceBlock`]) where
+//! the vector kernel runs, on two arrays otherwise ([`FineLattice`]: the interface sets
+//! and reads its populations by position, so either gives the same bits, tested); the
+//! coarse block keeps two arrays, since the interface reads the pre-collision state its
+//! last step pulled.
+//!
 //! Mass: the vertex exchange moves values, not fluxes, so by itself it conserves mass
 //! only to the order of the interpolation (measured: 2.5e-7 of the mass per 1000 fine
 //! steps in the Taylor-Green test). The solver books every transfer that changes the
@@ -62,9 +68,12 @@
 //! flow). Momentum is conserved to the order of the interpolation.
 //!
 
+mod fine;
 mod interface;
 mod mass;
 mod nest;
+
+pub use fine::FineLattice;
 
 use crate::block::UniformBlock;
 use crate::boundary::AxisBoundary;
@@ -75,7 +84,7 @@ use crate::storage::Storage;
 use crate::twolevel::interface::Interface;
 use crate::twolevel::mass::MassBook;
 use crate::twolevel::nest::Nest;
-use crate::uniform::UniformSolver;
+use crate::uniform::{Lattice, UniformSolver};
 use capflow_core::glam::{DMat3, DVec3};
 use capflow_core::{
     BlockLayout, BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics,
@@ -139,8 +148,8 @@ impl TwoLevelTimes {
 /// The coarse and fine block of the two-level lattice, in the coupling grid's (fine)
 /// lattice units.
 #[derive(Debug)]
-pub struct TwoLevelSolver<S: Storage> {
-    fine: UniformSolver<S>,
+pub struct TwoLevelSolver<S: Storage, B: FineLattice = UniformBlock<S>> {
+    fine: UniformSolver<S, B>,
     coarse: UniformBlock<S>,
     /// Where the fine block sits in the coarse one.
     nest: Nest,
@@ -154,7 +163,7 @@ pub struct TwoLevelSolver<S: Storage> {
     times: TwoLevelTimes,
 }
 
-impl<S: Storage> TwoLevelSolver<S> {
+impl<S: Storage, B: FineLattice> TwoLevelSolver<S, B> {
     /// A coarse block of `coarse_dims` nodes with a fine block of `k` coarse spacings
     /// (`2 k + 1` fine nodes) per axis at its centre, fine relaxation time `tau_fine`,
     /// the outer faces `boundary` (Zou-He driven by `flow`, or periodic), initialised to
@@ -203,15 +212,18 @@ impl<S: Storage> TwoLevelSolver<S> {
         coarse.fields_mut().set_velocity_rows(Some((0..0, 0..0)));
         let m = k.map(|v| 2 * v + 1);
         let centre_f = k.map(|v| v as f64);
-        let mut fine = UniformBlock::<S>::new(m, tau_fine, collision)
-            .with_boundaries([AxisBoundary::Interface; 3])
-            .with_imposed_flow(Box::new(Scaled { flow, scale: 1.0 }), centre_f);
-        fine.initialise_to_imposed_flow();
+        let fine = B::interface_block(
+            m,
+            tau_fine,
+            collision,
+            Box::new(Scaled { flow, scale: 1.0 }),
+            centre_f,
+        );
         let nest = Nest { c0, k };
         let iface = Interface::new(nest);
         let book = MassBook::new(nest, &coarse, &fine, iface.surface());
         let mut s = Self {
-            fine: UniformSolver::from_block(fine),
+            fine: UniformSolver::on(fine),
             coarse,
             nest,
             iface,
@@ -235,7 +247,7 @@ impl<S: Storage> TwoLevelSolver<S> {
             let (rho, u, g) = state(x);
             (rho, u, g.map(|r| r.map(|v| 2.0 * v)))
         });
-        self.fine.block_mut().initialise(|p| {
+        self.fine.block_mut().initialise_with(&|p| {
             state(DVec3::from_array(
                 [0, 1, 2].map(|a| p[a] as f64 - k[a] as f64),
             ))
@@ -273,7 +285,7 @@ impl<S: Storage> TwoLevelSolver<S> {
     }
 
     /// The fine block (the coupling grid).
-    pub fn fine(&self) -> &UniformBlock<S> {
+    pub fn fine(&self) -> &B {
         self.fine.block()
     }
 
@@ -336,7 +348,7 @@ impl<S: Storage> TwoLevelSolver<S> {
     }
 }
 
-impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
+impl<S: Storage, B: FineLattice> FluidSolver for TwoLevelSolver<S, B> {
     fn geometry(&self) -> GridGeometry {
         self.fine.geometry()
     }
@@ -532,10 +544,10 @@ impl<S: Storage> FluidSolver for TwoLevelSolver<S> {
 /// The mass and momentum of the two blocks in fine-cell volumes (coarse nodes weighted
 /// by [`Nest::coarse_weight`], plus the fine nodes strictly inside the block: a
 /// partition of the box, summed in a fixed order) and the largest Mach number.
-fn diagnostics_of<S: Storage>(
+fn diagnostics_of<S: Storage, B: Lattice>(
     nest: Nest,
     coarse: &UniformBlock<S>,
-    fine: &UniformBlock<S>,
+    fine: &B,
 ) -> FluidDiagnostics {
     let mut mass = 0.0;
     let mut momentum = [0.0; 3];
@@ -662,6 +674,23 @@ impl TwoLevelLbmSpec {
     }
 }
 
+impl TwoLevelLbmSpec {
+    /// The solver with storage `S` and fine block `B`, the spec's corrections set.
+    fn solver<S: Storage, B: FineLattice + 'static>(
+        &self,
+        nc: [usize; 3],
+        k: [usize; 3],
+        grid: &GridSetup,
+        c: Choices,
+        flow: Box<dyn FlowField>,
+    ) -> Result<Box<dyn FluidSolver>, CoreError> {
+        let mut s = TwoLevelSolver::<S, B>::new(nc, k, grid.tau, c.collision, c.boundary, flow)?;
+        s.set_mass_correction(self.mass_correction);
+        s.set_face_mass_correction(self.face_mass_correction);
+        Ok(Box::new(s))
+    }
+}
+
 #[typetag::serde(name = "lbm_two_level")]
 impl FluidSpec for TwoLevelLbmSpec {
     fn build(
@@ -673,16 +702,14 @@ impl FluidSpec for TwoLevelLbmSpec {
         let (c, nc, k) = self.plan(grid)?;
         // the blocks count (fine) steps; the flow is asked at the scenario's T
         let flow: Box<dyn FlowField> = Box::new(capflow_core::InSteps::new(flow, ctx));
-        Ok(if c.single {
-            let mut s = TwoLevelSolver::<f32>::new(nc, k, grid.tau, c.collision, c.boundary, flow)?;
-            s.set_mass_correction(self.mass_correction);
-            s.set_face_mass_correction(self.face_mass_correction);
-            Box::new(s)
-        } else {
-            let mut s = TwoLevelSolver::<f64>::new(nc, k, grid.tau, c.collision, c.boundary, flow)?;
-            s.set_mass_correction(self.mass_correction);
-            s.set_face_mass_correction(self.face_mass_correction);
-            Box::new(s)
+        // the fine block in place where the vector kernel runs (the same populations,
+        // less memory traffic: docs/lbm.md), two arrays otherwise; the coarse block
+        // keeps two arrays (the interface reads its pre-collision state)
+        Ok(match (c.single, c.in_place()) {
+            (true, true) => self.solver::<f32, crate::InPlaceBlock<f32>>(nc, k, grid, c, flow)?,
+            (false, true) => self.solver::<f64, crate::InPlaceBlock<f64>>(nc, k, grid, c, flow)?,
+            (true, false) => self.solver::<f32, UniformBlock<f32>>(nc, k, grid, c, flow)?,
+            (false, false) => self.solver::<f64, UniformBlock<f64>>(nc, k, grid, c, flow)?,
         })
     }
 
@@ -707,7 +734,7 @@ impl FluidSpec for TwoLevelLbmSpec {
             ],
             coupling_dims: m,
             coupling_key: "simulation.fluid.fine_block",
-            bytes: (sites(m) + sites(nc)) * c.bytes_per_site(),
+            bytes: sites(m) * c.uniform_bytes_per_site() + sites(nc) * c.bytes_per_site(),
         })
     }
 }
@@ -732,7 +759,9 @@ capflow_core::inventory::submit! {
                \x20 mass_correction  give the interface's mass defect back each coarse step\n\
                \x20            (default true: mass to round-off with periodic faces)\n\
                \x20 face_mass_correction  true (default): hold the total mass against the outer\n\
-               \x20            Zou-He faces' truncation defect, given back on their sites every step",
+               \x20            Zou-He faces' truncation defect, given back on their sites every step\n\
+               The fine block is updated in place (one array, the AA pattern) where the CPU has\n\
+               AVX2, the coarse block on two arrays.",
         example: "{ type = \"lbm_two_level\", fine_block = 4.0, collision = \"trt\", precision = \"f64\" }",
     }
 }
@@ -740,6 +769,7 @@ capflow_core::inventory::submit! {
 #[cfg(test)]
 mod tests {
     pub(super) use super::*;
+    use crate::d3q19::Q;
     use capflow_core::{FlowSpec, KernelSpec};
     use std::f64::consts::PI;
 
@@ -1227,6 +1257,103 @@ mod tests {
             held[15].abs() < 0.2 * free[15].abs(),
             "offset {:.3e}",
             held[15]
+        );
+    }
+
+    /// The fine block in place (the AA pattern) gives the two-array block's run bit for
+    /// bit: every population of both blocks (post-collision, by position), the fine
+    /// velocity field and the mass, after an odd and an even number of fine steps, with
+    /// a body force spread inside the fine block, TRT, Zou-He faces and the mass
+    /// corrections on; f64 and f32 storage.
+    #[test]
+    fn in_place_fine_block_same_bits() {
+        fn state<B: FineLattice>(two: &TwoLevelSolver<f64, B>) -> Vec<u64> {
+            let mut out = Vec::new();
+            type Row<'a> = &'a dyn Fn(usize, usize, usize, &mut [f64]);
+            let mut rows = |dims: [usize; 3], row: Row<'_>| {
+                let mut r = vec![0.0; dims[0]];
+                for z in 0..dims[2] {
+                    for y in 0..dims[1] {
+                        for i in 0..Q {
+                            row(i, y, z, &mut r);
+                            out.extend(r.iter().map(|v| v.to_bits()));
+                        }
+                    }
+                }
+            };
+            let (f, c) = (two.fine(), two.coarse());
+            rows(f.dims(), &|i, y, z, r| f.population_row(i, y, z, r));
+            rows(c.dims(), &|i, y, z, r| c.population_row(i, y, z, r));
+            let m = f.dims();
+            for z in 1..m[2] - 1 {
+                for y in 1..m[1] - 1 {
+                    for x in 1..m[0] - 1 {
+                        let u = f.fields().velocity()[(z * m[1] + y) * m[0] + x];
+                        out.extend(u.map(f64::to_bits));
+                    }
+                }
+            }
+            out.push(two.mass().to_bits());
+            out
+        }
+        fn run<B: FineLattice>(steps: usize) -> Vec<u64> {
+            let mut two = TwoLevelSolver::<f64, B>::new(
+                [19; 3],
+                [6; 3],
+                1.2,
+                Collision::Trt { magic: 0.1875 },
+                AxisBoundary::Velocity,
+                planar(3.0, 0.002),
+            )
+            .unwrap();
+            let kernel = capflow_kernels::CosineSpec {}
+                .build(&BuildContext::default())
+                .unwrap();
+            let points = [DVec3::new(0.3, -0.6, 0.2), DVec3::new(-1.4, 0.9, 0.5)];
+            let f = [DVec3::new(2e-4, -1e-4, 5e-5), DVec3::new(-1e-4, 3e-4, 0.0)];
+            for _ in 0..steps {
+                two.clear_forces();
+                two.spread(&*kernel, &points, &f);
+                two.step().unwrap();
+            }
+            state(&two)
+        }
+        for steps in [7, 12] {
+            let (ab, aa) = (
+                run::<UniformBlock<f64>>(steps),
+                run::<crate::InPlaceBlock<f64>>(steps),
+            );
+            assert!(ab == aa, "in place differs after {steps} fine steps");
+        }
+        fn run32<B: FineLattice>(steps: usize) -> Vec<u64> {
+            let mut two = TwoLevelSolver::<f32, B>::new(
+                [15; 3],
+                [4; 3],
+                0.9,
+                Collision::Bgk,
+                AxisBoundary::Velocity,
+                planar(1.0, 0.002),
+            )
+            .unwrap();
+            (0..steps).for_each(|_| two.step().unwrap());
+            let f = two.fine();
+            let m = f.dims();
+            let mut r = vec![0.0; m[0]];
+            let mut out = Vec::new();
+            for z in 0..m[2] {
+                for y in 0..m[1] {
+                    for i in 0..Q {
+                        f.population_row(i, y, z, &mut r);
+                        out.extend(r.iter().map(|v| v.to_bits()));
+                    }
+                }
+            }
+            out.push(two.mass().to_bits());
+            out
+        }
+        assert!(
+            run32::<UniformBlock<f32>>(9) == run32::<crate::InPlaceBlock<f32>>(9),
+            "f32 in place differs"
         );
     }
 

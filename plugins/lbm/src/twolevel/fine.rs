@@ -1,0 +1,92 @@
+//! What the two-level lattice needs of its fine block ([`FineLattice`]), for the
+//! two-array [`UniformBlock`] and the in-place [`InPlaceBlock`]: the interface sets the
+//! block's surface after every step and reads its post-collision state, both by
+//! position, so either layout serves, with the same populations bit for bit.
+
+use crate::block::UniformBlock;
+use crate::boundary::AxisBoundary;
+use crate::collision::Collision;
+use crate::d3q19::Q;
+use crate::inplace::InPlaceBlock;
+use crate::storage::Storage;
+use crate::uniform::Lattice;
+use capflow_core::FlowField;
+
+/// A site's initial state from its position: (rho, u, grad u) ([`UniformBlock::initialise`]).
+pub type SiteState<'a> = &'a dyn Fn([usize; 3]) -> (f64, [f64; 3], [[f64; 3]; 3]);
+
+/// A fine block of the two-level lattice: a [`Lattice`] with interface faces on every
+/// axis whose post-collision populations can be set and read by site.
+pub trait FineLattice: Lattice + Sized {
+    /// A block of `n` sites, interface faces on every axis, relaxation time `tau` and
+    /// `collision`, driven by `flow` (in its lattice units, origin at the lattice
+    /// position `origin`) and initialised to it.
+    fn interface_block(
+        n: [usize; 3],
+        tau: f64,
+        collision: Collision,
+        flow: Box<dyn FlowField>,
+        origin: [f64; 3],
+    ) -> Self;
+    /// Relaxation time of the even moments.
+    fn tau(&self) -> f64;
+    /// Relaxation time of the odd moments.
+    fn tau_odd(&self) -> f64;
+    /// Density and velocity of site (x, y, z) from its post-collision populations `f`
+    /// (half-force corrected, as [`Lattice::moments`]).
+    fn moments_of(&self, f: &[f64; Q], x: usize, y: usize, z: usize) -> (f64, [f64; 3]);
+    /// Overwrite the post-collision populations of runs of sites along x
+    /// ([`UniformBlock::set_runs`]).
+    fn set_runs(&mut self, runs: &[([usize; 3], usize)], values: &[[f64; Q]]);
+    /// Where the post-collision population `i` of site `p` is held after a step count
+    /// of the parity of `steps`: the slot for [`FineLattice::population_in_slot`].
+    fn slot_after(&self, i: usize, p: [usize; 3], steps: u64) -> usize;
+    /// The value in `slot` as population `i`.
+    fn population_in_slot(&self, slot: usize, i: usize) -> f64;
+    /// Set every site from `state(x) = (rho, u, grad u)` ([`UniformBlock::initialise`]).
+    fn initialise_with(&mut self, state: SiteState<'_>);
+}
+
+/// The trait by the blocks' own methods of the same names.
+macro_rules! fine_lattice {
+    ($t:ident) => {
+        impl<S: Storage> FineLattice for $t<S> {
+            fn interface_block(
+                n: [usize; 3],
+                tau: f64,
+                collision: Collision,
+                flow: Box<dyn FlowField>,
+                origin: [f64; 3],
+            ) -> Self {
+                let mut b = $t::<S>::new(n, tau, collision)
+                    .with_boundaries([AxisBoundary::Interface; 3])
+                    .with_imposed_flow(flow, origin);
+                b.initialise_to_imposed_flow();
+                b
+            }
+            fn tau(&self) -> f64 {
+                $t::tau(self)
+            }
+            fn tau_odd(&self) -> f64 {
+                $t::tau_odd(self)
+            }
+            fn moments_of(&self, f: &[f64; Q], x: usize, y: usize, z: usize) -> (f64, [f64; 3]) {
+                $t::moments_of(self, f, x, y, z)
+            }
+            fn set_runs(&mut self, runs: &[([usize; 3], usize)], values: &[[f64; Q]]) {
+                $t::set_runs(self, runs, values)
+            }
+            fn slot_after(&self, i: usize, p: [usize; 3], steps: u64) -> usize {
+                $t::slot_after(self, i, p, steps)
+            }
+            fn population_in_slot(&self, slot: usize, i: usize) -> f64 {
+                $t::population_in_slot(self, slot, i)
+            }
+            fn initialise_with(&mut self, state: SiteState<'_>) {
+                self.initialise(state)
+            }
+        }
+    };
+}
+fine_lattice!(UniformBlock);
+fine_lattice!(InPlaceBlock);
