@@ -611,7 +611,7 @@ pub struct TwoLevelBench {
     pub threads: Option<usize>,
     /// Repetitions; the median is reported.
     pub repeat: usize,
-    /// The fine block's and the uniform lattice's memory pattern (None: what the
+    /// The two-level blocks' and the uniform lattice's memory pattern (None: what the
     /// scenarios run on this CPU).
     pub pattern: Option<Pattern>,
 }
@@ -619,9 +619,9 @@ pub struct TwoLevelBench {
 /// The seed's lattice against a uniform fine one on the same box, carrying the imposed
 /// shear (Xi = 1, peak speed 0.05 at the box faces; TRT, f64, Zou-He faces): site
 /// updates and wall time per fine step (= per unit of physical time), and the largest
-/// deviation from the analytic field in the fine block's region and outside it. The
-/// fine block and the uniform lattice take the same memory pattern: in place (AA)
-/// where the vector kernel runs, as the scenarios do, unless `pattern` says otherwise.
+/// deviation from the analytic field in the fine block's region and outside it. Both
+/// blocks and the uniform lattice take the same memory pattern: in place (AA) where the
+/// vector kernel runs, as the scenarios do, unless `pattern` says otherwise.
 pub fn two_level(o: &TwoLevelBench) -> Result<String, CommandError> {
     use capflow_lbm::{InPlaceBlock, UniformSolver};
     let vector = capflow_lbm::isa::has_avx2();
@@ -638,8 +638,9 @@ pub fn two_level(o: &TwoLevelBench) -> Result<String, CommandError> {
     }
 }
 
-/// [`two_level`] with fine block (and uniform lattice) `B`, made by `uniform`.
-fn two_level_on<B: capflow_lbm::twolevel::FineLattice + 'static>(
+/// [`two_level`] with both blocks (and the uniform lattice) of kind `B`, the uniform
+/// lattice made by `uniform`.
+fn two_level_on<B: capflow_lbm::twolevel::CoarseLattice + 'static>(
     o: &TwoLevelBench,
     pattern: &str,
     uniform: impl Fn(
@@ -684,7 +685,7 @@ fn two_level_on<B: capflow_lbm::twolevel::FineLattice + 'static>(
     };
     let (nc, k) = spec.lattice(&grid).map_err(bad)?;
     let trt = Collision::Trt { magic: 3.0 / 16.0 };
-    let mut two = capflow_lbm::TwoLevelSolver::<f64, B>::new(
+    let mut two = capflow_lbm::TwoLevelSolver::<f64, B, B>::new(
         nc,
         k,
         o.tau,
@@ -757,7 +758,7 @@ fn two_level_on<B: capflow_lbm::twolevel::FineLattice + 'static>(
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "seed box {} R0, R0 = {} fine cells, fine block {} R0; imposed shear Xi = 1, s = {s:.3e} per fine step, tau_f = {}, TRT, f64, {} threads; fine block and uniform lattice: {pattern}",
+        "seed box {} R0, R0 = {} fine cells, fine block {} R0; imposed shear Xi = 1, s = {s:.3e} per fine step, tau_f = {}, TRT, f64, {} threads; both blocks and the uniform lattice: {pattern}",
         o.box_r0,
         o.r0,
         o.fine_block,

@@ -230,7 +230,7 @@ enum BenchTarget {
         /// Repetitions (the median is reported).
         #[arg(long, default_value_t = 3)]
         repeat: usize,
-        /// Memory pattern of the fine block and of the uniform lattice it is compared
+        /// Memory pattern of both blocks and of the uniform lattice they are compared
         /// with: ab (two arrays) or aa (one array in place). Default: what the
         /// scenarios run on this CPU (aa where the vector kernel runs); the report says
         /// which ran

@@ -264,6 +264,28 @@ impl<S: Storage> UniformBlock<S> {
         })
     }
 
+    /// The 19 populations that site `c` will pull in the next step (the post-collision
+    /// population i of c - e_i, by fixed offsets), for a site whose neighbours all lie
+    /// in the block.
+    ///
+    /// # Panics
+    /// If a neighbour of `c` lies outside the block.
+    pub fn pulled_site(&self, c: [usize; 3]) -> [f64; Q] {
+        let n = self.n;
+        assert!(
+            (0..3).all(|a| c[a] > 0 && c[a] + 1 < n[a]),
+            "pulled_site of a site on the block's faces"
+        );
+        let base = self.index(0, c[0], c[1], c[2]);
+        let plane = n[0] * n[1];
+        std::array::from_fn(|i| {
+            let back = (E[i][2] as isize * Q as isize * n[1] as isize + E[i][1] as isize)
+                * n[0] as isize
+                + E[i][0] as isize;
+            self.f[(base + i * plane).wrapping_add_signed(-back)].load(W[i])
+        })
+    }
+
     /// Overwrite the populations of site (x, y, z), as a post-collision state without
     /// body force there (its stored velocity becomes momentum / density): how a
     /// multi-block solver imposes the interface values of a block.

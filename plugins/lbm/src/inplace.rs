@@ -33,9 +33,9 @@
 //! within 1e-8). Interface faces (the two-level lattice's fine block) are skipped by the
 //! step and set by [`InPlaceBlock::set_runs`] after it, in whichever of the two layouts
 //! the step count gives. What it does not do: bounce-back walls, and the pre-collision
-//! access that the two-level lattice's coarse block needs. `lbm_uniform` runs on it
-//! where the CPU has AVX2, and so does the two-level lattice's fine block;
-//! `capflow bench lbm --pattern aa` measures it.
+//! state after a step (the two-level interface reads what a step will pull before it).
+//! `lbm_uniform` runs on it where the CPU has AVX2, and so do both blocks of
+//! `lbm_two_level`; `capflow bench lbm --pattern aa` measures it.
 
 use crate::boundary::{face_site, zou_he_row, AxisBoundary, Imposed};
 use crate::collision::{collide, Collision};
@@ -389,6 +389,32 @@ impl<S: Storage> InPlaceBlock<S> {
             });
         }
         std::array::from_fn(|i| self.a[self.slot(i, [x, y, z])].load(W[i]))
+    }
+
+    /// The 19 populations that site `c` will pull in the next step (the post-collision
+    /// population i of c - e_i): after an even count the site's own slots (what the
+    /// even step reads), after an odd one the neighbours' opposite slots, by fixed
+    /// offsets; for a site whose neighbours all lie in the block.
+    ///
+    /// # Panics
+    /// If a neighbour of `c` lies outside the block.
+    pub fn pulled_site(&self, c: [usize; 3]) -> [f64; Q] {
+        let n = self.n;
+        assert!(
+            (0..3).all(|a| c[a] > 0 && c[a] + 1 < n[a]),
+            "pulled_site of a site on the block's faces"
+        );
+        let plane = self.plane;
+        let base = c[2] * Q * plane + c[1] * n[0] + c[0];
+        if self.steps.is_multiple_of(2) {
+            return std::array::from_fn(|i| self.a[base + i * plane].load(W[i]));
+        }
+        std::array::from_fn(|i| {
+            let [ex, ey, ez] = E[i].map(|e| e as isize);
+            let off =
+                (-ez * Q as isize + OPP[i] as isize) * plane as isize - ey * n[0] as isize - ex;
+            self.a[base.wrapping_add_signed(off)].load(W[i])
+        })
     }
 
     /// Density and velocity at a site, half-force corrected (Eq. 27), as

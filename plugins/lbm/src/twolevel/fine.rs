@@ -1,7 +1,9 @@
-//! What the two-level lattice needs of its fine block ([`FineLattice`]), for the
-//! two-array [`UniformBlock`] and the in-place [`InPlaceBlock`]: the interface sets the
-//! block's surface after every step and reads its post-collision state, both by
-//! position, so either layout serves, with the same populations bit for bit.
+//! What the two-level lattice needs of its blocks ([`FineLattice`] of the fine one,
+//! [`CoarseLattice`] of the coarse one), for the two-array [`UniformBlock`] and the
+//! in-place [`InPlaceBlock`]: the interface sets and reads post-collision populations
+//! by position (the fine surface after every step, the coarse nodes inside the block at
+//! restriction, the coarse interface nodes' pulls before the coarse step), so either
+//! layout serves, with the same populations bit for bit.
 
 use crate::block::UniformBlock;
 use crate::boundary::AxisBoundary;
@@ -47,7 +49,27 @@ pub trait FineLattice: Lattice + Sized {
     fn initialise_with(&mut self, state: SiteState<'_>);
 }
 
-/// The trait by the blocks' own methods of the same names.
+/// A coarse block of the two-level lattice: a block with the box's faces on every axis
+/// (periodic or Zou-He), read and written by position as a fine block is.
+pub trait CoarseLattice: FineLattice + Clone {
+    /// A block of `n` sites with `boundary` on every axis, relaxation time `tau` and
+    /// `collision`, driven by `flow` (in its lattice units, origin at the lattice
+    /// position `origin`) and initialised to it.
+    fn outer_block(
+        n: [usize; 3],
+        tau: f64,
+        collision: Collision,
+        boundary: AxisBoundary,
+        flow: Box<dyn FlowField>,
+        origin: [f64; 3],
+    ) -> Self;
+    /// The 19 populations that site `c` will pull in the next step: the
+    /// post-collision population i of c - e_i, for a site whose neighbours all lie in
+    /// the block.
+    fn pulled_site(&self, c: [usize; 3]) -> [f64; Q];
+}
+
+/// The traits by the blocks' own methods of the same names.
 macro_rules! fine_lattice {
     ($t:ident) => {
         impl<S: Storage> FineLattice for $t<S> {
@@ -84,6 +106,25 @@ macro_rules! fine_lattice {
             }
             fn initialise_with(&mut self, state: SiteState<'_>) {
                 self.initialise(state)
+            }
+        }
+        impl<S: Storage> CoarseLattice for $t<S> {
+            fn outer_block(
+                n: [usize; 3],
+                tau: f64,
+                collision: Collision,
+                boundary: AxisBoundary,
+                flow: Box<dyn FlowField>,
+                origin: [f64; 3],
+            ) -> Self {
+                let mut b = $t::<S>::new(n, tau, collision)
+                    .with_boundaries([boundary; 3])
+                    .with_imposed_flow(flow, origin);
+                b.initialise_to_imposed_flow();
+                b
+            }
+            fn pulled_site(&self, c: [usize; 3]) -> [f64; Q] {
+                $t::pulled_site(self, c)
             }
         }
     };

@@ -4,11 +4,9 @@
 //! taps, blended in time and set as populations; and the restriction of the fine
 //! solution onto the coarse nodes inside the block.
 
-use crate::block::UniformBlock;
 use crate::d3q19::{density_momentum, equilibria, OPP, Q};
 use crate::init::smooth_state;
-use crate::storage::Storage;
-use crate::twolevel::fine::FineLattice;
+use crate::twolevel::fine::{CoarseLattice, FineLattice};
 use crate::twolevel::nest::Nest;
 use rayon::prelude::*;
 
@@ -156,19 +154,26 @@ impl Interface {
 
     /// The interface state at the coarse nodes on the planes of the block's faces
     /// (extended by one node beyond the block's edges, for the cubic interpolation):
-    /// the pre-collision populations that the coarse block's last step pulled there.
-    /// Before its first step, the pre-collision state of the smooth initial field
+    /// the pre-collision populations that the coarse block's next step will pull there
+    /// (`initial` false: called right before that step; its neighbours' post-collision
+    /// populations, which the step does not change before it pulls them), or, for the
+    /// initial level (`initial`), the pre-collision state of the smooth initial field
     /// (equilibrium plus the first-order part with the coarse tau's, the gradient by
     /// central differences). Written into `out` (dense over the cube around the block;
     /// the nodes off the face planes are left as they are).
-    fn interface_into<S: Storage>(&self, coarse: &UniformBlock<S>, out: &mut [InterfaceState]) {
+    fn interface_into<C: CoarseLattice>(
+        &self,
+        coarse: &C,
+        initial: bool,
+        out: &mut [InterfaceState],
+    ) {
         let nc = coarse.dims();
         let vel = coarse.fields().velocity();
         let at = |c: [usize; 3]| vel[(c[2] * nc[1] + c[1]) * nc[0] + c[0]];
         let factors = [coarse.tau(), coarse.tau_odd()];
         let nest = self.nest;
         let one = |c: [usize; 3]| {
-            let pre = if coarse.steps() == 0 {
+            let pre = if initial {
                 let (rho, u) = coarse.moments(c[0], c[1], c[2]);
                 let mut grad = [[0.0; 3]; 3];
                 for (a, g) in grad.iter_mut().enumerate() {
@@ -182,7 +187,8 @@ impl Interface {
                 }
                 smooth_state(rho, u, &grad, factors)
             } else {
-                coarse.pre_collision_site(c[0], c[1], c[2])
+                // population i from c - e_i (the cube lies inside the box)
+                coarse.pulled_site(c)
             };
             InterfaceState::from_populations(&pre)
         };
@@ -244,11 +250,13 @@ impl Interface {
         self.tap_start.push(self.taps.len());
     }
 
-    /// Capture the coarse block's interface state as the current (`next` false) or the
-    /// next level, and interpolate it onto the surface nodes.
-    pub(crate) fn capture<S: Storage>(&mut self, coarse: &UniformBlock<S>, next: bool) {
+    /// Capture the coarse block's interface state as the current level from its initial
+    /// state (`next` false), or as the next level from what its next step will pull
+    /// (`next`: called right before that step), and interpolate it onto the surface
+    /// nodes.
+    pub(crate) fn capture<C: CoarseLattice>(&mut self, coarse: &C, next: bool) {
         let mut buf = std::mem::take(if next { &mut self.next } else { &mut self.now });
-        self.interface_into(coarse, &mut buf);
+        self.interface_into(coarse, !next, &mut buf);
         *(if next { &mut self.next } else { &mut self.now }) = buf;
         self.refresh_surface(next);
     }
@@ -283,9 +291,9 @@ impl Interface {
 
     /// Set the fine surface nodes from the interface state at the time fraction `theta`
     /// (0: t, 1/2: t + 1/2) of the coarse step.
-    pub(crate) fn set_surface<S: Storage, B: FineLattice>(
+    pub(crate) fn set_surface<C: CoarseLattice, B: FineLattice>(
         &mut self,
-        coarse: &UniformBlock<S>,
+        coarse: &C,
         fine: &mut B,
         theta: f64,
     ) {
@@ -338,11 +346,7 @@ impl Interface {
     /// then feed each other an error that grows linearly: measured with the
     /// gradient-based surface state of docs/lbm.md, 0.44 % of the amplitude after 300
     /// fine steps against 0.005 % this way.)
-    pub(crate) fn restrict<S: Storage, B: FineLattice>(
-        &mut self,
-        fine: &B,
-        coarse: &mut UniformBlock<S>,
-    ) {
+    pub(crate) fn restrict<C: CoarseLattice, B: FineLattice>(&mut self, fine: &B, coarse: &mut C) {
         let c0 = self.nest.c0;
         let old_coarse = &*coarse;
         // row by row: each population's row read in one sweep, one stream at a time,
@@ -378,6 +382,22 @@ impl Interface {
                 },
             );
         coarse.set_runs(&self.inner_runs, &self.buf);
+    }
+
+    /// The next level's states on the cube's face nodes (the only ones set), with the
+    /// nodes, for tests.
+    #[cfg(test)]
+    pub(crate) fn next_on_faces(&self) -> Vec<([usize; 3], [f64; InterfaceState::VALUES])> {
+        (0..self.next.len())
+            .filter(|&j| self.is_face[j])
+            .map(|j| (self.nest.cube_node(j), self.next[j].v))
+            .collect()
+    }
+
+    /// The state of pre-collision populations `f`, for tests.
+    #[cfg(test)]
+    pub(crate) fn state_of(f: &[f64; Q]) -> [f64; InterfaceState::VALUES] {
+        InterfaceState::from_populations(f).v
     }
 
     /// The next level becomes the current one (the end of a coarse step).

@@ -5,12 +5,10 @@
 //! against the outer velocity faces' defect ([`FaceMass`]). The scheme and its
 //! measurements are in [`crate::twolevel`]'s docs.
 
-use crate::block::UniformBlock;
 use crate::boundary::AxisBoundary;
 use crate::d3q19::{E, OPP, Q};
 use crate::facemass::{rest_slots, FaceMass};
-use crate::storage::Storage;
-use crate::twolevel::fine::FineLattice;
+use crate::twolevel::fine::{CoarseLattice, FineLattice};
 use crate::twolevel::nest::Nest;
 use rayon::prelude::*;
 
@@ -34,9 +32,9 @@ pub(crate) struct MassBook {
     /// at the end of the coarse step gives back.
     defect: f64,
     /// The coarse links whose streaming changes the weighted mass: (the slot of
-    /// population i at the site ([`UniformBlock::slot`]), i, weight difference
-    /// w(site + e_i) - w(site)).
-    coarse_links: Vec<(usize, usize, f64)>,
+    /// population i at the site ([`FineLattice::slot_after`]), i, weight difference
+    /// w(site + e_i) - w(site)), after an even and after an odd coarse step count.
+    coarse_links: [Vec<(usize, usize, f64)>; 2],
     /// The fine links across the block's surface: (the slot of population i pointing
     /// inward at the surface node, i, the slot of its opposite at the inner node it
     /// enters), after an even and after an odd fine step count (the in-place block's
@@ -55,9 +53,9 @@ pub(crate) struct MassBook {
 impl MassBook {
     /// The bookkeeping of a fine block placed as `nest` with the fine surface nodes
     /// `surface`: its links found, the correction on, nothing held yet.
-    pub(crate) fn new<S: Storage, B: FineLattice>(
+    pub(crate) fn new<C: CoarseLattice, B: FineLattice>(
         nest: Nest,
-        coarse: &UniformBlock<S>,
+        coarse: &C,
         fine: &B,
         surface: &[[usize; 3]],
     ) -> Self {
@@ -65,7 +63,7 @@ impl MassBook {
             nest,
             on: true,
             defect: 0.0,
-            coarse_links: Vec::new(),
+            coarse_links: [Vec::new(), Vec::new()],
             fine_links: [Vec::new(), Vec::new()],
             surface_rest: Vec::new(),
             surface_volume: 0.0,
@@ -89,10 +87,10 @@ impl MassBook {
     /// Hold the current total mass (`mass()`, asked for only where a hold is set up)
     /// against the outer velocity faces' defect (`on`, where the coarse block has such
     /// faces) or not.
-    pub(crate) fn set_face_hold<S: Storage>(
+    pub(crate) fn set_face_hold<C: CoarseLattice>(
         &mut self,
         on: bool,
-        coarse: &UniformBlock<S>,
+        coarse: &C,
         mass: impl FnOnce() -> f64,
     ) {
         let velocity = coarse.boundaries().map(|b| b == AxisBoundary::Velocity);
@@ -109,11 +107,7 @@ impl MassBook {
 
     /// After a coarse step: the face sites' share of the mass held, `mass(coarse)` the
     /// current total (asked for only where the hold needs it).
-    pub(crate) fn hold<S: Storage>(
-        &mut self,
-        coarse: &mut UniformBlock<S>,
-        mass: impl FnOnce(&UniformBlock<S>) -> f64,
-    ) {
+    pub(crate) fn hold<C: CoarseLattice>(&mut self, coarse: &mut C, mass: impl FnOnce(&C) -> f64) {
         let Some((mut hold, slots)) = self.hold.take() else {
             return;
         };
@@ -130,9 +124,9 @@ impl MassBook {
     /// The links that change the total mass, found once: coarse pairs (y, y + e_i)
     /// with different weights (next to the block's surface), and fine pairs between a
     /// surface node and an inner node.
-    fn links<S: Storage, B: FineLattice>(
+    fn links<C: CoarseLattice, B: FineLattice>(
         &mut self,
-        coarse: &UniformBlock<S>,
+        coarse: &C,
         fine: &B,
         surface: &[[usize; 3]],
     ) {
@@ -140,7 +134,7 @@ impl MassBook {
         let (c0, k) = (nest.c0, nest.k);
         let lo = c0.map(|v| v - 1);
         let hi = [0, 1, 2].map(|a| c0[a] + k[a] + 1);
-        let mut coarse_links = Vec::new();
+        let mut coarse_links = [Vec::new(), Vec::new()];
         for yz in lo[2]..=hi[2] {
             for yy in lo[1]..=hi[1] {
                 for yx in lo[0]..=hi[0] {
@@ -153,7 +147,9 @@ impl MassBook {
                         }
                         let dw = nest.coarse_weight(z) - wy;
                         if dw != 0.0 {
-                            coarse_links.push((coarse.slot(i, y[0], y[1], y[2]), i, dw));
+                            for (parity, links) in coarse_links.iter_mut().enumerate() {
+                                links.push((coarse.slot_after(i, y, parity as u64), i, dw));
+                            }
                         }
                     }
                 }
@@ -192,19 +188,21 @@ impl MassBook {
             }
         }
         self.surface_volume = coarse_surface.iter().map(|&c| nest.coarse_weight(c)).sum();
+        // the rest population's storage index, as `facemass::rest_slots` gives it (the
+        // rest population stays in its site's own slot in either layout)
+        let [nx, ny, _] = coarse.dims();
         self.surface_rest = coarse_surface
             .iter()
-            .map(|c| coarse.slot(0, c[0], c[1], c[2]))
+            .map(|c| (c[2] * Q * ny + c[1]) * nx + c[0])
             .collect();
     }
 
     /// Add to `defect` the weighted-mass change that the coarse step from the stored
     /// state will make: streaming moves f_i(y) to y + e_i, which changes the weighted
     /// sum by (w(y + e_i) - w(y)) f_i(y) wherever the weights differ.
-    pub(crate) fn coarse_defect<S: Storage>(&mut self, c: &UniformBlock<S>) {
-        self.defect += chunked_sum(&self.coarse_links, |&(slot, i, dw)| {
-            dw * c.population_in_slot(slot, i)
-        });
+    pub(crate) fn coarse_defect<C: CoarseLattice>(&mut self, c: &C) {
+        let links = &self.coarse_links[(c.steps() % 2) as usize];
+        self.defect += chunked_sum(links, |&(slot, i, dw)| dw * c.population_in_slot(slot, i));
     }
 
     /// Add to `defect` the change of the fine inner nodes' mass that the fine step from
@@ -221,7 +219,7 @@ impl MassBook {
     /// Give back the coarse step's mass defect: the total, spread over the block's
     /// coarse surface nodes in proportion to the volume each stands for, comes off their
     /// rest populations (mass only; the same density change on every surface node).
-    pub(crate) fn give_back<S: Storage>(&mut self, coarse: &mut UniformBlock<S>) {
+    pub(crate) fn give_back<C: CoarseLattice>(&mut self, coarse: &mut C) {
         let drho = std::mem::take(&mut self.defect) / self.surface_volume;
         // f_0 - drho on each node (its other populations, and the coarse block's
         // velocities, which it does not store, are left as they are)

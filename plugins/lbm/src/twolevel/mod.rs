@@ -49,11 +49,14 @@
 //! higher-order non-equilibrium terms (a capsule's D_xy 0.26 % off the uniform lattice's
 //! against 0.004 %, and twice the uniform error for BGK at tau_f = 3/2).
 //!
-//! Memory: the fine block runs in place (the AA pattern, [`crate::InPlaceBlock`]) where
-//! the vector kernel runs, on two arrays otherwise ([`FineLattice`]: the interface sets
-//! and reads its populations by position, so either gives the same bits, tested); the
-//! coarse block keeps two arrays, since the interface reads the pre-collision state its
-//! last step pulled.
+//! Memory: both blocks run in place (the AA pattern, [`crate::InPlaceBlock`]) where the
+//! vector kernel runs, on two arrays otherwise ([`FineLattice`], [`CoarseLattice`]: the
+//! interface sets and reads populations by position, so either gives the same bits in
+//! f64, tested; with f32 storage the in-place block rounds its rebuilt Zou-He
+//! populations to f32 before colliding them, a round-off difference). The coarse
+//! interface state is captured before the coarse step from what the step will pull (the
+//! in-place layout keeps no pre-collision state after it), the same values that step 1
+//! below names.
 //!
 //! Mass: the vertex exchange moves values, not fluxes, so by itself it conserves mass
 //! only to the order of the interpolation (measured: 2.5e-7 of the mass per 1000 fine
@@ -73,7 +76,7 @@ mod interface;
 mod mass;
 mod nest;
 
-pub use fine::FineLattice;
+pub use fine::{CoarseLattice, FineLattice};
 
 use crate::block::UniformBlock;
 use crate::boundary::AxisBoundary;
@@ -148,9 +151,13 @@ impl TwoLevelTimes {
 /// The coarse and fine block of the two-level lattice, in the coupling grid's (fine)
 /// lattice units.
 #[derive(Debug)]
-pub struct TwoLevelSolver<S: Storage, B: FineLattice = UniformBlock<S>> {
+pub struct TwoLevelSolver<
+    S: Storage,
+    B: FineLattice = UniformBlock<S>,
+    C: CoarseLattice = UniformBlock<S>,
+> {
     fine: UniformSolver<S, B>,
-    coarse: UniformBlock<S>,
+    coarse: C,
     /// Where the fine block sits in the coarse one.
     nest: Nest,
     /// The exchange between the blocks.
@@ -163,7 +170,7 @@ pub struct TwoLevelSolver<S: Storage, B: FineLattice = UniformBlock<S>> {
     times: TwoLevelTimes,
 }
 
-impl<S: Storage, B: FineLattice> TwoLevelSolver<S, B> {
+impl<S: Storage, B: FineLattice, C: CoarseLattice> TwoLevelSolver<S, B, C> {
     /// A coarse block of `coarse_dims` nodes with a fine block of `k` coarse spacings
     /// (`2 k + 1` fine nodes) per axis at its centre, fine relaxation time `tau_fine`,
     /// the outer faces `boundary` (Zou-He driven by `flow`, or periodic), initialised to
@@ -197,16 +204,17 @@ impl<S: Storage, B: FineLattice> TwoLevelSolver<S, B> {
         let flow: Arc<dyn FlowField> = Arc::from(flow);
         let tau_c = 0.5 + 0.5 * (tau_fine - 0.5);
         let centre_c = coarse_dims.map(|n| (n - 1) as f64 / 2.0);
-        let mut coarse = UniformBlock::<S>::new(coarse_dims, tau_c, collision)
-            .with_boundaries([boundary; 3])
-            .with_imposed_flow(
-                Box::new(Scaled {
-                    flow: flow.clone(),
-                    scale: 2.0,
-                }),
-                centre_c,
-            );
-        coarse.initialise_to_imposed_flow();
+        let mut coarse = C::outer_block(
+            coarse_dims,
+            tau_c,
+            collision,
+            boundary,
+            Box::new(Scaled {
+                flow: flow.clone(),
+                scale: 2.0,
+            }),
+            centre_c,
+        );
         // the coarse velocities are read from the populations (the interface, the
         // diagnostics), the stored field only before the first step: the steps store none
         coarse.fields_mut().set_velocity_rows(Some((0..0, 0..0)));
@@ -242,7 +250,7 @@ impl<S: Storage, B: FineLattice> TwoLevelSolver<S, B> {
     pub fn initialise(&mut self, state: impl Fn(DVec3) -> (f64, [f64; 3], [[f64; 3]; 3])) {
         let k = self.nest.k;
         let nc = self.coarse.dims();
-        self.coarse.initialise(|c| {
+        self.coarse.initialise_with(&|c| {
             let x = DVec3::from_array([0, 1, 2].map(|a| 2.0 * c[a] as f64 - (nc[a] - 1) as f64));
             let (rho, u, g) = state(x);
             (rho, u, g.map(|r| r.map(|v| 2.0 * v)))
@@ -291,8 +299,8 @@ impl<S: Storage, B: FineLattice> TwoLevelSolver<S, B> {
 
     /// The coarse block (its nodes inside the fine block hold restricted values; its
     /// stored velocity field is the initial one: the steps store none, see
-    /// [`UniformBlock::moments`] for the current velocities).
-    pub fn coarse(&self) -> &UniformBlock<S> {
+    /// [`Lattice::moments`] for the current velocities).
+    pub fn coarse(&self) -> &C {
         &self.coarse
     }
 
@@ -348,7 +356,7 @@ impl<S: Storage, B: FineLattice> TwoLevelSolver<S, B> {
     }
 }
 
-impl<S: Storage, B: FineLattice> FluidSolver for TwoLevelSolver<S, B> {
+impl<S: Storage, B: FineLattice, C: CoarseLattice> FluidSolver for TwoLevelSolver<S, B, C> {
     fn geometry(&self) -> GridGeometry {
         self.fine.geometry()
     }
@@ -422,10 +430,12 @@ impl<S: Storage, B: FineLattice> FluidSolver for TwoLevelSolver<S, B> {
                 self.book.coarse_defect(&self.coarse);
             }
             lap(&mut t.mass);
-            self.coarse.step();
-            lap(&mut t.coarse);
+            // the next level from what the coarse step pulls onto the interface nodes
+            // (read before it: the in-place layout keeps no pre-collision state)
             self.iface.capture(&self.coarse, true);
             lap(&mut t.interface);
+            self.coarse.step();
+            lap(&mut t.coarse);
             if on {
                 self.book.fine_defect(self.fine.block());
             }
@@ -544,11 +554,7 @@ impl<S: Storage, B: FineLattice> FluidSolver for TwoLevelSolver<S, B> {
 /// The mass and momentum of the two blocks in fine-cell volumes (coarse nodes weighted
 /// by [`Nest::coarse_weight`], plus the fine nodes strictly inside the block: a
 /// partition of the box, summed in a fixed order) and the largest Mach number.
-fn diagnostics_of<S: Storage, B: Lattice>(
-    nest: Nest,
-    coarse: &UniformBlock<S>,
-    fine: &B,
-) -> FluidDiagnostics {
+fn diagnostics_of<C: Lattice, B: Lattice>(nest: Nest, coarse: &C, fine: &B) -> FluidDiagnostics {
     let mut mass = 0.0;
     let mut momentum = [0.0; 3];
     let mut max_u2: f64 = 0.0;
@@ -675,8 +681,9 @@ impl TwoLevelLbmSpec {
 }
 
 impl TwoLevelLbmSpec {
-    /// The solver with storage `S` and fine block `B`, the spec's corrections set.
-    fn solver<S: Storage, B: FineLattice + 'static>(
+    /// The solver with storage `S`, fine block `B` and coarse block `C`, the spec's
+    /// corrections set.
+    fn solver<S: Storage, B: FineLattice + 'static, C: CoarseLattice + 'static>(
         &self,
         nc: [usize; 3],
         k: [usize; 3],
@@ -684,7 +691,7 @@ impl TwoLevelLbmSpec {
         c: Choices,
         flow: Box<dyn FlowField>,
     ) -> Result<Box<dyn FluidSolver>, CoreError> {
-        let mut s = TwoLevelSolver::<S, B>::new(nc, k, grid.tau, c.collision, c.boundary, flow)?;
+        let mut s = TwoLevelSolver::<S, B, C>::new(nc, k, grid.tau, c.collision, c.boundary, flow)?;
         s.set_mass_correction(self.mass_correction);
         s.set_face_mass_correction(self.face_mass_correction);
         Ok(Box::new(s))
@@ -702,14 +709,18 @@ impl FluidSpec for TwoLevelLbmSpec {
         let (c, nc, k) = self.plan(grid)?;
         // the blocks count (fine) steps; the flow is asked at the scenario's T
         let flow: Box<dyn FlowField> = Box::new(capflow_core::InSteps::new(flow, ctx));
-        // the fine block in place where the vector kernel runs (the same populations,
-        // less memory traffic: docs/lbm.md), two arrays otherwise; the coarse block
-        // keeps two arrays (the interface reads its pre-collision state)
+        // both blocks in place where the vector kernel runs (the same populations,
+        // less memory traffic: docs/lbm.md), two arrays otherwise
+        use crate::InPlaceBlock as Aa;
         Ok(match (c.single, c.in_place()) {
-            (true, true) => self.solver::<f32, crate::InPlaceBlock<f32>>(nc, k, grid, c, flow)?,
-            (false, true) => self.solver::<f64, crate::InPlaceBlock<f64>>(nc, k, grid, c, flow)?,
-            (true, false) => self.solver::<f32, UniformBlock<f32>>(nc, k, grid, c, flow)?,
-            (false, false) => self.solver::<f64, UniformBlock<f64>>(nc, k, grid, c, flow)?,
+            (true, true) => self.solver::<f32, Aa<f32>, Aa<f32>>(nc, k, grid, c, flow)?,
+            (false, true) => self.solver::<f64, Aa<f64>, Aa<f64>>(nc, k, grid, c, flow)?,
+            (true, false) => {
+                self.solver::<f32, UniformBlock<f32>, UniformBlock<f32>>(nc, k, grid, c, flow)?
+            }
+            (false, false) => {
+                self.solver::<f64, UniformBlock<f64>, UniformBlock<f64>>(nc, k, grid, c, flow)?
+            }
         })
     }
 
@@ -734,7 +745,7 @@ impl FluidSpec for TwoLevelLbmSpec {
             ],
             coupling_dims: m,
             coupling_key: "simulation.fluid.fine_block",
-            bytes: sites(m) * c.uniform_bytes_per_site() + sites(nc) * c.bytes_per_site(),
+            bytes: (sites(m) + sites(nc)) * c.uniform_bytes_per_site(),
         })
     }
 }
@@ -760,8 +771,8 @@ capflow_core::inventory::submit! {
                \x20            (default true: mass to round-off with periodic faces)\n\
                \x20 face_mass_correction  true (default): hold the total mass against the outer\n\
                \x20            Zou-He faces' truncation defect, given back on their sites every step\n\
-               The fine block is updated in place (one array, the AA pattern) where the CPU has\n\
-               AVX2, the coarse block on two arrays.",
+               Both blocks are updated in place (one array, the AA pattern) where the CPU has\n\
+               AVX2, on two arrays otherwise.",
         example: "{ type = \"lbm_two_level\", fine_block = 4.0, collision = \"trt\", precision = \"f64\" }",
     }
 }
@@ -1260,14 +1271,15 @@ mod tests {
         );
     }
 
-    /// The fine block in place (the AA pattern) gives the two-array block's run bit for
-    /// bit: every population of both blocks (post-collision, by position), the fine
-    /// velocity field and the mass, after an odd and an even number of fine steps, with
-    /// a body force spread inside the fine block, TRT, Zou-He faces and the mass
-    /// corrections on; f64 and f32 storage.
+    /// The fine block in place (the AA pattern), and both blocks in place, give the
+    /// two-array blocks' run bit for bit: every population of both blocks
+    /// (post-collision, by position), the fine velocity field and the mass, after odd
+    /// and even numbers of fine and coarse steps (past the face mass correction's first
+    /// measurement), with a body force spread inside the fine block, TRT, Zou-He faces
+    /// and the mass corrections on; f64 and f32 storage.
     #[test]
     fn in_place_fine_block_same_bits() {
-        fn state<B: FineLattice>(two: &TwoLevelSolver<f64, B>) -> Vec<u64> {
+        fn state<B: FineLattice, C: CoarseLattice>(two: &TwoLevelSolver<f64, B, C>) -> Vec<u64> {
             let mut out = Vec::new();
             type Row<'a> = &'a dyn Fn(usize, usize, usize, &mut [f64]);
             let mut rows = |dims: [usize; 3], row: Row<'_>| {
@@ -1296,8 +1308,8 @@ mod tests {
             out.push(two.mass().to_bits());
             out
         }
-        fn run<B: FineLattice>(steps: usize) -> Vec<u64> {
-            let mut two = TwoLevelSolver::<f64, B>::new(
+        fn run<B: FineLattice, C: CoarseLattice>(steps: usize) -> Vec<u64> {
+            let mut two = TwoLevelSolver::<f64, B, C>::new(
                 [19; 3],
                 [6; 3],
                 1.2,
@@ -1318,15 +1330,22 @@ mod tests {
             }
             state(&two)
         }
-        for steps in [7, 12] {
-            let (ab, aa) = (
-                run::<UniformBlock<f64>>(steps),
-                run::<crate::InPlaceBlock<f64>>(steps),
+        type Ab = UniformBlock<f64>;
+        type Aa = crate::InPlaceBlock<f64>;
+        // past the face mass correction's first measurement (coarse step 64) too
+        for steps in [7, 12, 131] {
+            let ab = run::<Ab, Ab>(steps);
+            assert!(
+                ab == run::<Aa, Ab>(steps),
+                "fine block in place differs after {steps} fine steps"
             );
-            assert!(ab == aa, "in place differs after {steps} fine steps");
+            assert!(
+                ab == run::<Aa, Aa>(steps),
+                "both blocks in place differ after {steps} fine steps"
+            );
         }
-        fn run32<B: FineLattice>(steps: usize) -> Vec<u64> {
-            let mut two = TwoLevelSolver::<f32, B>::new(
+        fn run32<B: FineLattice, C: CoarseLattice>(steps: usize) -> Vec<u64> {
+            let mut two = TwoLevelSolver::<f32, B, C>::new(
                 [15; 3],
                 [4; 3],
                 0.9,
@@ -1351,10 +1370,84 @@ mod tests {
             out.push(two.mass().to_bits());
             out
         }
+        type Ab32 = UniformBlock<f32>;
+        type Aa32 = crate::InPlaceBlock<f32>;
+        let ab = run32::<Ab32, Ab32>(9);
         assert!(
-            run32::<UniformBlock<f32>>(9) == run32::<crate::InPlaceBlock<f32>>(9),
-            "f32 in place differs"
+            ab == run32::<Aa32, Ab32>(9),
+            "f32 fine block in place differs"
         );
+        // the in-place coarse block rounds its rebuilt Zou-He populations to f32 before
+        // colliding them (the two-array block collides them in f64): f32 round-off
+        let both = run32::<Aa32, Aa32>(9);
+        let v = |b: &u64| f64::from_bits(*b);
+        let n = ab.len() - 1;
+        let worst = ab[..n]
+            .iter()
+            .zip(&both[..n])
+            .map(|(a, b)| (v(a) - v(b)).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst > 0.0 && worst < 1e-7,
+            "f32, both blocks in place: {worst:.3e}"
+        );
+        let mass = (v(&ab[n]) - v(&both[n])).abs() / v(&ab[n]);
+        assert!(mass < 1e-8, "f32, both blocks in place: mass {mass:.3e}");
+    }
+
+    /// The next interface level, captured before the coarse step from what it will
+    /// pull, is the state of the pre-collision populations the two-array block pulled in
+    /// that step, read after it (`UniformBlock::pre_collision_site`), bit for bit, on
+    /// every face node of the cube, with the coarse block in place and on two arrays.
+    #[test]
+    fn capture_before_the_step_is_what_the_step_pulled() {
+        fn check<C: CoarseLattice>(fine_steps: usize) {
+            let mut two = TwoLevelSolver::<f64, UniformBlock<f64>, C>::new(
+                [17; 3],
+                [6; 3],
+                1.1,
+                Collision::Trt { magic: 0.1875 },
+                AxisBoundary::Velocity,
+                planar(2.0, 0.003),
+            )
+            .unwrap();
+            // a few coarse steps in (an odd or an even count), at a coarse step's start
+            (0..fine_steps).for_each(|_| two.step().unwrap());
+            // the same coarse state on two arrays, stepped once
+            let mut saved = Vec::new();
+            two.coarse.checkpoint(&mut saved).unwrap();
+            let mut ab = UniformBlock::<f64>::new(
+                two.coarse.dims(),
+                two.coarse.tau(),
+                Collision::Trt { magic: 0.1875 },
+            );
+            let nc = two.coarse.dims();
+            ab = ab
+                .with_boundaries([AxisBoundary::Velocity; 3])
+                .with_imposed_flow(
+                    Box::new(Scaled {
+                        flow: Arc::from(planar(2.0, 0.003)),
+                        scale: 2.0,
+                    }),
+                    nc.map(|n| (n - 1) as f64 / 2.0),
+                );
+            ab.restore(&mut saved.as_slice()).unwrap();
+            ab.step();
+            two.iface.capture(&two.coarse, true);
+            let faces = two.iface.next_on_faces();
+            assert!(faces.len() > 100, "{} face nodes", faces.len());
+            for (c, v) in faces {
+                let pulled = ab.pre_collision_site(c[0], c[1], c[2]);
+                assert!(
+                    Interface::state_of(&pulled).map(f64::to_bits) == v.map(f64::to_bits),
+                    "node {c:?}"
+                );
+            }
+        }
+        for fine_steps in [6, 8] {
+            check::<UniformBlock<f64>>(fine_steps);
+            check::<crate::InPlaceBlock<f64>>(fine_steps);
+        }
     }
 
     /// A force spread onto the fine block's surface (a capsule grown out of the block)
