@@ -17,16 +17,18 @@ use capflow_core::FlowField;
 /// A site's initial state from its position: (rho, u, grad u) ([`UniformBlock::initialise`]).
 pub type SiteState<'a> = &'a dyn Fn([usize; 3]) -> (f64, [f64; 3], [[f64; 3]; 3]);
 
-/// A fine block of the two-level lattice: a [`Lattice`] with interface faces on every
-/// axis whose post-collision populations can be set and read by site.
+/// A block of the two-level lattice: a [`Lattice`] whose post-collision populations
+/// can be set and read by site (the fine block, with interface faces on every axis).
 pub trait FineLattice: Lattice + Sized {
-    /// A block of `n` sites, interface faces on every axis, relaxation time `tau` and
+    /// A block of `n` sites with `boundary` on every axis (interface faces for the fine
+    /// block, the box's faces for the coarse one), relaxation time `tau` and
     /// `collision`, driven by `flow` (in its lattice units, origin at the lattice
     /// position `origin`) and initialised to it.
-    fn interface_block(
+    fn driven_block(
         n: [usize; 3],
         tau: f64,
         collision: Collision,
+        boundary: AxisBoundary,
         flow: Box<dyn FlowField>,
         origin: [f64; 3],
     ) -> Self;
@@ -52,17 +54,6 @@ pub trait FineLattice: Lattice + Sized {
 /// A coarse block of the two-level lattice: a block with the box's faces on every axis
 /// (periodic or Zou-He), read and written by position as a fine block is.
 pub trait CoarseLattice: FineLattice + Clone {
-    /// A block of `n` sites with `boundary` on every axis, relaxation time `tau` and
-    /// `collision`, driven by `flow` (in its lattice units, origin at the lattice
-    /// position `origin`) and initialised to it.
-    fn outer_block(
-        n: [usize; 3],
-        tau: f64,
-        collision: Collision,
-        boundary: AxisBoundary,
-        flow: Box<dyn FlowField>,
-        origin: [f64; 3],
-    ) -> Self;
     /// The 19 populations that site `c` will pull in the next step: the
     /// post-collision population i of c - e_i, for a site whose neighbours all lie in
     /// the block.
@@ -73,15 +64,16 @@ pub trait CoarseLattice: FineLattice + Clone {
 macro_rules! fine_lattice {
     ($t:ident) => {
         impl<S: Storage> FineLattice for $t<S> {
-            fn interface_block(
+            fn driven_block(
                 n: [usize; 3],
                 tau: f64,
                 collision: Collision,
+                boundary: AxisBoundary,
                 flow: Box<dyn FlowField>,
                 origin: [f64; 3],
             ) -> Self {
                 let mut b = $t::<S>::new(n, tau, collision)
-                    .with_boundaries([AxisBoundary::Interface; 3])
+                    .with_boundaries([boundary; 3])
                     .with_imposed_flow(flow, origin);
                 b.initialise_to_imposed_flow();
                 b
@@ -109,20 +101,6 @@ macro_rules! fine_lattice {
             }
         }
         impl<S: Storage> CoarseLattice for $t<S> {
-            fn outer_block(
-                n: [usize; 3],
-                tau: f64,
-                collision: Collision,
-                boundary: AxisBoundary,
-                flow: Box<dyn FlowField>,
-                origin: [f64; 3],
-            ) -> Self {
-                let mut b = $t::<S>::new(n, tau, collision)
-                    .with_boundaries([boundary; 3])
-                    .with_imposed_flow(flow, origin);
-                b.initialise_to_imposed_flow();
-                b
-            }
             fn pulled_site(&self, c: [usize; 3]) -> [f64; Q] {
                 $t::pulled_site(self, c)
             }

@@ -204,7 +204,7 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> TwoLevelSolver<S, B, C> {
         let flow: Arc<dyn FlowField> = Arc::from(flow);
         let tau_c = 0.5 + 0.5 * (tau_fine - 0.5);
         let centre_c = coarse_dims.map(|n| (n - 1) as f64 / 2.0);
-        let mut coarse = C::outer_block(
+        let mut coarse = C::driven_block(
             coarse_dims,
             tau_c,
             collision,
@@ -220,10 +220,11 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> TwoLevelSolver<S, B, C> {
         coarse.fields_mut().set_velocity_rows(Some((0..0, 0..0)));
         let m = k.map(|v| 2 * v + 1);
         let centre_f = k.map(|v| v as f64);
-        let fine = B::interface_block(
+        let fine = B::driven_block(
             m,
             tau_fine,
             collision,
+            AxisBoundary::Interface,
             Box::new(Scaled { flow, scale: 1.0 }),
             centre_f,
         );
