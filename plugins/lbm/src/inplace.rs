@@ -265,10 +265,53 @@ impl<S: Storage> InPlaceBlock<S> {
         // array, the row y + e_iy of plane z + e_iz shifted by e_ix and wrapped after an
         // even count (each population in its neighbour's slot along e_i), the site's
         // own row after an odd one (its opposite slot)
+        // a site off the y and z faces: population i at a fixed offset from the start of
+        // its row in its own plane, plus its x, shifted by e_ix after an even count
+        let fixed: [isize; Q] = std::array::from_fn(|i| {
+            let [_, ey, ez] = E[i].map(|e| e as isize);
+            if even {
+                (ez * Q as isize + i as isize) * plane as isize + ey * nx as isize
+            } else {
+                (OPP[i] * plane) as isize
+            }
+        });
+        // x + e_ix after an even count (wrapped), x after an odd one
+        let shifted = |i: usize, x: usize| {
+            if even {
+                wrap(x as isize + E[i][0] as isize, nx)
+            } else {
+                x
+            }
+        };
+        // the offsets of the x faces' sites (the surface's single-site runs)
+        let at_x: [[isize; Q]; 2] =
+            [0, nx - 1].map(|x| std::array::from_fn(|i| fixed[i] + shifted(i, x) as isize));
         (0..nz).into_par_iter().for_each(|z| {
             let (lo, hi) = in_plane(z);
             for (&([x, y, _], len), &from) in runs[lo..hi].iter().zip(&offset[lo..hi]) {
                 let vals = &values[from..from + len];
+                if len == 1 && y > 0 && y + 1 < ny && z > 0 && z + 1 < nz {
+                    // one site off the y and z faces (the x faces' columns): its 19
+                    // slots by the fixed offsets
+                    let start = z * Q * plane + y * nx;
+                    let at: [isize; Q] = match x {
+                        0 => at_x[0],
+                        _ if x + 1 == nx => at_x[1],
+                        _ => std::array::from_fn(|i| fixed[i] + shifted(i, x) as isize),
+                    };
+                    for (i, w) in W.iter().enumerate() {
+                        let slot = start.wrapping_add_signed(at[i]);
+                        assert!(slot < len_a);
+                        // SAFETY: in bounds (above); the slots of distinct (site,
+                        // population) pairs are distinct and a site lies in one plane,
+                        // as below
+                        #[allow(unsafe_code)]
+                        unsafe {
+                            *base.ptr().add(slot) = S::store(vals[0][i], *w);
+                        }
+                    }
+                    continue;
+                }
                 for (i, w) in W.iter().enumerate() {
                     let [ex, ey, ez] = E[i].map(|e| e as isize);
                     let (row, start) = if even {
@@ -278,17 +321,24 @@ impl<S: Storage> InPlaceBlock<S> {
                         ((z * Q + OPP[i]) * plane + y * nx, x as isize)
                     };
                     assert!(row + nx <= len_a);
-                    for (k, v) in vals.iter().enumerate() {
-                        // x + k + e_ix lies in -1 ..= nx: wrapped into the row
-                        let slot = row + wrap(start + k as isize, nx);
-                        // SAFETY: `slot` lies in the row checked above; distinct
-                        // (site, population) pairs have distinct slots in either layout
-                        // (each slot holds one population of one site), and a site lies
-                        // in one plane, so no two tasks write one slot
-                        #[allow(unsafe_code)]
-                        unsafe {
-                            *base.ptr().add(slot) = S::store(v[i], *w)
-                        };
+                    // SAFETY (both writes): the slot lies in the row checked above;
+                    // distinct (site, population) pairs have distinct slots in either
+                    // layout (each slot holds one population of one site), and a site
+                    // lies in one plane, so no two tasks write one slot
+                    #[allow(unsafe_code)]
+                    let put = |slot: usize, v: f64| unsafe {
+                        *base.ptr().add(slot) = S::store(v, *w);
+                    };
+                    // x + k + e_ix lies in -1 ..= nx: the sites k0 .. k1 land inside the
+                    // row in order, the one site beyond an end wraps
+                    let k0 = (-start).max(0) as usize;
+                    let k1 = (nx as isize - start).min(len as isize) as usize;
+                    let first = (start + k0 as isize) as usize;
+                    for (k, v) in vals[k0..k1].iter().enumerate() {
+                        put(row + first + k, v[i]);
+                    }
+                    for k in (0..k0).chain(k1..len) {
+                        put(row + wrap(start + k as isize, nx), vals[k][i]);
                     }
                 }
             }
