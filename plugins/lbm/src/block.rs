@@ -242,15 +242,7 @@ impl<S: Storage> UniformBlock<S> {
         let n = self.n;
         let p = [x, y, z];
         if (0..3).all(|a| p[a] > 0 && p[a] + 1 < n[a]) {
-            // no wrap: population i comes from the site at -e_i, a fixed offset
-            let base = self.index(0, x, y, z);
-            let plane = n[0] * n[1];
-            return std::array::from_fn(|i| {
-                let back = (E[i][2] as isize * Q as isize * n[1] as isize + E[i][1] as isize)
-                    * n[0] as isize
-                    + E[i][0] as isize;
-                self.g[(base + i * plane).wrapping_add_signed(-back)].load(W[i])
-            });
+            return self.pulled_from(&self.g, p);
         }
         std::array::from_fn(|i| {
             let s = [0, 1, 2].map(|a| match E[i][a] {
@@ -276,13 +268,20 @@ impl<S: Storage> UniformBlock<S> {
             (0..3).all(|a| c[a] > 0 && c[a] + 1 < n[a]),
             "pulled_site of a site on the block's faces"
         );
+        self.pulled_from(&self.f, c)
+    }
+
+    /// Population i of site c - e_i in `arr` (either population array), for a site `c`
+    /// whose neighbours all lie in the block: a fixed offset per population, no wrap.
+    fn pulled_from(&self, arr: &[S], c: [usize; 3]) -> [f64; Q] {
+        let n = self.n;
         let base = self.index(0, c[0], c[1], c[2]);
         let plane = n[0] * n[1];
         std::array::from_fn(|i| {
             let back = (E[i][2] as isize * Q as isize * n[1] as isize + E[i][1] as isize)
                 * n[0] as isize
                 + E[i][0] as isize;
-            self.f[(base + i * plane).wrapping_add_signed(-back)].load(W[i])
+            arr[(base + i * plane).wrapping_add_signed(-back)].load(W[i])
         })
     }
 
@@ -422,19 +421,9 @@ impl<S: Storage> UniformBlock<S> {
         self.f = if tag == 0 {
             f
         } else {
-            // population i of site p from the in-place slot it was held in
-            let (n, row) = (self.n, self.n[0] * self.n[1]);
+            // each population from the in-place slot it was held in
             let mut out = f.clone();
-            for z in 0..n[2] {
-                for i in 0..Q {
-                    for y in 0..n[1] {
-                        for x in 0..n[0] {
-                            let k = crate::inplace::post_slot(n, row, self.steps, i, [x, y, z]);
-                            out[self.index(i, x, y, z)] = f[k];
-                        }
-                    }
-                }
-            }
+            crate::inplace::layout_pairs(self.n, self.steps, |two, one| out[two] = f[one]);
             out
         };
         self.fields.force_rows = None;

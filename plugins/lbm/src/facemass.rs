@@ -107,8 +107,15 @@ pub(crate) fn face_sites(n: [usize; 3], velocity: [bool; 3]) -> Vec<[usize; 3]> 
 pub(crate) fn rest_slots(n: [usize; 3], velocity: [bool; 3]) -> Vec<usize> {
     face_sites(n, velocity)
         .into_iter()
-        .map(|[x, y, z]| (z * crate::d3q19::Q * n[1] + y) * n[0] + x)
+        .map(|p| rest_slot(n, p))
         .collect()
+}
+
+/// The storage index of site `p`'s rest population in a block of `n` sites, for
+/// `add_rest_density` (the same in both blocks' layouts, the rest population staying
+/// in its site's own slot).
+pub(crate) fn rest_slot(n: [usize; 3], [x, y, z]: [usize; 3]) -> usize {
+    (z * crate::d3q19::Q * n[1] + y) * n[0] + x
 }
 
 #[cfg(test)]

@@ -259,22 +259,11 @@ impl<S: Storage> InPlaceBlock<S> {
         let (plane, even) = (self.plane, self.steps.is_multiple_of(2));
         let len_a = self.a.len();
         let base = Shared(self.a.as_mut_ptr());
-        // the runs of each plane in parallel, each run population by population (run
-        // by run: measured faster than population by population over the destination
-        // planes): the slots of population i of a run's sites lie along one row of the
-        // array, the row y + e_iy of plane z + e_iz shifted by e_ix and wrapped after an
-        // even count (each population in its neighbour's slot along e_i), the site's
-        // own row after an odd one (its opposite slot)
         // a site off the y and z faces: population i at a fixed offset from the start of
         // its row in its own plane, plus its x, shifted by e_ix after an even count
-        let fixed: [isize; Q] = std::array::from_fn(|i| {
-            let [_, ey, ez] = E[i].map(|e| e as isize);
-            if even {
-                (ez * Q as isize + i as isize) * plane as isize + ey * nx as isize
-            } else {
-                (OPP[i] * plane) as isize
-            }
-        });
+        let post = post_offsets(nx, plane, even);
+        let fixed: [isize; Q] =
+            std::array::from_fn(|i| post[i] - if even { E[i][0] as isize } else { 0 });
         // x + e_ix after an even count (wrapped), x after an odd one
         let shifted = |i: usize, x: usize| {
             if even {
@@ -312,6 +301,12 @@ impl<S: Storage> InPlaceBlock<S> {
                     }
                     continue;
                 }
+                // population by population, run by run (measured faster than population
+                // by population over the destination planes): the slots of population i
+                // of a run's sites lie along one row of the array, the row y + e_iy of
+                // plane z + e_iz shifted by e_ix and wrapped after an even count (each
+                // population in its neighbour's slot along e_i), the site's own row
+                // after an odd one (its opposite slot)
                 for (i, w) in W.iter().enumerate() {
                     let [ex, ey, ez] = E[i].map(|e| e as isize);
                     let (row, start) = if even {
@@ -424,19 +419,13 @@ impl<S: Storage> InPlaceBlock<S> {
     /// The 19 post-collision populations of site (x, y, z).
     pub fn site(&self, x: usize, y: usize, z: usize) -> [f64; Q] {
         let n = self.n;
-        let plane = self.plane;
-        let base = z * Q * plane + y * n[0] + x;
-        if self.steps % 2 == 1 {
-            // in the site's opposite slots
-            return std::array::from_fn(|i| self.a[base + OPP[i] * plane].load(W[i]));
-        }
-        if (0..3).all(|a| [x, y, z][a] > 0 && [x, y, z][a] + 1 < n[a]) {
-            // in the neighbours' slots along e_i, no wrap: fixed offsets
-            return std::array::from_fn(|i| {
-                let [ex, ey, ez] = E[i].map(|e| e as isize);
-                let off = (ez * Q as isize + i as isize) * plane as isize + ey * n[0] as isize + ex;
-                self.a[base.wrapping_add_signed(off)].load(W[i])
-            });
+        let even = self.steps.is_multiple_of(2);
+        // after an odd count in the site's own (opposite) slots; after an even one in
+        // the neighbours' slots along e_i, a fixed offset off the faces
+        if !even || (0..3).all(|a| [x, y, z][a] > 0 && [x, y, z][a] + 1 < n[a]) {
+            let base = z * Q * self.plane + y * n[0] + x;
+            let off = post_offsets(n[0], self.plane, even);
+            return std::array::from_fn(|i| self.a[base.wrapping_add_signed(off[i])].load(W[i]));
         }
         std::array::from_fn(|i| self.a[self.slot(i, [x, y, z])].load(W[i]))
     }
@@ -456,14 +445,13 @@ impl<S: Storage> InPlaceBlock<S> {
         );
         let plane = self.plane;
         let base = c[2] * Q * plane + c[1] * n[0] + c[0];
-        if self.steps.is_multiple_of(2) {
-            return std::array::from_fn(|i| self.a[base + i * plane].load(W[i]));
-        }
+        let off = post_offsets(n[0], plane, self.steps.is_multiple_of(2));
+        // the post-collision population i of c - e_i (after an even count that is c's
+        // own slot i)
         std::array::from_fn(|i| {
             let [ex, ey, ez] = E[i].map(|e| e as isize);
-            let off =
-                (-ez * Q as isize + OPP[i] as isize) * plane as isize - ey * n[0] as isize - ex;
-            self.a[base.wrapping_add_signed(off)].load(W[i])
+            let back = (ez * Q as isize * plane as isize) + ey * n[0] as isize + ex;
+            self.a[base.wrapping_add_signed(off[i] - back)].load(W[i])
         })
     }
 
@@ -552,20 +540,10 @@ impl<S: Storage> InPlaceBlock<S> {
         let mut a;
         (self.steps, a, self.fields.force, self.fields.velocity) = st;
         if tag == 1 {
-            // the two-array layout, index ((z Q + i) ny + y) nx + x: each population
-            // to the (unpadded) in-place slot the step count gives
-            let n = self.n;
+            // from the two-array layout: each population to the in-place slot the step
+            // count gives
             let from = a.clone();
-            for z in 0..n[2] {
-                for i in 0..Q {
-                    for y in 0..n[1] {
-                        for x in 0..n[0] {
-                            let k = ((z * Q + i) * n[1] + y) * n[0] + x;
-                            a[post_slot(n, row, self.steps, i, [x, y, z])] = from[k];
-                        }
-                    }
-                }
-            }
+            layout_pairs(self.n, self.steps, |two, one| a[one] = from[two]);
         }
         for (plane, from) in self.a.chunks_mut(self.plane).zip(a.chunks(row)) {
             plane[..row].copy_from_slice(from);
@@ -956,6 +934,38 @@ pub(crate) fn plane_stride<S>(sites: usize) -> usize {
         // a plane stride in bytes that no padding makes an odd number of lines (rows
         // not a multiple of the element's lines): as it is
         .unwrap_or(sites)
+}
+
+/// Every population of every site of a block of `n` sites after `steps` steps as
+/// `pair(two, one)`: its index in the two-array layout, `((z Q + i) ny + y) nx + x`, and
+/// its slot in the in-place layout without the planes' padding (the checkpoints'
+/// layouts).
+pub(crate) fn layout_pairs(n: [usize; 3], steps: u64, mut pair: impl FnMut(usize, usize)) {
+    let row = n[0] * n[1];
+    for z in 0..n[2] {
+        for i in 0..Q {
+            for y in 0..n[1] {
+                for x in 0..n[0] {
+                    let two = ((z * Q + i) * n[1] + y) * n[0] + x;
+                    pair(two, post_slot(n, row, steps, i, [x, y, z]));
+                }
+            }
+        }
+    }
+}
+
+/// For a site off every face, the offset from its index in its own plane,
+/// `z Q plane + y nx + x`, of the slot that holds its post-collision population i after
+/// an even (`even`) or an odd step count (see the module docs): no wrap.
+fn post_offsets(nx: usize, plane: usize, even: bool) -> [isize; Q] {
+    std::array::from_fn(|i| {
+        let [ex, ey, ez] = E[i].map(|e| e as isize);
+        if even {
+            (ez * Q as isize + i as isize) * plane as isize + ey * nx as isize + ex
+        } else {
+            (OPP[i] * plane) as isize
+        }
+    })
 }
 
 /// The tag of the in-place block's checkpoints.

@@ -113,7 +113,7 @@ impl Choices {
         crate::isa::has_avx2()
     }
 
-    /// Bytes per site of `lbm_uniform` and of the two-level lattice's fine block: one
+    /// Bytes per site of `lbm_uniform` and of the two-level lattice's blocks: one
     /// population array less in place.
     pub(crate) fn uniform_bytes_per_site(&self) -> usize {
         let one = 19 * if self.single { 4 } else { 8 };

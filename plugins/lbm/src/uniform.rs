@@ -235,6 +235,24 @@ macro_rules! lattice {
 lattice!(UniformBlock);
 lattice!(InPlaceBlock);
 
+/// Every post-collision population of a block as bits, plane by plane, row by row,
+/// population by population (for tests comparing blocks by position).
+#[cfg(test)]
+pub(crate) fn population_bits(b: &dyn Lattice) -> Vec<u64> {
+    let n = b.dims();
+    let mut out = Vec::with_capacity(Q * n[0] * n[1] * n[2]);
+    let mut r = vec![0.0; n[0]];
+    for z in 0..n[2] {
+        for y in 0..n[1] {
+            for i in 0..Q {
+                b.population_row(i, y, z, &mut r);
+                out.extend(r.iter().map(|v| v.to_bits()));
+            }
+        }
+    }
+    out
+}
+
 /// The compute object: a block and its coupling geometry.
 #[derive(Debug)]
 pub struct UniformSolver<S: Storage, B: Lattice = UniformBlock<S>> {
@@ -881,22 +899,8 @@ mod tests {
             let mut other = Vec::new();
             ab.checkpoint(&mut other).unwrap();
             again.restore(&mut other.as_slice()).unwrap();
-            let rows = |b: &dyn Lattice| {
-                let n = b.dims();
-                let mut out = Vec::new();
-                let mut r = vec![0.0; n[0]];
-                for z in 0..n[2] {
-                    for y in 0..n[1] {
-                        for i in 0..Q {
-                            b.population_row(i, y, z, &mut r);
-                            out.extend(r.iter().map(|v| v.to_bits()));
-                        }
-                    }
-                }
-                out
-            };
             assert!(
-                rows(again.block()) == rows(ab.block()),
+                population_bits(again.block()) == population_bits(ab.block()),
                 "from the two-array block's checkpoint"
             );
             // a cut checkpoint is refused

@@ -7,7 +7,7 @@
 
 use crate::boundary::AxisBoundary;
 use crate::d3q19::{E, OPP, Q};
-use crate::facemass::{rest_slots, FaceMass};
+use crate::facemass::{rest_slot, rest_slots, FaceMass};
 use crate::twolevel::fine::{CoarseLattice, FineLattice};
 use crate::twolevel::nest::Nest;
 use rayon::prelude::*;
@@ -188,12 +188,9 @@ impl MassBook {
             }
         }
         self.surface_volume = coarse_surface.iter().map(|&c| nest.coarse_weight(c)).sum();
-        // the rest population's storage index, as `facemass::rest_slots` gives it (the
-        // rest population stays in its site's own slot in either layout)
-        let [nx, ny, _] = coarse.dims();
         self.surface_rest = coarse_surface
             .iter()
-            .map(|c| (c[2] * Q * ny + c[1]) * nx + c[0])
+            .map(|&c| rest_slot(coarse.dims(), c))
             .collect();
     }
 

@@ -781,7 +781,6 @@ capflow_core::inventory::submit! {
 #[cfg(test)]
 mod tests {
     pub(super) use super::*;
-    use crate::d3q19::Q;
     use capflow_core::{FlowSpec, KernelSpec};
     use std::f64::consts::PI;
 
@@ -1281,22 +1280,9 @@ mod tests {
     #[test]
     fn in_place_fine_block_same_bits() {
         fn state<B: FineLattice, C: CoarseLattice>(two: &TwoLevelSolver<f64, B, C>) -> Vec<u64> {
-            let mut out = Vec::new();
-            type Row<'a> = &'a dyn Fn(usize, usize, usize, &mut [f64]);
-            let mut rows = |dims: [usize; 3], row: Row<'_>| {
-                let mut r = vec![0.0; dims[0]];
-                for z in 0..dims[2] {
-                    for y in 0..dims[1] {
-                        for i in 0..Q {
-                            row(i, y, z, &mut r);
-                            out.extend(r.iter().map(|v| v.to_bits()));
-                        }
-                    }
-                }
-            };
             let (f, c) = (two.fine(), two.coarse());
-            rows(f.dims(), &|i, y, z, r| f.population_row(i, y, z, r));
-            rows(c.dims(), &|i, y, z, r| c.population_row(i, y, z, r));
+            let mut out = crate::uniform::population_bits(f);
+            out.extend(crate::uniform::population_bits(c));
             let m = f.dims();
             for z in 1..m[2] - 1 {
                 for y in 1..m[1] - 1 {
@@ -1356,18 +1342,7 @@ mod tests {
             )
             .unwrap();
             (0..steps).for_each(|_| two.step().unwrap());
-            let f = two.fine();
-            let m = f.dims();
-            let mut r = vec![0.0; m[0]];
-            let mut out = Vec::new();
-            for z in 0..m[2] {
-                for y in 0..m[1] {
-                    for i in 0..Q {
-                        f.population_row(i, y, z, &mut r);
-                        out.extend(r.iter().map(|v| v.to_bits()));
-                    }
-                }
-            }
+            let mut out = crate::uniform::population_bits(two.fine());
             out.push(two.mass().to_bits());
             out
         }
