@@ -221,10 +221,21 @@ impl<S: Storage> UniformBlock<S> {
         self.f[slot].load(W[i])
     }
 
-    /// The post-collision populations `i` of the sites of row (y, z), x ascending.
-    pub fn population_row(&self, i: usize, y: usize, z: usize, out: &mut [f64]) {
-        let k = self.index(i, 0, y, z);
-        for (o, v) in out.iter_mut().zip(&self.f[k..k + self.n[0]]) {
+    /// The post-collision populations `i` of the sites `x0 .. x0 + out.len()` of row
+    /// (y, z), x ascending.
+    ///
+    /// # Panics
+    /// If the sites run past the row's end.
+    pub fn population_row(&self, i: usize, y: usize, z: usize, x0: usize, out: &mut [f64]) {
+        let len = out.len();
+        assert!(
+            x0 + len <= self.n[0],
+            "sites {x0}..{} past the row of {}",
+            x0 + len,
+            self.n[0]
+        );
+        let k = self.index(i, x0, y, z);
+        for (o, v) in out.iter_mut().zip(&self.f[k..k + len]) {
             *o = v.load(W[i]);
         }
     }

@@ -385,12 +385,25 @@ impl<S: Storage> InPlaceBlock<S> {
         }
     }
 
-    /// The post-collision populations `i` of the sites of row (y, z), x ascending (as
-    /// [`InPlaceBlock::site`] places them: after an even step count each in its
-    /// neighbour's slot along e_i, after an odd one in the site's opposite slot).
-    pub fn population_row(&self, i: usize, y: usize, z: usize, out: &mut [f64]) {
+    /// The post-collision populations `i` of the sites `x0 .. x0 + out.len()` of row
+    /// (y, z), x ascending (as [`InPlaceBlock::site`] places them: after an even step
+    /// count each in its neighbour's slot along e_i, after an odd one in the site's
+    /// opposite slot).
+    ///
+    /// # Panics
+    /// If the sites run past the row's end.
+    pub fn population_row(&self, i: usize, y: usize, z: usize, x0: usize, out: &mut [f64]) {
         let n = self.n;
         let nx = n[0];
+        let len = out.len();
+        assert!(
+            x0 + len <= nx,
+            "sites {x0}..{} past the row of {nx}",
+            x0 + len
+        );
+        if len == 0 {
+            return;
+        }
         let (j, q, shift) = if self.steps.is_multiple_of(2) {
             let yq = wrap(y as isize + E[i][1] as isize, n[1]);
             let zq = wrap(z as isize + E[i][2] as isize, n[2]);
@@ -400,19 +413,24 @@ impl<S: Storage> InPlaceBlock<S> {
         };
         let start = (q[1] * Q + j) * self.plane + q[0] * nx;
         let row = &self.a[start..start + nx];
-        let (w, out) = (W[i], &mut out[..nx]);
+        let w = W[i];
         let load = |o: &mut [f64], r: &[S]| o.iter_mut().zip(r).for_each(|(o, v)| *o = v.load(w));
-        // out[x] = row[wrap(x + shift)]: one contiguous part and the wrapped end
+        // out[k] = row[wrap(x0 + k + shift)]: one contiguous part and, at the row's
+        // ends, the wrapped site
         match shift {
-            0 => load(out, row),
+            0 => load(out, &row[x0..x0 + len]),
             1 => {
-                load(&mut out[..nx - 1], &row[1..]);
-                out[nx - 1] = row[0].load(w);
+                let inside = len.min(nx - 1 - x0);
+                load(&mut out[..inside], &row[x0 + 1..x0 + 1 + inside]);
+                if inside < len {
+                    out[len - 1] = row[0].load(w);
+                }
             }
-            _ => {
-                load(&mut out[1..], &row[..nx - 1]);
+            _ if x0 == 0 => {
                 out[0] = row[nx - 1].load(w);
+                load(&mut out[1..], &row[..len - 1]);
             }
+            _ => load(out, &row[x0 - 1..x0 - 1 + len]),
         }
     }
 
@@ -1266,6 +1284,57 @@ mod tests {
     /// A checkpoint of either block restores into the other (the layout converted) and
     /// the run continues with the same bits, after an even and an odd number of steps,
     /// f64 and f32.
+    /// A part of a row, `population_row` from any `x0`, is the populations that `site`
+    /// gives at those sites, bit for bit, for both blocks after an even and an odd step
+    /// count: every population (each shift along x, the wrapped ends included), every
+    /// start and length on rows off and on the faces.
+    #[test]
+    fn population_row_parts_are_the_sites() {
+        use crate::uniform::Lattice;
+        fn check<B: Lattice>(mut b: B, site: impl Fn(&B, usize, usize, usize) -> [f64; Q]) {
+            let n = b.dims();
+            for steps in 0..3 {
+                for z in [0, 2, n[2] - 1] {
+                    for y in [0, 1, n[1] - 1] {
+                        for i in 0..Q {
+                            for x0 in 0..n[0] {
+                                for len in 0..=n[0] - x0 {
+                                    let mut out = vec![f64::NAN; len];
+                                    b.population_row(i, y, z, x0, &mut out);
+                                    for (k, v) in out.iter().enumerate() {
+                                        let want = site(&b, x0 + k, y, z)[i];
+                                        assert_eq!(
+                                            v.to_bits(),
+                                            want.to_bits(),
+                                            "i {i} at ({}, {y}, {z}) from x0 {x0} after {steps} steps",
+                                            x0 + k
+                                        );
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+                b.step();
+            }
+        }
+        let n = [6, 5, 4];
+        let state = |p: [usize; 3]| {
+            let r = p.map(|v| v as f64);
+            (
+                1.0 + 0.01 * r[0] - 0.02 * r[2],
+                [0.01 * r[1], -0.015 * r[0], 0.004 * r[2]],
+                [[0.001; 3]; 3],
+            )
+        };
+        let mut aa = InPlaceBlock::<f64>::new(n, 0.8, Collision::Bgk);
+        aa.initialise(state);
+        check(aa, |b, x, y, z| b.site(x, y, z));
+        let mut ab = UniformBlock::<f64>::new(n, 0.8, Collision::Bgk);
+        ab.initialise(state);
+        check(ab, |b, x, y, z| b.site(x, y, z));
+    }
+
     #[test]
     fn checkpoints_cross_the_layouts() {
         fn check<S: Storage>(steps: usize) {

@@ -159,8 +159,9 @@ pub trait Lattice: Send + Sync + std::fmt::Debug {
     /// Add `drho` to the rest populations at `slots` (storage indices of population 0,
     /// `facemass::rest_slots`): mass, no momentum.
     fn add_rest_density(&mut self, slots: &[usize], drho: f64);
-    /// The post-collision populations `i` of the sites of row (y, z), x ascending.
-    fn population_row(&self, i: usize, y: usize, z: usize, out: &mut [f64]);
+    /// The post-collision populations `i` of the sites `x0 .. x0 + out.len()` of row
+    /// (y, z), x ascending.
+    fn population_row(&self, i: usize, y: usize, z: usize, x0: usize, out: &mut [f64]);
     /// Total mass summed in one order for either block: plane by plane (in parallel,
     /// then in order), in each population by population, row by row: the same bits
     /// for the two-array and the in-place block and any thread count.
@@ -173,7 +174,7 @@ pub trait Lattice: Send + Sync + std::fmt::Debug {
                 let mut m = 0.0;
                 for i in 0..Q {
                     for y in 0..ny {
-                        self.population_row(i, y, z, &mut row);
+                        self.population_row(i, y, z, 0, &mut row);
                         for v in &row {
                             m += v;
                         }
@@ -217,8 +218,8 @@ macro_rules! lattice {
             fn mass(&self) -> f64 {
                 $t::mass(self)
             }
-            fn population_row(&self, i: usize, y: usize, z: usize, out: &mut [f64]) {
-                $t::population_row(self, i, y, z, out)
+            fn population_row(&self, i: usize, y: usize, z: usize, x0: usize, out: &mut [f64]) {
+                $t::population_row(self, i, y, z, x0, out)
             }
             fn add_rest_density(&mut self, slots: &[usize], drho: f64) {
                 $t::add_rest_density(self, slots, drho)
@@ -245,7 +246,7 @@ pub(crate) fn population_bits(b: &dyn Lattice) -> Vec<u64> {
     for z in 0..n[2] {
         for y in 0..n[1] {
             for i in 0..Q {
-                b.population_row(i, y, z, &mut r);
+                b.population_row(i, y, z, 0, &mut r);
                 out.extend(r.iter().map(|v| v.to_bits()));
             }
         }

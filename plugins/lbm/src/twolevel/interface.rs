@@ -349,32 +349,37 @@ impl Interface {
     pub(crate) fn restrict<C: CoarseLattice, B: FineLattice>(&mut self, fine: &B, coarse: &mut C) {
         let c0 = self.nest.c0;
         let old_coarse = &*coarse;
-        // row by row: each population's row read in one sweep, one stream at a time,
-        // from both blocks (every run has the same length)
+        // row by row: each population's part of the row read in one sweep, one stream
+        // at a time, from both blocks (every run has the same length)
         let len = self.inner_runs.first().map_or(0, |r| r.1);
         self.buf.resize(self.inner_runs.len() * len, [0.0; Q]);
         if len == 0 {
             return;
         }
-        let (ncx, nfx) = (old_coarse.dims()[0], fine.dims()[0]);
+        // the run's coarse nodes and the coincident fine nodes' span (every second)
+        let nf = 2 * len - 1;
         self.buf
             .par_chunks_mut(len)
             .zip(self.inner_runs.par_iter())
             .for_each_init(
-                || (vec![0.0; Q * ncx], vec![0.0; Q * nfx]),
+                || (vec![0.0; Q * len], vec![0.0; Q * nf]),
                 |(crow, frow), (out, &([cx0, cy, cz], _))| {
-                    // the coincident fine nodes' row
-                    let (fy, fz) = (2 * (cy - c0[1]), 2 * (cz - c0[2]));
+                    let (fx0, fy, fz) = (2 * (cx0 - c0[0]), 2 * (cy - c0[1]), 2 * (cz - c0[2]));
                     for i in 0..Q {
-                        old_coarse.population_row(i, cy, cz, &mut crow[i * ncx..(i + 1) * ncx]);
-                        fine.population_row(i, fy, fz, &mut frow[i * nfx..(i + 1) * nfx]);
+                        old_coarse.population_row(
+                            i,
+                            cy,
+                            cz,
+                            cx0,
+                            &mut crow[i * len..(i + 1) * len],
+                        );
+                        fine.population_row(i, fy, fz, fx0, &mut frow[i * nf..(i + 1) * nf]);
                     }
                     for (j, out) in out.iter_mut().enumerate() {
-                        let cx = cx0 + j;
-                        let fx = 2 * (cx - c0[0]);
-                        let f: [f64; Q] = std::array::from_fn(|i| frow[i * nfx + fx]);
+                        let (cx, fx) = (cx0 + j, fx0 + 2 * j);
+                        let f: [f64; Q] = std::array::from_fn(|i| frow[i * nf + 2 * j]);
                         let (rho, u) = fine.moments_of(&f, fx, fy, fz);
-                        let old: [f64; Q] = std::array::from_fn(|i| crow[i * ncx + cx]);
+                        let old: [f64; Q] = std::array::from_fn(|i| crow[i * len + j]);
                         let (rc, uc) = old_coarse.moments_of(&old, cx, cy, cz);
                         let (eq, eqc) = (equilibria(rho, u), equilibria(rc, uc));
                         *out = std::array::from_fn(|i| eq[i] + (old[i] - eqc[i]));
