@@ -240,6 +240,14 @@ impl<S: Storage> UniformBlock<S> {
         }
     }
 
+    /// Ask the processor to fetch the values of [`UniformBlock::population_row`] for
+    /// the sites `x0 .. x0 + len` of row (y, z) into its caches (a hint: no value
+    /// changes).
+    pub fn prefetch_row(&self, i: usize, y: usize, z: usize, x0: usize, len: usize) {
+        let k = self.index(i, x0, y, z);
+        crate::rows::prefetch(&self.f[k..k + len.min(self.n[0] - x0)]);
+    }
+
     /// The 19 (post-collision) populations of site (x, y, z).
     pub fn site(&self, x: usize, y: usize, z: usize) -> [f64; Q] {
         column(&self.f, self.index(0, x, y, z), self.n[0] * self.n[1])

@@ -404,14 +404,7 @@ impl<S: Storage> InPlaceBlock<S> {
         if len == 0 {
             return;
         }
-        let (j, q, shift) = if self.steps.is_multiple_of(2) {
-            let yq = wrap(y as isize + E[i][1] as isize, n[1]);
-            let zq = wrap(z as isize + E[i][2] as isize, n[2]);
-            (i, [yq, zq], E[i][0] as isize)
-        } else {
-            (OPP[i], [y, z], 0)
-        };
-        let start = (q[1] * Q + j) * self.plane + q[0] * nx;
+        let (start, shift) = self.row_start(i, y, z);
         let row = &self.a[start..start + nx];
         let w = W[i];
         let load = |o: &mut [f64], r: &[S]| o.iter_mut().zip(r).for_each(|(o, v)| *o = v.load(w));
@@ -432,6 +425,31 @@ impl<S: Storage> InPlaceBlock<S> {
             }
             _ => load(out, &row[x0 - 1..x0 - 1 + len]),
         }
+    }
+
+    /// Where the post-collision populations `i` of row (y, z) are held: the index of
+    /// the stored row's first value, and the shift along x of site x's value in it
+    /// (site x at `wrap(x + shift)`).
+    fn row_start(&self, i: usize, y: usize, z: usize) -> (usize, isize) {
+        let n = self.n;
+        let (j, q, shift) = if self.steps.is_multiple_of(2) {
+            let yq = wrap(y as isize + E[i][1] as isize, n[1]);
+            let zq = wrap(z as isize + E[i][2] as isize, n[2]);
+            (i, [yq, zq], E[i][0] as isize)
+        } else {
+            (OPP[i], [y, z], 0)
+        };
+        ((q[1] * Q + j) * self.plane + q[0] * n[0], shift)
+    }
+
+    /// Ask the processor to fetch the stored row of [`InPlaceBlock::population_row`]
+    /// for the sites `x0 .. x0 + len` of row (y, z) into its caches (a hint: no value
+    /// changes).
+    pub fn prefetch_row(&self, i: usize, y: usize, z: usize, x0: usize, len: usize) {
+        let (start, _) = self.row_start(i, y, z);
+        let nx = self.n[0];
+        let (a, b) = (x0.saturating_sub(1), (x0 + len + 1).min(nx));
+        crate::rows::prefetch(&self.a[start + a..start + b]);
     }
 
     /// The 19 post-collision populations of site (x, y, z).

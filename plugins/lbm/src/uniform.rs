@@ -162,6 +162,9 @@ pub trait Lattice: Send + Sync + std::fmt::Debug {
     /// The post-collision populations `i` of the sites `x0 .. x0 + out.len()` of row
     /// (y, z), x ascending.
     fn population_row(&self, i: usize, y: usize, z: usize, x0: usize, out: &mut [f64]);
+    /// Fetch what [`Lattice::population_row`] of these sites reads into the caches (a
+    /// hint for a read that comes soon; no value changes).
+    fn prefetch_row(&self, i: usize, y: usize, z: usize, x0: usize, len: usize);
     /// Total mass summed in one order for either block: plane by plane (in parallel,
     /// then in order), in each population by population, row by row: the same bits
     /// for the two-array and the in-place block and any thread count.
@@ -220,6 +223,9 @@ macro_rules! lattice {
             }
             fn population_row(&self, i: usize, y: usize, z: usize, x0: usize, out: &mut [f64]) {
                 $t::population_row(self, i, y, z, x0, out)
+            }
+            fn prefetch_row(&self, i: usize, y: usize, z: usize, x0: usize, len: usize) {
+                $t::prefetch_row(self, i, y, z, x0, len)
             }
             fn add_rest_density(&mut self, slots: &[usize], drho: f64) {
                 $t::add_rest_density(self, slots, drho)

@@ -349,40 +349,65 @@ impl Interface {
     pub(crate) fn restrict<C: CoarseLattice, B: FineLattice>(&mut self, fine: &B, coarse: &mut C) {
         let c0 = self.nest.c0;
         let old_coarse = &*coarse;
-        // row by row: each population's part of the row read in one sweep, one stream
-        // at a time, from both blocks (every run has the same length)
+        // plane by plane: each population's rows of the plane read one after the other
+        // (long regular streams), from both blocks, into a buffer that the plane's nodes
+        // then take their populations from (every run has the same length; a plane holds
+        // k_y - 1 runs)
         let len = self.inner_runs.first().map_or(0, |r| r.1);
         self.buf.resize(self.inner_runs.len() * len, [0.0; Q]);
         if len == 0 {
             return;
         }
+        let rows = self.nest.k[1] - 1;
+        debug_assert_eq!(self.inner_runs.len() % rows, 0);
         // the run's coarse nodes and the coincident fine nodes' span (every second)
         let nf = 2 * len - 1;
         self.buf
-            .par_chunks_mut(len)
-            .zip(self.inner_runs.par_iter())
+            .par_chunks_mut(rows * len)
+            .zip(self.inner_runs.par_chunks(rows))
             .for_each_init(
-                || (vec![0.0; Q * len], vec![0.0; Q * nf]),
-                |(crow, frow), (out, &([cx0, cy, cz], _))| {
-                    let (fx0, fy, fz) = (2 * (cx0 - c0[0]), 2 * (cy - c0[1]), 2 * (cz - c0[2]));
+                || (vec![0.0; Q * rows * len], vec![0.0; Q * rows * nf]),
+                |(cplane, fplane), (out, runs)| {
+                    let fine_row = |&([cx0, cy, cz], _): &([usize; 3], usize)| {
+                        (2 * (cx0 - c0[0]), 2 * (cy - c0[1]), 2 * (cz - c0[2]))
+                    };
+                    // the rows come from memory (the blocks' sweeps have moved on): each
+                    // one asked for AHEAD rows before it is read
+                    const AHEAD: usize = 4;
+                    let prefetch = |k: usize| {
+                        if k < Q * rows {
+                            let run = &runs[k % rows];
+                            let [cx0, cy, cz] = run.0;
+                            let (fx0, fy, fz) = fine_row(run);
+                            old_coarse.prefetch_row(k / rows, cy, cz, cx0, len);
+                            fine.prefetch_row(k / rows, fy, fz, fx0, nf);
+                        }
+                    };
+                    (0..AHEAD).for_each(prefetch);
                     for i in 0..Q {
-                        old_coarse.population_row(
-                            i,
-                            cy,
-                            cz,
-                            cx0,
-                            &mut crow[i * len..(i + 1) * len],
-                        );
-                        fine.population_row(i, fy, fz, fx0, &mut frow[i * nf..(i + 1) * nf]);
+                        for (r, run) in runs.iter().enumerate() {
+                            prefetch(i * rows + r + AHEAD);
+                            let [cx0, cy, cz] = run.0;
+                            let (fx0, fy, fz) = fine_row(run);
+                            let (c, f) = ((i * rows + r) * len, (i * rows + r) * nf);
+                            old_coarse.population_row(i, cy, cz, cx0, &mut cplane[c..c + len]);
+                            fine.population_row(i, fy, fz, fx0, &mut fplane[f..f + nf]);
+                        }
                     }
-                    for (j, out) in out.iter_mut().enumerate() {
-                        let (cx, fx) = (cx0 + j, fx0 + 2 * j);
-                        let f: [f64; Q] = std::array::from_fn(|i| frow[i * nf + 2 * j]);
-                        let (rho, u) = fine.moments_of(&f, fx, fy, fz);
-                        let old: [f64; Q] = std::array::from_fn(|i| crow[i * len + j]);
-                        let (rc, uc) = old_coarse.moments_of(&old, cx, cy, cz);
-                        let (eq, eqc) = (equilibria(rho, u), equilibria(rc, uc));
-                        *out = std::array::from_fn(|i| eq[i] + (old[i] - eqc[i]));
+                    for (r, (out, run)) in out.chunks_mut(len).zip(runs).enumerate() {
+                        let [cx0, cy, cz] = run.0;
+                        let (fx0, fy, fz) = fine_row(run);
+                        for (j, out) in out.iter_mut().enumerate() {
+                            let (cx, fx) = (cx0 + j, fx0 + 2 * j);
+                            let f: [f64; Q] =
+                                std::array::from_fn(|i| fplane[(i * rows + r) * nf + 2 * j]);
+                            let (rho, u) = fine.moments_of(&f, fx, fy, fz);
+                            let old: [f64; Q] =
+                                std::array::from_fn(|i| cplane[(i * rows + r) * len + j]);
+                            let (rc, uc) = old_coarse.moments_of(&old, cx, cy, cz);
+                            let (eq, eqc) = (equilibria(rho, u), equilibria(rc, uc));
+                            *out = std::array::from_fn(|i| eq[i] + (old[i] - eqc[i]));
+                        }
                     }
                 },
             );
