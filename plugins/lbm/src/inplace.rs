@@ -1299,9 +1299,6 @@ mod tests {
         }
     }
 
-    /// A checkpoint of either block restores into the other (the layout converted) and
-    /// the run continues with the same bits, after an even and an odd number of steps,
-    /// f64 and f32.
     /// A part of a row, `population_row` from any `x0`, is the populations that `site`
     /// gives at those sites, bit for bit, for both blocks after an even and an odd step
     /// count: every population (each shift along x, the wrapped ends included), every
@@ -1353,6 +1350,9 @@ mod tests {
         check(ab, |b, x, y, z| b.site(x, y, z));
     }
 
+    /// A checkpoint of either block restores into the other (the layout converted) and
+    /// the run continues with the same bits, after an even and an odd number of steps,
+    /// f64 and f32.
     #[test]
     fn checkpoints_cross_the_layouts() {
         fn check<S: Storage>(steps: usize) {

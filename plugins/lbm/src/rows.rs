@@ -160,33 +160,23 @@ impl SiteFields {
 }
 
 /// Ask the processor to fetch the cache lines of `values` (a hint: x86_64 `prefetcht0`
-/// on each 64-byte line; nothing elsewhere). No value is read or changed.
+/// on each 64-byte line they touch; nothing elsewhere). No value is read or changed.
 pub(crate) fn prefetch<T>(values: &[T]) {
     #[cfg(target_arch = "x86_64")]
     {
-        let bytes = std::mem::size_of_val(values);
-        let p = values.as_ptr().cast::<i8>();
-        let mut off = 0;
-        while off < bytes {
-            // SAFETY: a prefetch is a hint that never faults, whatever the address; the
-            // addresses lie inside `values` anyway.
+        let start = values.as_ptr() as usize;
+        let end = start + std::mem::size_of_val(values);
+        // from the line holding the first value to the one holding the last
+        let mut line = start & !63;
+        while line < end {
+            // SAFETY: a prefetch is a hint that never faults, whatever the address
             #[allow(unsafe_code)]
             unsafe {
                 std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-                    p.wrapping_add(off),
+                    line as *const i8,
                 );
             }
-            off += 64;
-        }
-        // the last line when the values do not start on a line
-        if bytes > 0 {
-            // SAFETY: as above
-            #[allow(unsafe_code)]
-            unsafe {
-                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-                    p.wrapping_add(bytes - 1),
-                );
-            }
+            line += 64;
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
