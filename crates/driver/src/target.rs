@@ -4,9 +4,13 @@
 //! **The studies** (docs/studies/*.csv, the `study.csv` of `capflow study` for the
 //! scenario files of the same name in scenarios/study/, compiled in): per capillary
 //! number a resolution study (`simulation.r0_cells` varied on the base set-up; its
-//! `period_mean_d_xy` where it has one, else `late_mean_d_xy`) and,
-//! where one was run, a one-at-a-time study of the other choices around that base at
-//! R0 = 8 (Reynolds number, tau, box, kernel, lattice and precision).
+//! `period_mean_d_xy` where it has one, else a windowed `mean_d_xy(a, b)`, else
+//! `late_mean_d_xy`) and, where one was run, a one-at-a-time study of the other choices
+//! around that base at R0 = 8 (Reynolds number, tau, box, kernel, lattice and
+//! precision). A second resolution study at the same Ca whose base differs in one
+//! modelled choice gives that choice's shift at R0 = 8: at Ca = 0.0125 the base is the
+//! Peskin-kernel study (the cosine kernel's D_xy drifts there) and the cosine series
+//! gives the cosine kernel's shift.
 //!
 //! **The model**, per studied Ca: the converged steady D_xy `f0` is the resolution
 //! study's Richardson estimate ([`crate::study::richardson`]) with observed order p;
@@ -17,14 +21,16 @@
 //! values (the Reynolds number in its logarithm). The shifts are added (first order:
 //! the choices are taken as independent). Between two studied capillary numbers the
 //! bias is interpolated linearly in log Ca; a choice one of them lacks takes the
-//! other's shift. The predicted error is the bias's magnitude; the estimate's own
+//! other's shift, taken against its own base value where the two bases differ (the
+//! shift of Roma's kernel at Ca = 0.0125, whose base kernel is Peskin's, is Roma's
+//! shift at 0.05 less Peskin's). The predicted error is the bias's magnitude; the estimate's own
 //! uncertainty is printed beside it, not added.
 //!
 //! **The cost**: the set-up's site updates ([`capflow_scenario::SimulationCase`],
 //! exact) times the seconds per site update measured in the studies for its lattice and
 //! precision (the fastest of their runs: runs shared the cores with others, and the
 //! least disturbed one is the machine's speed; one core per run, on the machine that ran
-//! them).
+//! them; a study run on another machine is left out of the rates).
 //!
 //! **The choice**: the fields the file writes are kept; the others range over the
 //! studied values (R0 over the resolution study's coarsest value to 24), every
@@ -41,33 +47,84 @@ use capflow_scenario::{get_path, set_path, toml_number, ScenarioFile, Simulation
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// The committed studies: (scenario file name, its text, its study.csv).
-const STUDIES: [(&str, &str, &str); 5] = [
-    (
-        "ca00125_resolution",
-        include_str!("../../../scenarios/study/ca00125_resolution.toml"),
-        include_str!("../../../docs/studies/ca00125_resolution.csv"),
-    ),
-    (
-        "ca005_resolution",
-        include_str!("../../../scenarios/study/ca005_resolution.toml"),
-        include_str!("../../../docs/studies/ca005_resolution.csv"),
-    ),
-    (
-        "ca005_factors",
-        include_str!("../../../scenarios/study/ca005_factors.toml"),
-        include_str!("../../../docs/studies/ca005_factors.csv"),
-    ),
-    (
-        "ca02_resolution",
-        include_str!("../../../scenarios/study/ca02_resolution.toml"),
-        include_str!("../../../docs/studies/ca02_resolution.csv"),
-    ),
-    (
-        "ca02_factors",
-        include_str!("../../../scenarios/study/ca02_factors.toml"),
-        include_str!("../../../docs/studies/ca02_factors.csv"),
-    ),
+/// What a committed study gives the model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Role {
+    /// `simulation.r0_cells` varied on a base set-up. The first such study of a
+    /// capillary number gives its converged estimate, order and resolution bias; a later
+    /// one whose base differs from the first's in one modelled choice gives that
+    /// choice's shift, at the factor studies' resolution [`FACTOR_R0`].
+    Resolution,
+    /// One choice at a time around the base at R0 = [`FACTOR_R0`].
+    Factors,
+}
+
+/// One committed study.
+struct Study {
+    /// The scenario file's name in scenarios/study/.
+    name: &'static str,
+    text: &'static str,
+    /// Its study.csv (docs/studies/NAME.csv).
+    csv: &'static str,
+    role: Role,
+    /// Whether its wall times join the cost rates: the studies run on the model's
+    /// machine (one core per run) do; a study run on another machine does not, its
+    /// seconds per update not being the same machine's.
+    timed: bool,
+}
+
+/// The resolution of the one-factor studies.
+const FACTOR_R0: f64 = 8.0;
+
+/// The committed studies. At Ca = 0.0125 the Peskin-kernel study comes first: with the
+/// cosine kernel D_xy oscillates and drifts there (the kernel's tangential node drift,
+/// docs/study.md), and that series' extrapolation (0.0847) is 6 % above the Peskin
+/// one's (0.0798), which meets the small-deformation limit; the cosine series then gives
+/// the cosine kernel's shift at R0 = 8. The Peskin study ran on another machine (AMD
+/// EPYC, 2026-12-18), so its seconds are not in the cost rates.
+const STUDIES: [Study; 6] = [
+    Study {
+        name: "ca00125_peskin",
+        text: include_str!("../../../scenarios/study/ca00125_peskin.toml"),
+        csv: include_str!("../../../docs/studies/ca00125_peskin.csv"),
+        role: Role::Resolution,
+        timed: false,
+    },
+    Study {
+        name: "ca00125_resolution",
+        text: include_str!("../../../scenarios/study/ca00125_resolution.toml"),
+        csv: include_str!("../../../docs/studies/ca00125_resolution.csv"),
+        role: Role::Resolution,
+        timed: true,
+    },
+    Study {
+        name: "ca005_resolution",
+        text: include_str!("../../../scenarios/study/ca005_resolution.toml"),
+        csv: include_str!("../../../docs/studies/ca005_resolution.csv"),
+        role: Role::Resolution,
+        timed: true,
+    },
+    Study {
+        name: "ca005_factors",
+        text: include_str!("../../../scenarios/study/ca005_factors.toml"),
+        csv: include_str!("../../../docs/studies/ca005_factors.csv"),
+        role: Role::Factors,
+        timed: true,
+    },
+    Study {
+        name: "ca02_resolution",
+        text: include_str!("../../../scenarios/study/ca02_resolution.toml"),
+        csv: include_str!("../../../docs/studies/ca02_resolution.csv"),
+        role: Role::Resolution,
+        timed: true,
+    },
+    Study {
+        name: "ca02_factors",
+        text: include_str!("../../../scenarios/study/ca02_factors.toml"),
+        csv: include_str!("../../../docs/studies/ca02_factors.csv"),
+        role: Role::Factors,
+        timed: true,
+    },
 ];
 
 /// The numerical choices the model knows beside the resolution (the factor studies'
@@ -111,12 +168,70 @@ struct Entry {
     /// Finest resolution and its relative bias.
     finest: (f64, f64),
     coarsest: f64,
+    /// The resolution study's (R0, D_xy).
+    series: Vec<(f64, f64)>,
     factors: Vec<Factor>,
+}
+
+/// The value of a modelled path in a base set-up, the kernel's default written out.
+fn base_value(base: &toml::Table, path: &str) -> Option<toml::Value> {
+    get_path(base, path).cloned().or_else(|| {
+        (path == "simulation.kernel.type").then(|| toml::Value::String("cosine".into()))
+    })
 }
 
 impl Entry {
     fn bias(&self, r0: f64) -> f64 {
         self.finest.1 * (self.finest.0 / r0).powf(self.order)
+    }
+
+    /// The factor on `path`, if one was studied.
+    fn factor(&self, path: &str) -> Option<&Factor> {
+        self.factors.iter().find(|f| f.path == path)
+    }
+
+    /// The factor on `path`, made with the base value `base` if there is none yet.
+    fn factor_mut(&mut self, path: &str, base: toml::Value) -> &mut Factor {
+        let i = match self.factors.iter().position(|f| f.path == path) {
+            Some(i) => i,
+            None => {
+                self.factors.push(Factor {
+                    path: path.to_string(),
+                    base,
+                    points: Vec::new(),
+                });
+                self.factors.len() - 1
+            }
+        };
+        &mut self.factors[i]
+    }
+
+    /// A second resolution study at this capillary number (its base `other`, its runs
+    /// `r0` and `d`): where its base differs from this entry's in exactly one modelled
+    /// choice and both ran R0 = [`FACTOR_R0`], that difference is a point of the
+    /// choice's factor (a one-at-a-time comparison like the factor studies'). Anything
+    /// else adds nothing.
+    fn add_series(&mut self, other: &toml::Table, r0: &[f64], d: &[f64]) {
+        let differs: Vec<(&str, Option<toml::Value>, Option<toml::Value>)> = MODELLED
+            .iter()
+            .map(|&p| (p, base_value(&self.base, p), base_value(other, p)))
+            .filter(|(_, a, b)| match (a, b) {
+                (Some(a), Some(b)) => !same(a, b),
+                (a, b) => a.is_some() != b.is_some(),
+            })
+            .collect();
+        let at = |s: &[(f64, f64)]| s.iter().find(|x| x.0 == FACTOR_R0).map(|x| x.1);
+        let theirs: Vec<(f64, f64)> = r0.iter().copied().zip(d.iter().copied()).collect();
+        let ([(path, Some(mine), Some(value))], Some(d0), Some(d1)) =
+            (&differs[..], at(&self.series), at(&theirs))
+        else {
+            return;
+        };
+        let shift = (d1 - d0) / self.estimate;
+        let value = value.clone();
+        self.factor_mut(path, mine.clone())
+            .points
+            .push(Point { value, shift });
     }
 }
 
@@ -187,30 +302,43 @@ impl ErrorModel {
         let bad = |name: &str, r: String| Error::Failed(format!("error model, study {name}: {r}"));
         let mut entries: Vec<Entry> = Vec::new();
         let mut samples: Vec<((String, String), f64)> = Vec::new();
-        for (name, text, csv) in STUDIES.iter().filter(|s| s.0.ends_with("_resolution")) {
-            let file =
-                ScenarioFile::parse(Path::new(name), text).map_err(|e| bad(name, e.to_string()))?;
+        let num = |c: &str| c.parse::<f64>().unwrap_or(f64::NAN);
+        for st in STUDIES.iter().filter(|s| s.role == Role::Resolution) {
+            let name = st.name;
+            let file = ScenarioFile::parse(Path::new(name), st.text)
+                .map_err(|e| bad(name, e.to_string()))?;
             let ca = file
                 .base
                 .capsule
                 .capillary
                 .ok_or_else(|| bad(name, "no capillary number".into()))?;
-            let (h, r) = rows(csv);
-            // the period mean where the study has it (a slightly oscillating D_xy)
+            let (h, r) = rows(st.csv);
+            // the period mean where the study has it (a slightly oscillating D_xy),
+            // else a windowed mean, else the last quarter's
+            let windowed = h.iter().position(|c| c.starts_with("mean_d_xy("));
             let (Some(kr), Some(kd), Some(kw), Some(ku)) = (
                 column(&h, "simulation.r0_cells"),
-                column(&h, "period_mean_d_xy").or(column(&h, "late_mean_d_xy")),
+                column(&h, "period_mean_d_xy")
+                    .or(windowed)
+                    .or(column(&h, "late_mean_d_xy")),
                 column(&h, "wall_s"),
                 column(&h, "site_updates"),
             ) else {
                 return Err(bad(name, "study.csv lacks a column".into()));
             };
-            let num = |c: &str| c.parse::<f64>().unwrap_or(f64::NAN);
             let r0: Vec<f64> = r.iter().map(|c| num(&c[kr])).collect();
             let d: Vec<f64> = r.iter().map(|c| num(&c[kd])).collect();
-            let fluid_kind = kind(get_path(file.raw(), "simulation.fluid"));
-            for c in &r {
-                samples.push((fluid_kind.clone(), num(&c[kw]) / num(&c[ku])));
+            if st.timed {
+                let fluid_kind = kind(get_path(file.raw(), "simulation.fluid"));
+                for c in &r {
+                    samples.push((fluid_kind.clone(), num(&c[kw]) / num(&c[ku])));
+                }
+            }
+            if let Some(e) = entries.iter_mut().find(|e| e.ca == ca) {
+                // a second resolution study: the one modelled choice its base differs
+                // in, at the factor studies' resolution
+                e.add_series(file.raw(), &r0, &d);
+                continue;
             }
             // no monotone convergence (no estimate): this Ca is not modelled
             let Some((estimate, uncertainty, order)) = richardson(&r0, &d) else {
@@ -232,14 +360,16 @@ impl ErrorModel {
                 order,
                 finest,
                 coarsest,
+                series: r0.into_iter().zip(d).collect(),
                 factors: Vec::new(),
             });
         }
-        for (name, text, csv) in STUDIES.iter().filter(|s| s.0.ends_with("_factors")) {
-            let file =
-                ScenarioFile::parse(Path::new(name), text).map_err(|e| bad(name, e.to_string()))?;
+        for st in STUDIES.iter().filter(|s| s.role == Role::Factors) {
+            let name = st.name;
+            let file = ScenarioFile::parse(Path::new(name), st.text)
+                .map_err(|e| bad(name, e.to_string()))?;
             let ca = file.base.capsule.capillary.unwrap_or(f64::NAN);
-            let (h, r) = rows(csv);
+            let (h, r) = rows(st.csv);
             let (Some(kd), Some(kw), Some(ku)) = (
                 column(&h, "late_mean_d_xy"),
                 column(&h, "wall_s"),
@@ -251,36 +381,32 @@ impl ErrorModel {
             let Some(base_row) = r.first() else {
                 continue; // a study with no finished choice adds nothing
             };
-            let num = |c: &str| c.parse::<f64>().unwrap_or(f64::NAN);
             let d_base = num(&base_row[kd]);
-            let mut factors: Vec<Factor> = axes
-                .iter()
-                .enumerate()
-                .map(|(j, p)| Factor {
-                    path: p.clone(),
-                    base: cell_value(&base_row[1 + j]),
-                    points: Vec::new(),
-                })
-                .collect();
             let kf = axes.iter().position(|a| a == "simulation.fluid");
             let Some(entry) = entries.iter_mut().find(|e| e.ca == ca) else {
                 continue; // no converged estimate at this Ca
             };
+            for (j, p) in axes.iter().enumerate() {
+                entry.factor_mut(p, cell_value(&base_row[1 + j]));
+            }
             for c in &r {
-                let fluid = kf.map(|k| cell_value(&c[1 + k]));
-                let fluid = fluid.as_ref().or(get_path(file.raw(), "simulation.fluid"));
-                samples.push((kind(fluid), num(&c[kw]) / num(&c[ku])));
+                if st.timed {
+                    let fluid = kf.map(|k| cell_value(&c[1 + k]));
+                    let fluid = fluid.as_ref().or(get_path(file.raw(), "simulation.fluid"));
+                    samples.push((kind(fluid), num(&c[kw]) / num(&c[ku])));
+                }
                 let differs: Vec<usize> = (0..axes.len())
                     .filter(|&j| c[1 + j] != base_row[1 + j])
                     .collect();
                 if let [j] = differs[..] {
-                    factors[j].points.push(Point {
+                    let shift = (num(&c[kd]) - d_base) / entry.estimate;
+                    let f = entry.factor_mut(&axes[j], cell_value(&base_row[1 + j]));
+                    f.points.push(Point {
                         value: cell_value(&c[1 + j]),
-                        shift: (num(&c[kd]) - d_base) / entry.estimate,
+                        shift,
                     });
                 }
             }
-            entry.factors = factors;
         }
         entries.sort_by(|a, b| a.ca.total_cmp(&b.ca));
         let mut rates: Vec<((String, String), f64)> = Vec::new();
@@ -359,6 +485,23 @@ fn shift(f: &Factor, value: &toml::Value) -> Option<f64> {
         let ((x0, s0), (x1, s1)) = (w[0], w[1]);
         (x >= x0 && x <= x1 && x1 > x0).then(|| s0 + (s1 - s0) * (x - x0) / (x1 - x0))
     })
+}
+
+/// The relative shift of `value` on `path` against the base of `e`: its own factor's
+/// where it has data there, else that of `o` (the other studied capillary number),
+/// taken against `e`'s base value (at Ca = 0.0125 the base kernel is Peskin's, at
+/// 0.05 and 0.2 the cosine one: there Roma's kernel shifts D_xy by its shift at the
+/// other Ca less Peskin's). None: neither has data.
+fn shift_on(e: &Entry, o: &Entry, path: &str, value: &toml::Value) -> Option<f64> {
+    if let Some(s) = e.factor(path).and_then(|f| shift(f, value)) {
+        return Some(s);
+    }
+    let f = o.factor(path)?;
+    let s = shift(f, value)?;
+    match base_value(&e.base, path) {
+        Some(own) if !same(&own, &f.base) => Some(s - shift(f, &own)?),
+        _ => Some(s),
+    }
 }
 
 /// The set-up a target chose, with what the model predicts for it.
@@ -499,15 +642,8 @@ pub fn choose(path: &Path, text: &str) -> Result<Option<Chosen>, Error> {
             "the studies advect the membrane with Heun's method; the model has no data for another simulation.advection".into(),
         ));
     }
-    let factor = |e: &Entry, path: &str, v: &toml::Value| -> Option<f64> {
-        e.factors
-            .iter()
-            .find(|f| f.path == path)
-            .and_then(|f| shift(f, v))
-    };
-    // a choice one entry lacks takes the other's shift
     let shift_at = |path: &str, v: &toml::Value| -> Option<f64> {
-        match (factor(a, path, v), factor(b, path, v)) {
+        match (shift_on(a, b, path, v), shift_on(b, a, path, v)) {
             (Some(x), Some(y)) => Some((1.0 - w) * x + w * y),
             (Some(x), None) | (None, Some(x)) => Some(x),
             (None, None) => None,
@@ -515,11 +651,20 @@ pub fn choose(path: &Path, text: &str) -> Result<Option<Chosen>, Error> {
     };
     let bias_r0 = |r0: f64| (1.0 - w) * a.bias(r0) + w * b.bias(r0);
     let other = if std::ptr::eq(near, a) { b } else { a };
-    let source = |p: &str| -> Option<&Factor> {
-        near.factors
-            .iter()
-            .chain(&other.factors)
-            .find(|f| f.path == p)
+    // the studied values of a path, in both entries' factors (each once)
+    let studied = |p: &str| -> Vec<toml::Value> {
+        let mut v: Vec<toml::Value> = Vec::new();
+        for f in near.factors.iter().chain(&other.factors) {
+            if f.path != p {
+                continue;
+            }
+            for x in std::iter::once(&f.base).chain(f.points.iter().map(|q| &q.value)) {
+                if !v.iter().any(|y| same(x, y)) {
+                    v.push(x.clone());
+                }
+            }
+        }
+        v
     };
     let paths = free_paths(&MODELLED.map(String::from), raw);
     // every modelled path: its candidate values (the file's one where written)
@@ -531,12 +676,10 @@ pub fn choose(path: &Path, text: &str) -> Result<Option<Chosen>, Error> {
                 toml::Value::String(String::new())
             })
         };
-        let Some(f) = source(p) else {
+        let known = studied(p);
+        if known.is_empty() {
             // no study varied it: the resolution study's own value, and only that
-            let base = get_path(&near.base, p).cloned().or_else(|| {
-                (p == "simulation.kernel.type").then(|| toml::Value::String("cosine".into()))
-            });
-            match (free, base) {
+            match (free, base_value(&near.base, p)) {
                 (true, Some(b)) => axes.push((p.clone(), true, vec![(b, 0.0)])),
                 (true, None) => {} // the study's default is the file's
                 (false, Some(b)) if same(&b, &written()) => {
@@ -552,11 +695,9 @@ pub fn choose(path: &Path, text: &str) -> Result<Option<Chosen>, Error> {
                 }
             }
             continue;
-        };
+        }
         let values: Vec<toml::Value> = if *free {
-            std::iter::once(f.base.clone())
-                .chain(f.points.iter().map(|q| q.value.clone()))
-                .collect()
+            known.clone()
         } else {
             vec![written()]
         };
@@ -567,10 +708,7 @@ pub fn choose(path: &Path, text: &str) -> Result<Option<Chosen>, Error> {
                 None if !*free => {
                     return Err(refuse(format!(
                     "the model has no data for {p} = {v} (the committed studies vary it over {})",
-                    std::iter::once(f.base.to_string())
-                        .chain(f.points.iter().map(|q| q.value.to_string()))
-                        .collect::<Vec<_>>()
-                        .join(", ")
+                    known.iter().map(toml::Value::to_string).collect::<Vec<_>>().join(", ")
                 )))
                 }
                 None => {}
@@ -678,4 +816,128 @@ pub fn choose(path: &Path, text: &str) -> Result<Option<Chosen>, Error> {
         studies,
         considered: (considered, meeting),
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    // linked for their plugin registrations (the studies' flow, lattices and law)
+    use capflow_flows as _;
+    use capflow_laws as _;
+    use capflow_lbm as _;
+
+    fn entry(base: &str, series: &[(f64, f64)], factors: Vec<Factor>) -> Entry {
+        Entry {
+            ca: 0.05,
+            study: "synthetic",
+            base: toml::from_str(base).unwrap(),
+            estimate: 0.08,
+            uncertainty: 0.0,
+            order: 1.0,
+            finest: (10.0, 0.01),
+            coarsest: 6.0,
+            series: series.to_vec(),
+            factors,
+        }
+    }
+
+    fn s(v: &str) -> toml::Value {
+        toml::Value::String(v.into())
+    }
+
+    /// A second resolution study whose base differs in one modelled choice gives that
+    /// choice's shift at R0 = 8, relative to the estimate; one that differs in two, or
+    /// did not run R0 = 8, adds nothing.
+    #[test]
+    fn a_second_resolution_series_gives_the_choice_it_differs_in() {
+        let base = "[simulation]\nbox = 12\nkernel = { type = \"peskin4\" }\n";
+        let mut e = entry(
+            base,
+            &[(6.0, 0.089), (8.0, 0.086), (10.0, 0.084)],
+            Vec::new(),
+        );
+        // differs in the kernel (the cosine one by default) and the box: nothing
+        e.add_series(
+            &toml::from_str("[simulation]\nbox = 16\n").unwrap(),
+            &[8.0],
+            &[0.087],
+        );
+        assert!(e.factors.is_empty());
+        // the kernel alone, but no R0 = 8: nothing
+        let cosine: toml::Table = toml::from_str("[simulation]\nbox = 12\n").unwrap();
+        e.add_series(&cosine, &[6.0, 10.0], &[0.089, 0.0859]);
+        assert!(e.factors.is_empty());
+        e.add_series(&cosine, &[6.0, 8.0, 10.0], &[0.0893, 0.0868, 0.0859]);
+        let f = e.factor("simulation.kernel.type").expect("a kernel factor");
+        assert!(same(&f.base, &s("peskin4")) && f.points.len() == 1);
+        assert!(same(&f.points[0].value, &s("cosine")));
+        assert!((f.points[0].shift - (0.0868 - 0.086) / 0.08).abs() < 1e-15);
+    }
+
+    /// A shift taken from the other capillary number's factor is rebased onto this
+    /// entry's base value; this entry's own data win where it has them.
+    #[test]
+    fn a_shift_from_the_other_capillary_number_is_taken_against_this_base() {
+        let path = "simulation.kernel.type";
+        let kernels = |base: &str, pts: &[(&str, f64)]| Factor {
+            path: path.into(),
+            base: s(base),
+            points: pts
+                .iter()
+                .map(|(v, shift)| Point {
+                    value: s(v),
+                    shift: *shift,
+                })
+                .collect(),
+        };
+        let o = entry(
+            "[simulation]\n",
+            &[],
+            vec![kernels("cosine", &[("peskin4", -0.01), ("roma3", -0.03)])],
+        );
+        let e = entry(
+            "[simulation]\nkernel = { type = \"peskin4\" }\n",
+            &[],
+            vec![kernels("peskin4", &[("cosine", 0.004)])],
+        );
+        let at = |x: &Entry, y: &Entry, v: &str| shift_on(x, y, path, &s(v)).unwrap();
+        assert!((at(&e, &o, "roma3") - (-0.02)).abs() < 1e-15);
+        assert_eq!(at(&e, &o, "peskin4"), 0.0);
+        assert_eq!(at(&e, &o, "cosine"), 0.004); // its own measurement
+        assert_eq!(at(&o, &e, "roma3"), -0.03);
+        assert_eq!(at(&o, &e, "cosine"), 0.0);
+        assert!(shift_on(&e, &o, path, &s("linear2")).is_none());
+    }
+
+    /// The committed model takes Ca = 0.0125 from the Peskin study (its base kernel
+    /// Peskin's), the cosine series giving the cosine kernel's shift at R0 = 8, and
+    /// keeps the Peskin study's seconds (another machine) out of the cost rates.
+    #[test]
+    fn the_committed_model_takes_ca00125_from_the_peskin_study() {
+        let m = ErrorModel::committed().unwrap();
+        let e = &m.entries[0];
+        assert_eq!((e.ca, e.study), (0.0125, "ca00125_peskin"));
+        let f = e.factor("simulation.kernel.type").expect("kernel factor");
+        assert!(same(&f.base, &s("peskin4")));
+        let d8 = |csv: &str, col: &str| {
+            let (h, r) = rows(csv);
+            let (kr, kd) = (column(&h, "simulation.r0_cells"), column(&h, col));
+            let row = r.iter().find(|c| c[kr.unwrap()] == "8").unwrap();
+            row[kd.unwrap()].parse::<f64>().unwrap()
+        };
+        let shift = (d8(STUDIES[1].csv, "period_mean_d_xy")
+            - d8(STUDIES[0].csv, "mean_d_xy(4, 12)"))
+            / e.estimate;
+        assert!(same(&f.points[0].value, &s("cosine")));
+        assert!((f.points[0].shift - shift).abs() < 1e-15);
+        let (h, r) = rows(STUDIES[0].csv);
+        let (kw, ku) = (
+            column(&h, "wall_s").unwrap(),
+            column(&h, "site_updates").unwrap(),
+        );
+        for c in &r {
+            let rate = c[kw].parse::<f64>().unwrap() / c[ku].parse::<f64>().unwrap();
+            assert!(m.rates.iter().all(|(_, x)| *x != rate));
+        }
+    }
 }
