@@ -387,7 +387,15 @@ impl ErrorModel {
                 continue; // no converged estimate at this Ca
             };
             for (j, p) in axes.iter().enumerate() {
-                entry.factor_mut(p, cell_value(&base_row[1 + j]));
+                // one base per factor: a second resolution series' factor on this path
+                // must share the factor study's base
+                let b = cell_value(&base_row[1 + j]);
+                if !same(&entry.factor_mut(p, b.clone()).base, &b) {
+                    return Err(bad(
+                        name,
+                        format!("its base {p} = {b} is not the resolution study's"),
+                    ));
+                }
             }
             for c in &r {
                 if st.timed {
