@@ -26,11 +26,15 @@
 //! shift at 0.05 less Peskin's). The predicted error is the bias's magnitude; the estimate's own
 //! uncertainty is printed beside it, not added.
 //!
-//! **The cost**: the set-up's site updates ([`capflow_scenario::SimulationCase`],
-//! exact) times the seconds per site update measured in the studies for its lattice and
-//! precision (the fastest of their runs: runs shared the cores with others, and the
-//! least disturbed one is the machine's speed; one core per run, on the machine that ran
-//! them; a study run on another machine is left out of the rates).
+//! **The cost**: the set-up's steps and site updates ([`capflow_scenario::SimulationCase`],
+//! exact) times the seconds per step that do not scale with the lattice (the membrane's
+//! forces, the coupling, a step's fixed work) and the seconds per site update of its
+//! lattice and precision, fitted to the studies' runs: a straight line, seconds per
+//! step against updates per step, through the lower hull of the least disturbed run of
+//! each lattice size (runs shared the cores with others and can only have been slowed;
+//! the two-level f64 runs span the sizes), then each lattice's seconds per update from
+//! its least disturbed run. One core per run, on the machine that ran them; a study run
+//! on another machine is left out.
 //!
 //! **The choice**: the fields the file writes are kept; the others range over the
 //! studied values (R0 over the resolution study's coarsest value to 24), every
@@ -239,8 +243,116 @@ impl Entry {
 #[derive(Clone, Debug)]
 pub struct ErrorModel {
     entries: Vec<Entry>,
-    /// (fluid type, precision) -> seconds per site update.
-    rates: Vec<((String, String), f64)>,
+    /// The cost of a run (module docs): seconds per step that do not scale with the
+    /// lattice (the membrane, the coupling, the step's fixed work) ...
+    per_step: f64,
+    /// ... and (fluid type, precision) -> seconds per site update.
+    rates: Vec<Rate>,
+    /// The studies whose runs the cost model was fitted to.
+    timed: Vec<&'static str>,
+}
+
+/// A lattice kind (fluid type, precision) and its seconds per site update.
+type Rate = ((String, String), f64);
+
+/// One timed run of a committed study: its lattice kind, steps, site updates and wall
+/// time.
+#[derive(Clone, Debug)]
+struct Timing {
+    kind: (String, String),
+    steps: f64,
+    updates: f64,
+    wall: f64,
+}
+
+/// The steps of the study case named `cell` (`case_NNN`, the index in `cases`).
+fn case_steps(name: &str, cases: &[capflow_scenario::Case], cell: &str) -> Option<f64> {
+    let k: usize = cell.strip_prefix("case_")?.parse().ok()?;
+    let case = SimulationCase::new(Path::new(name), &cases.get(k)?.scenario).ok()?;
+    Some(case.steps as f64)
+}
+
+/// The lower convex hull of points (x, y), in increasing x: the runs least slowed by
+/// others that shared the cores (a run can only be slowed, so the machine's own cost
+/// line lies along the bottom of the cloud).
+fn lower_hull(mut p: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+    p.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut h: Vec<(f64, f64)> = Vec::new();
+    for q in p {
+        while h.len() >= 2 {
+            let (a, b) = (h[h.len() - 2], h[h.len() - 1]);
+            // b lies on or above the chord a-q: not on the lower hull
+            if (b.0 - a.0) * (q.1 - a.1) - (b.1 - a.1) * (q.0 - a.0) <= 0.0 {
+                h.pop();
+            } else {
+                break;
+            }
+        }
+        h.push(q);
+    }
+    h
+}
+
+/// The cost model from the timed runs (module docs): the seconds per step `c` that do
+/// not scale with the lattice, fitted with the per-update seconds of the kind with
+/// the most distinct lattice sizes (a least-squares line, seconds per step against
+/// updates per step, through the lower hull of the least disturbed run of each size;
+/// `c` = 0 where fewer than two sizes or the line's intercept is negative), then each
+/// kind's seconds per update from its least disturbed run less `c` per step.
+fn cost_rates(samples: &[Timing]) -> (f64, Vec<Rate>) {
+    let mut kinds: Vec<&(String, String)> = Vec::new();
+    for t in samples {
+        if !kinds.contains(&&t.kind) {
+            kinds.push(&t.kind);
+        }
+    }
+    // per kind, the least disturbed run of each size: (updates per step, s per step)
+    let sizes = |k: &(String, String)| -> Vec<(f64, f64)> {
+        let mut v: Vec<(f64, f64)> = Vec::new();
+        for t in samples.iter().filter(|t| t.kind == *k) {
+            let (u, w) = (t.updates / t.steps, t.wall / t.steps);
+            if !(u.is_finite() && w.is_finite() && u > 0.0) {
+                continue;
+            }
+            match v.iter_mut().find(|p| (p.0 - u).abs() <= 1e-3 * u) {
+                Some(p) => p.1 = p.1.min(w),
+                None => v.push((u, w)),
+            }
+        }
+        v
+    };
+    let per_step = kinds
+        .iter()
+        .map(|k| sizes(k))
+        .max_by_key(Vec::len)
+        .map(lower_hull)
+        .filter(|v| v.len() >= 2)
+        .map_or(0.0, |v| {
+            let n = v.len() as f64;
+            let (mu, mw) = v
+                .iter()
+                .fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
+            let (sxy, sxx) = v.iter().fold((0.0, 0.0), |a, p| {
+                (a.0 + (p.0 - mu) * (p.1 - mw), a.1 + (p.0 - mu) * (p.0 - mu))
+            });
+            if sxx > 0.0 {
+                (mw - sxy / sxx * mu).max(0.0)
+            } else {
+                0.0
+            }
+        });
+    let rates = kinds
+        .iter()
+        .filter_map(|k| {
+            let r = sizes(k)
+                .iter()
+                .map(|(u, w)| (w - per_step) / u)
+                .filter(|r| *r > 0.0)
+                .fold(f64::INFINITY, f64::min);
+            r.is_finite().then(|| ((*k).clone(), r))
+        })
+        .collect();
+    (per_step, rates)
 }
 
 /// A CSV cell of a study as the TOML value it was (a bare word is a string).
@@ -301,7 +413,8 @@ impl ErrorModel {
     pub fn committed() -> Result<Self, Error> {
         let bad = |name: &str, r: String| Error::Failed(format!("error model, study {name}: {r}"));
         let mut entries: Vec<Entry> = Vec::new();
-        let mut samples: Vec<((String, String), f64)> = Vec::new();
+        let mut samples: Vec<Timing> = Vec::new();
+        let timed: Vec<&'static str> = STUDIES.iter().filter(|s| s.timed).map(|s| s.name).collect();
         let num = |c: &str| c.parse::<f64>().unwrap_or(f64::NAN);
         for st in STUDIES.iter().filter(|s| s.role == Role::Resolution) {
             let name = st.name;
@@ -329,9 +442,15 @@ impl ErrorModel {
             let r0: Vec<f64> = r.iter().map(|c| num(&c[kr])).collect();
             let d: Vec<f64> = r.iter().map(|c| num(&c[kd])).collect();
             if st.timed {
+                let cases = file.cases().map_err(|e| bad(name, e.to_string()))?;
                 let fluid_kind = kind(get_path(file.raw(), "simulation.fluid"));
                 for c in &r {
-                    samples.push((fluid_kind.clone(), num(&c[kw]) / num(&c[ku])));
+                    samples.push(Timing {
+                        kind: fluid_kind.clone(),
+                        steps: case_steps(name, &cases, &c[0]).unwrap_or(f64::NAN),
+                        updates: num(&c[ku]),
+                        wall: num(&c[kw]),
+                    });
                 }
             }
             if let Some(e) = entries.iter_mut().find(|e| e.ca == ca) {
@@ -397,11 +516,21 @@ impl ErrorModel {
                     ));
                 }
             }
+            let cases = if st.timed {
+                file.cases().map_err(|e| bad(name, e.to_string()))?
+            } else {
+                Vec::new()
+            };
             for c in &r {
                 if st.timed {
                     let fluid = kf.map(|k| cell_value(&c[1 + k]));
                     let fluid = fluid.as_ref().or(get_path(file.raw(), "simulation.fluid"));
-                    samples.push((kind(fluid), num(&c[kw]) / num(&c[ku])));
+                    samples.push(Timing {
+                        kind: kind(fluid),
+                        steps: case_steps(name, &cases, &c[0]).unwrap_or(f64::NAN),
+                        updates: num(&c[ku]),
+                        wall: num(&c[kw]),
+                    });
                 }
                 let differs: Vec<usize> = (0..axes.len())
                     .filter(|&j| c[1 + j] != base_row[1 + j])
@@ -417,27 +546,24 @@ impl ErrorModel {
             }
         }
         entries.sort_by(|a, b| a.ca.total_cmp(&b.ca));
-        let mut rates: Vec<((String, String), f64)> = Vec::new();
-        for (k, _) in &samples {
-            if rates.iter().any(|(r, _)| r == k) {
-                continue;
-            }
-            let mut v: Vec<f64> = samples
-                .iter()
-                .filter(|(s, x)| s == k && x.is_finite())
-                .map(|(_, x)| *x)
-                .collect();
-            v.sort_by(f64::total_cmp);
-            if !v.is_empty() {
-                rates.push((k.clone(), v[0])); // the least disturbed run
-            }
-        }
+        let (per_step, rates) = cost_rates(&samples);
         if entries.is_empty() {
             return Err(Error::Failed(
                 "error model: no committed study has a converged estimate".into(),
             ));
         }
-        Ok(Self { entries, rates })
+        Ok(Self {
+            entries,
+            per_step,
+            rates,
+            timed,
+        })
+    }
+
+    /// The studies whose runs the cost model is fitted to (those run on the model's
+    /// machine).
+    pub fn timed_studies(&self) -> &[&'static str] {
+        &self.timed
     }
 
     /// The studied range of capillary numbers.
@@ -791,7 +917,7 @@ pub fn choose(path: &Path, text: &str) -> Result<Option<Chosen>, Error> {
                 uncosted += 1;
                 continue; // no study measured this lattice's speed
             };
-            let wall = updates * rate;
+            let wall = case.steps as f64 * model.per_step + updates * rate;
             if best.as_ref().is_none_or(|b| wall < b.0) {
                 best = Some((wall, bias.abs(), updates, t, chosen));
             }
@@ -938,14 +1064,45 @@ mod tests {
             / e.estimate;
         assert!(same(&f.points[0].value, &s("cosine")));
         assert!((f.points[0].shift - shift).abs() < 1e-15);
-        let (h, r) = rows(STUDIES[0].csv);
-        let (kw, ku) = (
-            column(&h, "wall_s").unwrap(),
-            column(&h, "site_updates").unwrap(),
-        );
-        for c in &r {
-            let rate = c[kw].parse::<f64>().unwrap() / c[ku].parse::<f64>().unwrap();
-            assert!(m.rates.iter().all(|(_, x)| *x != rate));
-        }
+        let timed = m.timed_studies();
+        assert!(!timed.contains(&"ca00125_peskin") && timed.contains(&"ca005_resolution"));
+        // a per-step part and a rate for each timed lattice kind
+        assert!(m.per_step > 0.0 && m.rates.len() >= 3);
+    }
+
+    /// The cost model recovers a machine's seconds per step and per update from runs
+    /// of several sizes, some slowed by others sharing the cores, and a second kind's
+    /// rate from its runs of one size.
+    #[test]
+    fn the_cost_model_finds_the_per_step_and_per_update_seconds() {
+        let (c, r, r32) = (2e-3, 5e-8, 3e-8);
+        let k64 = ("lbm_two_level".to_string(), "f64".to_string());
+        let k32 = ("lbm_two_level".to_string(), "f32".to_string());
+        let run = |k: &(String, String), steps: f64, u: f64, rate: f64, slow: f64| Timing {
+            kind: k.clone(),
+            steps,
+            updates: steps * u,
+            wall: slow * steps * (c + u * rate),
+        };
+        let mut s = vec![
+            run(&k64, 1000.0, 4e4, r, 1.0),
+            run(&k64, 2000.0, 1e5, r, 1.0),
+            run(&k64, 3000.0, 3e5, r, 1.0),
+            run(&k64, 500.0, 1e5, r, 1.7), // disturbed, a size also seen undisturbed
+            run(&k64, 800.0, 2e5, r, 1.4), // disturbed, a size seen only so
+            run(&k32, 2000.0, 1e5, r32, 1.0),
+            run(&k32, 2000.0, 1e5, r32, 2.0),
+        ];
+        let rate =
+            |k: &(String, String), rates: &[Rate]| rates.iter().find(|x| x.0 == *k).unwrap().1;
+        let (per_step, rates) = cost_rates(&s);
+        assert!((per_step - c).abs() < 1e-9 * c, "{per_step}");
+        assert!((rate(&k64, &rates) - r).abs() < 1e-9 * r);
+        assert!((rate(&k32, &rates) - r32).abs() < 1e-9 * r32);
+        // one size only: no per-step part, the least disturbed run's seconds per update
+        s.retain(|t| t.kind == k32);
+        let (per_step, rates) = cost_rates(&s);
+        assert_eq!(per_step, 0.0);
+        assert!((rate(&k32, &rates) - (c / 1e5 + r32)).abs() < 1e-9 * r32);
     }
 }
