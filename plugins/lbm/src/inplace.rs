@@ -32,7 +32,9 @@
 //! before the collision reads them, where the two-array block collides them in f64:
 //! within 1e-8). Interface faces (the two-level lattice's fine block) are skipped by the
 //! step and set by [`InPlaceBlock::set_runs`] after it, in whichever of the two layouts
-//! the step count gives. What it does not do: bounce-back walls, and the pre-collision
+//! the step count gives; the x faces' sites of the other rows can instead be set by the
+//! step itself, right after their row ([`InPlaceBlock::set_x_faces_after_step`], the
+//! same bits). What it does not do: bounce-back walls, and the pre-collision
 //! state after a step (the two-level interface reads what a step will pull before it).
 //! `lbm_uniform` runs on it where the CPU has AVX2, and so do both blocks of
 //! `lbm_two_level`; `capflow bench lbm --pattern aa` measures it.
@@ -74,6 +76,11 @@ pub struct InPlaceBlock<S: Storage = f64> {
     work: Vec<f64>,
     /// Per plane, the prescribed velocities of a face row's sites; scratch.
     face_u: Vec<[f64; 3]>,
+    /// Values the next step sets the x faces' sites of the rows off the y and z faces
+    /// to, right after each row ([`InPlaceBlock::set_x_faces_after_step`]), and whether
+    /// it is to (the buffer is kept after the step, to be handed back for reuse).
+    x_faces: Vec<[f64; Q]>,
+    x_faces_pending: bool,
 }
 
 /// The array shared by the odd step's plane tasks: every site reads and writes only its
@@ -115,6 +122,8 @@ impl<S: Storage> InPlaceBlock<S> {
             imposed: None,
             work: Vec::new(),
             face_u: Vec::new(),
+            x_faces: Vec::new(),
+            x_faces_pending: false,
         };
         s.initialise(|_| (1.0, [0.0; 3], [[0.0; 3]; 3]));
         s.allocate_scratch();
@@ -259,22 +268,9 @@ impl<S: Storage> InPlaceBlock<S> {
         let (plane, even) = (self.plane, self.steps.is_multiple_of(2));
         let len_a = self.a.len();
         let base = Shared(self.a.as_mut_ptr());
-        // a site off the y and z faces: population i at a fixed offset from the start of
-        // its row in its own plane, plus its x, shifted by e_ix after an even count
-        let post = post_offsets(nx, plane, even);
-        let fixed: [isize; Q] =
-            std::array::from_fn(|i| post[i] - if even { E[i][0] as isize } else { 0 });
-        // x + e_ix after an even count (wrapped), x after an odd one
-        let shifted = |i: usize, x: usize| {
-            if even {
-                wrap(x as isize + E[i][0] as isize, nx)
-            } else {
-                x
-            }
-        };
+        let fixed = site_offsets(nx, plane, even);
         // the offsets of the x faces' sites (the surface's single-site runs)
-        let at_x: [[isize; Q]; 2] =
-            [0, nx - 1].map(|x| std::array::from_fn(|i| fixed[i] + shifted(i, x) as isize));
+        let at_x = x_face_offsets(nx, plane, even);
         (0..nz).into_par_iter().for_each(|z| {
             let (lo, hi) = in_plane(z);
             for (&([x, y, _], len), &from) in runs[lo..hi].iter().zip(&offset[lo..hi]) {
@@ -286,7 +282,7 @@ impl<S: Storage> InPlaceBlock<S> {
                     let at: [isize; Q] = match x {
                         0 => at_x[0],
                         _ if x + 1 == nx => at_x[1],
-                        _ => std::array::from_fn(|i| fixed[i] + shifted(i, x) as isize),
+                        _ => std::array::from_fn(|i| fixed[i] + shifted(even, i, x, nx) as isize),
                     };
                     for (i, w) in W.iter().enumerate() {
                         let slot = start.wrapping_add_signed(at[i]);
@@ -355,6 +351,31 @@ impl<S: Storage> InPlaceBlock<S> {
                     }
                 }
             });
+    }
+
+    /// Have the next step end with the post-collision populations of the sites x = 0
+    /// and x = nx - 1 of every row off the y and z faces set to `values` (in the order
+    /// z, then y, each from 1, then x = 0 and x = nx - 1), with their velocities on the
+    /// rows the step keeps: what [`InPlaceBlock::set_runs`] of those single sites after
+    /// the step does, bit for bit, but written right after each row's sweep, while the
+    /// sites' 19 cache lines are still in cache (after the whole sweep they are not, and
+    /// each of a site's slots is on its own line). For interface faces along x, whose
+    /// sites the step computes with the periodic wrap and these values replace. One step
+    /// only: the one after takes its own values. The values are swapped in: `values`
+    /// comes back holding the block's previous buffer (the values of an earlier step, or
+    /// empty), so that the caller can fill it again without allocating.
+    ///
+    /// # Panics
+    /// If the x faces are not interface faces or `values` is not 2 (ny - 2)(nz - 2) long.
+    pub fn set_x_faces_after_step(&mut self, values: &mut Vec<[f64; Q]>) {
+        let [_, ny, nz] = self.n;
+        assert!(
+            self.bounds[0] == AxisBoundary::Interface
+                && values.len() == 2 * ny.saturating_sub(2) * nz.saturating_sub(2),
+            "set_x_faces_after_step: interface x faces and two sites per row off the y and z faces"
+        );
+        std::mem::swap(&mut self.x_faces, values);
+        self.x_faces_pending = true;
     }
 
     /// Set every site from `state(x) = (rho, u, grad u)`, as
@@ -709,6 +730,11 @@ impl<S: Storage> InPlaceBlock<S> {
         let base = Shared(self.a.as_mut_ptr());
         let plane = self.plane;
         let row_index = |i: usize, y: usize, z: usize| (z * Q + i) * plane + y * nx;
+        // the x faces' values for after this step (set_x_faces_after_step): in the
+        // layout of the step count after it (even after an odd step)
+        let x_values =
+            std::mem::take(&mut self.x_faces_pending).then(|| std::mem::take(&mut self.x_faces));
+        let at_x = x_face_offsets(nx, plane, odd);
         self.fields
             .velocity
             .par_chunks_mut(nx * ny)
@@ -882,9 +908,32 @@ impl<S: Storage> InPlaceBlock<S> {
                         for x in done..nx {
                             site(x, &gather(x));
                         }
+                        if let Some(v) = x_values.as_deref() {
+                            if y > 0 && y + 1 < ny && z > 0 && z + 1 < nz {
+                                let k = 2 * ((z - 1) * (ny - 2) + (y - 1));
+                                let start = z * Q * plane + y * nx;
+                                for (side, x) in [0, nx - 1].into_iter().enumerate() {
+                                    let vals = &v[k + side];
+                                    for (i, w) in W.iter().enumerate() {
+                                        let slot = start.wrapping_add_signed(at_x[side][i]);
+                                        assert!(slot < len);
+                                        // SAFETY: in bounds (above); the site's own slot,
+                                        // which its update above was the last to touch
+                                        unsafe { *base.ptr().add(slot) = S::store(vals[i], *w) };
+                                    }
+                                    if kept {
+                                        let (rho, m) = density_momentum(vals);
+                                        vrow[x] = m.map(|c| c / rho);
+                                    }
+                                }
+                            }
+                        }
                     }
                 })
             });
+        if let Some(v) = x_values {
+            self.x_faces = v; // the buffer, for the next caller to reuse
+        }
         self.steps += 1;
     }
 }
@@ -1002,6 +1051,32 @@ fn post_offsets(nx: usize, plane: usize, even: bool) -> [isize; Q] {
             (OPP[i] * plane) as isize
         }
     })
+}
+
+/// x + e_ix after an even step count (wrapped), x after an odd one: where along its
+/// row a site off the y and z faces holds its post-collision population i.
+#[inline]
+fn shifted(even: bool, i: usize, x: usize, nx: usize) -> usize {
+    if even {
+        wrap(x as isize + E[i][0] as isize, nx)
+    } else {
+        x
+    }
+}
+
+/// For a site off the y and z faces, the offset of its post-collision population i
+/// from the start of its row in its own plane (`z Q plane + y nx`), less its
+/// [`shifted`] x: [`post_offsets`] without the x part.
+fn site_offsets(nx: usize, plane: usize, even: bool) -> [isize; Q] {
+    let post = post_offsets(nx, plane, even);
+    std::array::from_fn(|i| post[i] - if even { E[i][0] as isize } else { 0 })
+}
+
+/// The offsets from the start of its row of the 19 post-collision populations of the
+/// sites x = 0 and x = nx - 1 of a row off the y and z faces.
+fn x_face_offsets(nx: usize, plane: usize, even: bool) -> [[isize; Q]; 2] {
+    let fixed = site_offsets(nx, plane, even);
+    [0, nx - 1].map(|x| std::array::from_fn(|i| fixed[i] + shifted(even, i, x, nx) as isize))
 }
 
 /// The tag of the in-place block's checkpoints.
@@ -1296,6 +1371,79 @@ mod tests {
         for steps in [0, 1, 2, 3] {
             check::<f64>(steps);
             check::<f32>(steps);
+        }
+    }
+
+    /// `set_x_faces_after_step` leaves the block as a step followed by `set_runs` of the
+    /// same values on those single sites does, bit for bit (every site, the velocities
+    /// of the kept rows included), after an even and an odd step, in f64 and f32, with
+    /// the vector kernel and the portable one.
+    #[test]
+    fn x_faces_set_in_the_step_as_after_it() {
+        fn check<S: Storage>(steps: usize, sweep: Sweep) {
+            let n = [9, 6, 5];
+            let make = || {
+                let mut b = InPlaceBlock::<S>::new(n, 0.8, Collision::Trt { magic: 0.1875 })
+                    .with_boundaries([AxisBoundary::Interface; 3])
+                    .with_sweep(sweep);
+                b.initialise(|p| {
+                    let r = p.map(|v| v as f64);
+                    (
+                        1.0 + 0.01 * r[2],
+                        [0.01 * r[1], -0.02 * r[0], 0.005],
+                        [[0.001; 3]; 3],
+                    )
+                });
+                // the velocities kept on some rows only
+                b.fields_mut().set_velocity_rows(Some((1..4, 2..5)));
+                b
+            };
+            let (mut after, mut within) = (make(), make());
+            for _ in 0..steps {
+                after.step();
+                within.step();
+            }
+            let runs: Vec<([usize; 3], usize)> = (1..n[2] - 1)
+                .flat_map(|z| {
+                    (1..n[1] - 1).flat_map(move |y| [([0, y, z], 1), ([n[0] - 1, y, z], 1)])
+                })
+                .collect();
+            let values: Vec<[f64; Q]> = (0..runs.len())
+                .map(|k| std::array::from_fn(|i| W[i] * (1.0 + 0.01 * k as f64 - 0.003 * i as f64)))
+                .collect();
+            after.step();
+            after.set_runs(&runs, &values);
+            let mut handed = values;
+            within.set_x_faces_after_step(&mut handed);
+            assert!(handed.is_empty()); // the block held no buffer yet
+            within.step();
+            let bits = |b: &InPlaceBlock<S>| -> Vec<u64> {
+                let mut v = Vec::new();
+                for z in 0..n[2] {
+                    for y in 0..n[1] {
+                        for x in 0..n[0] {
+                            v.extend(b.site(x, y, z).map(f64::to_bits));
+                            let k = (z * n[1] + y) * n[0] + x;
+                            v.extend(b.fields().velocity()[k].map(f64::to_bits));
+                        }
+                    }
+                }
+                v
+            };
+            assert!(
+                bits(&after) == bits(&within),
+                "{steps} steps before, {sweep:?}"
+            );
+            // one step only: the next one sets nothing
+            after.step();
+            within.step();
+            assert!(bits(&after) == bits(&within), "the step after");
+        }
+        for steps in [0, 1, 2] {
+            for sweep in [Sweep::FusedSimd, Sweep::Fused] {
+                check::<f64>(steps, sweep);
+                check::<f32>(steps, sweep);
+            }
         }
     }
 

@@ -49,6 +49,15 @@ pub trait FineLattice: Lattice + Sized {
     fn population_in_slot(&self, slot: usize, i: usize) -> f64;
     /// Set every site from `state(x) = (rho, u, grad u)` ([`UniformBlock::initialise`]).
     fn initialise_with(&mut self, state: SiteState<'_>);
+    /// Have the next step set the x faces' sites of the rows off the y and z faces to
+    /// `values` right after each row ([`InPlaceBlock::set_x_faces_after_step`]: swapped
+    /// in, `values` coming back with the block's previous buffer); false, `values`
+    /// untouched, where the block has no such step (the caller then sets them after the
+    /// step, [`FineLattice::set_runs`]).
+    fn set_x_faces_after_step(&mut self, values: &mut Vec<[f64; Q]>) -> bool {
+        let _ = values;
+        false
+    }
 }
 
 /// A coarse block of the two-level lattice: a block with the box's faces on every axis
@@ -62,7 +71,7 @@ pub trait CoarseLattice: FineLattice + Clone {
 
 /// The traits by the blocks' own methods of the same names.
 macro_rules! fine_lattice {
-    ($t:ident) => {
+    ($t:ident $(, $x_faces:ident)?) => {
         impl<S: Storage> FineLattice for $t<S> {
             fn driven_block(
                 n: [usize; 3],
@@ -99,6 +108,12 @@ macro_rules! fine_lattice {
             fn initialise_with(&mut self, state: SiteState<'_>) {
                 self.initialise(state)
             }
+            $(
+                fn set_x_faces_after_step(&mut self, values: &mut Vec<[f64; Q]>) -> bool {
+                    $t::$x_faces(self, values);
+                    true
+                }
+            )?
         }
         impl<S: Storage> CoarseLattice for $t<S> {
             fn pulled_site(&self, c: [usize; 3]) -> [f64; Q] {
@@ -108,4 +123,4 @@ macro_rules! fine_lattice {
     };
 }
 fine_lattice!(UniformBlock);
-fine_lattice!(InPlaceBlock);
+fine_lattice!(InPlaceBlock, set_x_faces_after_step);

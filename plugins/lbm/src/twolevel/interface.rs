@@ -69,6 +69,37 @@ fn runs(sites: &[[usize; 3]]) -> Vec<([usize; 3], usize)> {
     out
 }
 
+/// The interface state a fine surface node is set from: the next coarse level, or a
+/// blend at a time fraction of the coarse step (0: t, 1/2: t + 1/2).
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Level {
+    Next,
+    Blend(f64),
+}
+
+/// The populations of a fine surface node from its interface state: the equilibrium
+/// plus the non-equilibrium part rescaled to the fine lattice. The pre-collision
+/// non-equilibrium part scales as tau times the gradient in lattice units (half on the
+/// fine grid); after the fine collision it is (1 - 1/tau_f) of that: even part
+/// (tau_f - 1) / (2 tau_c), odd part the same with the odd relaxation times.
+fn surface_populations<C: CoarseLattice, B: FineLattice>(
+    coarse: &C,
+    fine: &B,
+) -> impl Fn(&mut [f64; Q], &InterfaceState) + Sync {
+    let scale = [
+        (fine.tau() - 1.0) / (2.0 * coarse.tau()),
+        (fine.tau_odd() - 1.0) / (2.0 * coarse.tau_odd()),
+    ];
+    move |out: &mut [f64; Q], m: &InterfaceState| {
+        let eq = equilibria(m.rho(), m.u());
+        *out = std::array::from_fn(|i| {
+            let (a, b) = (m.neq(i), m.neq(OPP[i]));
+            let (even, odd) = (0.5 * (a + b), 0.5 * (a - b));
+            eq[i] + scale[0] * even + scale[1] * odd
+        });
+    }
+}
+
 /// 1/16: the cubic (four-point) interpolation at a midpoint has weights
 /// (-1, 9, 9, -1) / 16.
 const MID: f64 = 1.0 / 16.0;
@@ -93,6 +124,19 @@ pub(crate) struct Interface {
     inner_runs: Vec<([usize; 3], usize)>,
     /// The fine surface nodes as runs along x.
     surface_runs: Vec<([usize; 3], usize)>,
+    /// The surface nodes on the x faces of the rows off the y and z faces (indices
+    /// into `surface`, in its order: z, y, then x = 0 and x = nx - 1), which a fine
+    /// step can set right after each row ([`FineLattice::set_x_faces_after_step`]) ...
+    x_surface: Vec<u32>,
+    /// ... as single-site runs (where the fine block sets them after the step) ...
+    x_runs: Vec<([usize; 3], usize)>,
+    /// ... and the other surface nodes (indices into `surface`), as runs along x.
+    rest_surface: Vec<u32>,
+    rest_runs: Vec<([usize; 3], usize)>,
+    /// The populations of the `x_surface` and `rest_surface` nodes, once prepared
+    /// ([`Interface::prepare_surface`]).
+    x_buf: Vec<[f64; Q]>,
+    rest_buf: Vec<[f64; Q]>,
     /// The interpolation onto each surface node, fixed by the geometry: the taps
     /// (index into the interface cube, weight) of surface node `s` are
     /// `taps[tap_start[s]..tap_start[s + 1]]`, in the order they are summed.
@@ -125,6 +169,15 @@ impl Interface {
             }
         }
         let cube = nest.side().iter().product();
+        let on_x = |p: &[usize; 3]| {
+            (p[0] == 0 || p[0] == m[0] - 1)
+                && (1..m[1] - 1).contains(&p[1])
+                && (1..m[2] - 1).contains(&p[2])
+        };
+        let (x_surface, rest_surface): (Vec<u32>, Vec<u32>) =
+            (0..surface.len() as u32).partition(|&j| on_x(&surface[j as usize]));
+        let sites = |idx: &[u32]| idx.iter().map(|&j| surface[j as usize]).collect::<Vec<_>>();
+        let (x_runs, rest_runs) = (runs(&sites(&x_surface)), runs(&sites(&rest_surface)));
         let mut s = Self {
             nest,
             now: vec![InterfaceState::default(); cube],
@@ -136,6 +189,12 @@ impl Interface {
                 .map(|start| (start, k[0] - 1))
                 .collect(),
             surface_runs: runs(&surface),
+            x_surface,
+            x_runs,
+            rest_surface,
+            rest_runs,
+            x_buf: Vec::new(),
+            rest_buf: Vec::new(),
             surface,
             taps: Vec::new(),
             tap_start: Vec::new(),
@@ -289,6 +348,59 @@ impl Interface {
         }) = out;
     }
 
+    /// The populations of the fine surface nodes from the interface state at `level`,
+    /// into `x_buf` (the x faces' nodes of the rows off the y and z faces) and
+    /// `rest_buf` (the others): what [`Interface::set_surface`] sets, computed before the
+    /// fine step that they are set after ([`Interface::finish_surface`]), so that the fine
+    /// step can set the x faces' nodes while it sweeps their rows.
+    pub(crate) fn prepare_surface<C: CoarseLattice, B: FineLattice>(
+        &mut self,
+        coarse: &C,
+        fine: &B,
+        level: Level,
+    ) {
+        let set = surface_populations(coarse, fine);
+        let (now, next) = (&self.surf_now, &self.surf_next);
+        let state = |j: u32| -> InterfaceState {
+            let j = j as usize;
+            match level {
+                Level::Next => next[j],
+                Level::Blend(theta) => {
+                    let mut m = InterfaceState::default();
+                    m.add(&now[j], 1.0 - theta);
+                    m.add(&next[j], theta);
+                    m
+                }
+            }
+        };
+        for (buf, idx) in [
+            (&mut self.x_buf, &self.x_surface),
+            (&mut self.rest_buf, &self.rest_surface),
+        ] {
+            buf.resize(idx.len(), [0.0; Q]);
+            buf.par_iter_mut()
+                .zip(idx.par_iter())
+                .with_min_len(64)
+                .for_each(|(out, &j)| set(out, &state(j)));
+        }
+    }
+
+    /// The x faces' nodes' populations of [`Interface::prepare_surface`], for the fine
+    /// step to set ([`FineLattice::set_x_faces_after_step`] swaps them in).
+    pub(crate) fn x_values_mut(&mut self) -> &mut Vec<[f64; Q]> {
+        &mut self.x_buf
+    }
+
+    /// After the fine step: set the surface nodes prepared by
+    /// [`Interface::prepare_surface`] that the step did not set; the x faces' ones too
+    /// unless the step set them (`x_set`).
+    pub(crate) fn finish_surface<B: FineLattice>(&mut self, fine: &mut B, x_set: bool) {
+        fine.set_runs(&self.rest_runs, &self.rest_buf);
+        if !x_set {
+            fine.set_runs(&self.x_runs, &self.x_buf);
+        }
+    }
+
     /// Set the fine surface nodes from the interface state at the time fraction `theta`
     /// (0: t, 1/2: t + 1/2) of the coarse step.
     pub(crate) fn set_surface<C: CoarseLattice, B: FineLattice>(
@@ -297,26 +409,7 @@ impl Interface {
         fine: &mut B,
         theta: f64,
     ) {
-        // the pre-collision non-equilibrium part scales as tau times the gradient in
-        // lattice units (half on the fine grid); after the fine collision it is
-        // (1 - 1/tau_f) of that: even part (tau_f - 1) / (2 tau_c), odd part the same
-        // with the odd relaxation times
-        let scale = {
-            let (f, c) = (&*fine, coarse);
-            [
-                (f.tau() - 1.0) / (2.0 * c.tau()),
-                (f.tau_odd() - 1.0) / (2.0 * c.tau_odd()),
-            ]
-        };
-        // the populations of a surface node from its state
-        let set = |out: &mut [f64; Q], m: &InterfaceState| {
-            let eq = equilibria(m.rho(), m.u());
-            *out = std::array::from_fn(|i| {
-                let (a, b) = (m.neq(i), m.neq(OPP[i]));
-                let (even, odd) = (0.5 * (a + b), 0.5 * (a - b));
-                eq[i] + scale[0] * even + scale[1] * odd
-            });
-        };
+        let set = surface_populations(coarse, &*fine);
         self.buf.resize(self.surface.len(), [0.0; Q]);
         let out = self.buf.par_iter_mut().with_min_len(64);
         if theta == 0.0 {

@@ -84,7 +84,7 @@ use crate::collision::Collision;
 use crate::d3q19::CS2;
 use crate::options::{default_magic, Choices, CollisionChoice, Faces, Precision};
 use crate::storage::Storage;
-use crate::twolevel::interface::Interface;
+use crate::twolevel::interface::{Interface, Level};
 use crate::twolevel::mass::MassBook;
 use crate::twolevel::nest::Nest;
 use crate::uniform::{Lattice, UniformSolver};
@@ -288,6 +288,23 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> TwoLevelSolver<S, B, C> {
         self.book.face_hold()
     }
 
+    /// The fine surface for after the next fine step, from the interface state at
+    /// `level`: its x faces' nodes handed to the fine block, which sets them while it
+    /// sweeps their rows (their cache lines are cold after the sweep); whether it took
+    /// them. It does not where it cannot (the two-array block) or should not (a fine
+    /// block holding its mass against face defects, whose correction reads the whole
+    /// block after the step): [`Interface::finish_surface`] then sets them after the
+    /// step with the rest.
+    fn pend_surface(&mut self, level: Level) -> bool {
+        self.iface
+            .prepare_surface(&self.coarse, self.fine.block(), level);
+        !self.fine.face_mass_correction()
+            && self
+                .fine
+                .block_mut()
+                .set_x_faces_after_step(self.iface.x_values_mut())
+    }
+
     /// The wall time by part since the last call, and the count restarted.
     pub fn take_times(&mut self) -> TwoLevelTimes {
         std::mem::take(&mut self.times)
@@ -441,10 +458,11 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> FluidSolver for TwoLevelSolve
                 self.book.fine_defect(self.fine.block());
             }
             lap(&mut t.mass);
+            let pending = self.pend_surface(Level::Blend(0.5));
+            lap(&mut t.interface);
             self.fine.step()?;
             lap(&mut t.fine);
-            self.iface
-                .set_surface(&self.coarse, self.fine.block_mut(), 0.5);
+            self.iface.finish_surface(self.fine.block_mut(), pending);
             lap(&mut t.interface);
             self.phase = 1;
         } else {
@@ -452,6 +470,10 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> FluidSolver for TwoLevelSolve
                 self.book.fine_defect(self.fine.block());
             }
             lap(&mut t.mass);
+            // the surface after this step is the next level's (t + 1, which becomes the
+            // current one below)
+            let pending = self.pend_surface(Level::Next);
+            lap(&mut t.interface);
             self.fine.step()?;
             lap(&mut t.fine);
             if on {
@@ -462,8 +484,7 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> FluidSolver for TwoLevelSolve
             lap(&mut t.restrict);
             // the interface state at t + 1 starts the next coarse step
             self.iface.advance();
-            self.iface
-                .set_surface(&self.coarse, self.fine.block_mut(), 0.0);
+            self.iface.finish_surface(self.fine.block_mut(), pending);
             lap(&mut t.interface);
             self.phase = 0;
             let (nest, fine) = (self.nest, &self.fine);
