@@ -248,8 +248,6 @@ pub struct ErrorModel {
     per_step: f64,
     /// ... and (fluid type, precision) -> seconds per site update.
     rates: Vec<Rate>,
-    /// The studies whose runs the cost model was fitted to.
-    timed: Vec<&'static str>,
 }
 
 /// A lattice kind (fluid type, precision) and its seconds per site update.
@@ -414,7 +412,6 @@ impl ErrorModel {
         let bad = |name: &str, r: String| Error::Failed(format!("error model, study {name}: {r}"));
         let mut entries: Vec<Entry> = Vec::new();
         let mut samples: Vec<Timing> = Vec::new();
-        let timed: Vec<&'static str> = STUDIES.iter().filter(|s| s.timed).map(|s| s.name).collect();
         let num = |c: &str| c.parse::<f64>().unwrap_or(f64::NAN);
         for st in STUDIES.iter().filter(|s| s.role == Role::Resolution) {
             let name = st.name;
@@ -556,14 +553,13 @@ impl ErrorModel {
             entries,
             per_step,
             rates,
-            timed,
         })
     }
 
     /// The studies whose runs the cost model is fitted to (those run on the model's
     /// machine).
-    pub fn timed_studies(&self) -> &[&'static str] {
-        &self.timed
+    pub fn timed_studies(&self) -> Vec<&'static str> {
+        STUDIES.iter().filter(|s| s.timed).map(|s| s.name).collect()
     }
 
     /// The studied range of capillary numbers.
