@@ -1,8 +1,8 @@
 //! The collision: BGK (Eq. 16) or TRT relaxation with Guo's forcing (Eq. 26-27, in the
 //! standard form of docs/references.md section 3), for one site (`collide`, the
 //! fused kernel's) and for a pulled row (`collide_row`, the row passes'). Both compute
-//! the same operations in the same order, so they give the same bits (tested in
-//! [`crate::block`]).
+//! the same operations in the same order, as do the vector builds (`simd.rs`),
+//! so they give the same bits (tested in [`crate::block`] and `simd.rs`).
 
 use crate::d3q19::{E, OPP, Q, W};
 use crate::storage::Storage;
@@ -24,9 +24,55 @@ pub enum Collision {
 /// The pairs (i, opposite of i) that the collision updates together.
 const PAIRS: [usize; 9] = [1, 3, 5, 7, 8, 11, 12, 15, 16];
 
+/// The sums that give the density and momentum ([`collide`]'s order, which every
+/// kernel keeps): over the populations with e_x = +1 and with e_x = -1, likewise for y
+/// and z, and over those with e_x = 0. rho = (x+ + x-) + r0, m_x = x+ - x-, and so on.
+#[inline(always)]
+fn moments(f: impl Fn(usize) -> f64) -> (f64, [f64; 3]) {
+    let xp = f(1) + f(7) + f(8) + f(11) + f(13);
+    let xm = f(2) + f(9) + f(10) + f(12) + f(14);
+    let yp = f(3) + f(7) + f(9) + f(15) + f(16);
+    let ym = f(4) + f(8) + f(10) + f(17) + f(18);
+    let zp = f(5) + f(11) + f(12) + f(15) + f(17);
+    let zm = f(6) + f(13) + f(14) + f(16) + f(18);
+    let r0 = f(0) + f(3) + f(4) + f(5) + f(6) + f(15) + f(16) + f(17) + f(18);
+    (xp + xm + r0, [xp - xm, yp - ym, zp - zm])
+}
+
+/// e_i . v over the nonzero components only, in the order x, y, z.
+#[inline(always)]
+fn dot(e: [i32; 3], v: [f64; 3]) -> f64 {
+    let mut acc: Option<f64> = None;
+    for k in 0..3 {
+        if e[k] != 0 {
+            let t = if e[k] > 0 { v[k] } else { -v[k] };
+            acc = Some(acc.map_or(t, |a| a + t));
+        }
+    }
+    acc.unwrap_or(0.0)
+}
+
 /// The collision of one site's (pre-collision) populations `f`, with the body force
 /// `force` where its row carries one: the post-collision populations and the velocity
-/// of Eq. (27), in the order of operations of the row passes.
+/// of Eq. (27). Every kernel computes these operations in this order (the reference
+/// of the vector builds and of [`collide_row`]):
+///
+/// - rho and m from [`moments`]; u = m / rho, or (m + F/2) / rho with a force;
+/// - g = rho (1 - 1.5 u.u); the rest population (1 - omega) f_0 + (omega w_0) g;
+/// - per pair (i, opposite j) with weight w: the relaxed equilibria's even part
+///   E = (omega w) g + (4.5 omega w) rho (e_i.u)^2 and odd part O = (3 omega_odd w) rho
+///   (e_i.u); BGK (omega_odd = omega): f_i' = (1 - omega) f_i + (E + O), f_j' = (1 -
+///   omega) f_j + (E - O); TRT: f_i' = (a f_i + b f_j) + (E + O) and f_j' = (a f_j +
+///   b f_i) + (E - O), with a = 1 - omega/2 - omega_odd/2 and b = omega_odd/2 - omega/2
+///   (the even and odd parts f_i +- f_j relaxed at their rates; as many additions as
+///   multiplications, which AMD's separate adder and multiplier pipes want);
+/// - with a force, Guo's source added last: its even part (1 - omega/2) w (9 (e_i.u)
+///   (e_i.F) - 3 u.F) plus (minus, for j) its odd part (1 - omega_odd/2) 3 w (e_i.F),
+///   and - (1 - omega/2) 3 w_0 u.F on the rest population; a zero force then gives the
+///   unforced bits.
+///
+/// These are the standard BGK/TRT updates (Eq. 16; docs/references.md section 3)
+/// factored so that the per-site work is about 150 operations (BGK).
 #[inline(always)]
 pub(crate) fn collide(
     f: &[f64; Q],
@@ -35,92 +81,65 @@ pub(crate) fn collide(
     omega_odd: f64,
 ) -> ([f64; Q], [f64; 3]) {
     let mut post = [0.0; Q];
-    let (f1, f2, f3, f4, f5, f6) = (f[1], f[2], f[3], f[4], f[5], f[6]);
-    let (f7, f8, f9, f10) = (f[7], f[8], f[9], f[10]);
-    let (f11, f12, f13, f14) = (f[11], f[12], f[13], f[14]);
-    let (f15, f16, f17, f18) = (f[15], f[16], f[17], f[18]);
-    let rho = f[0]
-        + f1
-        + f2
-        + f3
-        + f4
-        + f5
-        + f6
-        + f7
-        + f8
-        + f9
-        + f10
-        + f11
-        + f12
-        + f13
-        + f14
-        + f15
-        + f16
-        + f17
-        + f18;
-    let mx = (f1 - f2) + (f7 + f8 - f9 - f10) + (f11 - f12 + f13 - f14);
-    let my = (f3 - f4) + (f7 - f8 + f9 - f10) + (f15 + f16 - f17 - f18);
-    let mz = (f5 - f6) + (f11 + f12 - f13 - f14) + (f15 - f16 + f17 - f18);
-    // (m + F/2) / rho; without force the `+ 0.0` keeps the row passes' bits (it turns
-    // a -0.0 into +0.0)
-    let [gx, gy, gz] = force.unwrap_or([0.0; 3]);
+    let (rho, [mx, my, mz]) = moments(|i| f[i]);
     let inv = 1.0 / rho;
-    let ux = (mx + 0.5 * gx) * inv;
-    let uy = (my + 0.5 * gy) * inv;
-    let uz = (mz + 0.5 * gz) * inv;
-    let uu = ux * ux + uy * uy + uz * uz;
-    let uf = ux * gx + uy * gy + uz * gz;
-    let (ce, co) = (1.0 - 0.5 * omega, 1.0 - 0.5 * omega_odd);
-    {
-        let w = W[0];
-        let feq = w * rho * (1.0 - 1.5 * uu);
-        let mut o = f[0] - omega * (f[0] - feq);
-        if force.is_some() {
-            o -= ce * 3.0 * w * uf;
-        }
-        post[0] = o;
-    }
-    // e_i . v over the nonzero components only (the row passes' products with zero
-    // components add signed zeros, which change no bit here)
-    let dot = |e: [i32; 3], v: [f64; 3]| -> f64 {
-        let mut acc: Option<f64> = None;
-        for k in 0..3 {
-            if e[k] != 0 {
-                let t = if e[k] > 0 { v[k] } else { -v[k] };
-                acc = Some(acc.map_or(t, |a| a + t));
-            }
-        }
-        acc.unwrap_or(0.0)
+    let (u, uf_of) = match force {
+        Some([gx, gy, gz]) => (
+            [
+                (mx + 0.5 * gx) * inv,
+                (my + 0.5 * gy) * inv,
+                (mz + 0.5 * gz) * inv,
+            ],
+            Some([gx, gy, gz]),
+        ),
+        None => ([mx * inv, my * inv, mz * inv], None),
     };
+    let [ux, uy, uz] = u;
+    let uu = ux * ux + uy * uy + uz * uz;
+    let g = rho * (1.0 - 1.5 * uu);
+    let kk = 1.0 - omega;
+    let (ce, co) = (1.0 - 0.5 * omega, 1.0 - 0.5 * omega_odd);
+    let uf = uf_of.map(|[gx, gy, gz]| ux * gx + uy * gy + uz * gz);
+    post[0] = kk * f[0] + (omega * W[0]) * g;
+    if let Some(uf) = uf {
+        post[0] -= ce * 3.0 * W[0] * uf;
+    }
+    let bgk = omega_odd == omega;
+    let (ta, tb) = (
+        1.0 - 0.5 * omega - 0.5 * omega_odd,
+        0.5 * omega_odd - 0.5 * omega,
+    );
     for i in PAIRS {
         let j = OPP[i];
         let w = W[i];
-        let eu = dot(E[i], [ux, uy, uz]);
-        let ep = w * rho * (1.0 + 4.5 * eu * eu - 1.5 * uu);
-        let em = w * rho * 3.0 * eu;
+        let eu = dot(E[i], u);
+        let even_eq = (omega * w) * g + (4.5 * omega * w) * rho * (eu * eu);
+        let odd_eq = (3.0 * omega_odd * w) * rho * eu;
         let (fi, fj) = (f[i], f[j]);
-        let (fp, fm) = (0.5 * (fi + fj), 0.5 * (fi - fj));
-        let mut even = -omega * (fp - ep);
-        let mut odd = -omega_odd * (fm - em);
-        if force.is_some() {
-            let ef = dot(E[i], [gx, gy, gz]);
+        let (qi, qj) = (even_eq + odd_eq, even_eq - odd_eq);
+        let (mut oi, mut oj) = if bgk {
+            (kk * fi + qi, kk * fj + qj)
+        } else {
+            (ta * fi + tb * fj + qi, ta * fj + tb * fi + qj)
+        };
+        if let (Some(gv), Some(uf)) = (uf_of, uf) {
+            let ef = dot(E[i], gv);
             let sp = w * (9.0 * eu * ef - 3.0 * uf);
             let sm = w * 3.0 * ef;
-            even += ce * sp;
-            odd += co * sm;
+            let (pe, po) = (ce * sp, co * sm);
+            oi += pe + po;
+            oj += pe - po;
         }
-        post[i] = fi + even + odd;
-        post[j] = fj + even - odd;
+        post[i] = oi;
+        post[j] = oj;
     }
-    (post, [ux, uy, uz])
+    (post, u)
 }
 
 /// Collide one pulled row of `nx` sites and write it to `out` (row `i` of the output
-/// at `dst(i)`): relaxation of the even part with `omega`, of the odd part with
-/// `omega_odd` (equal for BGK), and Guo's source term
-/// S_i = w_i [(e_i - u)/c_s^2 + (e_i.u) e_i / c_s^4] . F weighted by (1 - omega/2) per
-/// part. Every loop runs along x over plain arrays, so it vectorises; the pairs
-/// (i, opposite of i) are updated together from their even and odd parts.
+/// at `dst(i)`): [`collide`]'s operations in its order, site by site within each loop
+/// (so each loop runs along x over plain arrays and vectorises). A row whose force is
+/// zero everywhere takes the unforced update (the same bits, see [`collide`]).
 #[allow(clippy::too_many_arguments)]
 #[inline]
 pub(crate) fn collide_row<S: Storage>(
@@ -141,79 +160,66 @@ pub(crate) fn collide_row<S: Storage>(
     let (fx, rest) = rest.split_at_mut(nx);
     let (fy, rest) = rest.split_at_mut(nx);
     let (fz, rest) = rest.split_at_mut(nx);
-    let (uu, uf) = rest.split_at_mut(nx);
+    let (gq, uf) = rest.split_at_mut(nx);
     let uf = &mut uf[..nx];
     let forced = force.is_some_and(|r| r.iter().any(|f| f[0] != 0.0 || f[1] != 0.0 || f[2] != 0.0));
-    match force {
-        Some(r) if forced => {
-            for x in 0..nx {
-                (fx[x], fy[x], fz[x]) = (r[x][0], r[x][1], r[x][2]);
-            }
-        }
-        _ => {
-            fx.fill(0.0);
-            fy.fill(0.0);
-            fz.fill(0.0);
+    if let Some(r) = force.filter(|_| forced) {
+        for x in 0..nx {
+            (fx[x], fy[x], fz[x]) = (r[x][0], r[x][1], r[x][2]);
         }
     }
-    // Moments in one pass: the velocity components as explicit sums over the
-    // populations with e = +1 minus those with e = -1 (Eq. 17's ordering).
     let p: [&[f64]; Q] = std::array::from_fn(|i| &f[i * nx..(i + 1) * nx]);
     let (rho, ux, uy, uz) = (&mut rho[..nx], &mut ux[..nx], &mut uy[..nx], &mut uz[..nx]);
     for x in 0..nx {
-        let g = |i: usize| p[i][x];
-        let (f1, f2, f3, f4, f5, f6) = (g(1), g(2), g(3), g(4), g(5), g(6));
-        let (f7, f8, f9, f10) = (g(7), g(8), g(9), g(10));
-        let (f11, f12, f13, f14) = (g(11), g(12), g(13), g(14));
-        let (f15, f16, f17, f18) = (g(15), g(16), g(17), g(18));
-        rho[x] = g(0)
-            + f1
-            + f2
-            + f3
-            + f4
-            + f5
-            + f6
-            + f7
-            + f8
-            + f9
-            + f10
-            + f11
-            + f12
-            + f13
-            + f14
-            + f15
-            + f16
-            + f17
-            + f18;
-        ux[x] = (f1 - f2) + (f7 + f8 - f9 - f10) + (f11 - f12 + f13 - f14);
-        uy[x] = (f3 - f4) + (f7 - f8 + f9 - f10) + (f15 + f16 - f17 - f18);
-        uz[x] = (f5 - f6) + (f11 + f12 - f13 - f14) + (f15 - f16 + f17 - f18);
+        let (r, [mx, my, mz]) = moments(|i| p[i][x]);
+        (rho[x], ux[x], uy[x], uz[x]) = (r, mx, my, mz);
+    }
+    let gq = &mut gq[..nx];
+    if forced {
+        for x in 0..nx {
+            let inv = 1.0 / rho[x];
+            ux[x] = (ux[x] + 0.5 * fx[x]) * inv;
+            uy[x] = (uy[x] + 0.5 * fy[x]) * inv;
+            uz[x] = (uz[x] + 0.5 * fz[x]) * inv;
+            uf[x] = ux[x] * fx[x] + uy[x] * fy[x] + uz[x] * fz[x];
+        }
+    } else {
+        for x in 0..nx {
+            let inv = 1.0 / rho[x];
+            ux[x] *= inv;
+            uy[x] *= inv;
+            uz[x] *= inv;
+        }
     }
     for x in 0..nx {
-        let inv = 1.0 / rho[x];
-        ux[x] = (ux[x] + 0.5 * fx[x]) * inv;
-        uy[x] = (uy[x] + 0.5 * fy[x]) * inv;
-        uz[x] = (uz[x] + 0.5 * fz[x]) * inv;
-        uu[x] = ux[x] * ux[x] + uy[x] * uy[x] + uz[x] * uz[x];
-        uf[x] = ux[x] * fx[x] + uy[x] * fy[x] + uz[x] * fz[x];
-    }
-    for x in 0..nx {
+        let uu = ux[x] * ux[x] + uy[x] * uy[x] + uz[x] * uz[x];
+        gq[x] = rho[x] * (1.0 - 1.5 * uu);
         vel[x] = [ux[x], uy[x], uz[x]];
     }
+    let kk = 1.0 - omega;
     let (ce, co) = (1.0 - 0.5 * omega, 1.0 - 0.5 * omega_odd);
+    let (ta, tb) = (
+        1.0 - 0.5 * omega - 0.5 * omega_odd,
+        0.5 * omega_odd - 0.5 * omega,
+    );
     {
         let f0 = &f[..nx];
         let o = &mut out[dst(0)];
         let w = W[0];
+        let ow = omega * w;
         for x in 0..nx {
-            let feq = w * rho[x] * (1.0 - 1.5 * uu[x]);
-            o[x] = S::store(f0[x] - omega * (f0[x] - feq) - ce * 3.0 * w * uf[x], w);
+            let mut v = kk * f0[x] + ow * gq[x];
+            if forced {
+                v -= ce * 3.0 * w * uf[x];
+            }
+            o[x] = S::store(v, w);
         }
     }
+    let bgk = omega_odd == omega;
     for i in PAIRS {
         let j = OPP[i];
-        let [ex, ey, ez] = E[i].map(|v| v as f64);
         let w = W[i];
+        let (aw, bw, cw) = (omega * w, 4.5 * omega * w, 3.0 * omega_odd * w);
         let (fi, fj) = (&f[i * nx..(i + 1) * nx], &f[j * nx..(j + 1) * nx]);
         let (ri, rj) = (dst(i), dst(j));
         let (oi, oj) = if ri.start < rj.start {
@@ -224,34 +230,29 @@ pub(crate) fn collide_row<S: Storage>(
             (&mut b[..nx], &mut a[rj])
         };
         let (fi, fj, oi, oj) = (&fi[..nx], &fj[..nx], &mut oi[..nx], &mut oj[..nx]);
-        let (rho, ux, uy, uz, uu) = (&rho[..nx], &ux[..nx], &uy[..nx], &uz[..nx], &uu[..nx]);
-        if forced {
-            let (fx, fy, fz, uf) = (&fx[..nx], &fy[..nx], &fz[..nx], &uf[..nx]);
-            for x in 0..nx {
-                let eu = ex * ux[x] + ey * uy[x] + ez * uz[x];
-                let ef = ex * fx[x] + ey * fy[x] + ez * fz[x];
-                let ep = w * rho[x] * (1.0 + 4.5 * eu * eu - 1.5 * uu[x]);
-                let em = w * rho[x] * 3.0 * eu;
+        let (rho, ux, uy, uz, gq) = (&rho[..nx], &ux[..nx], &uy[..nx], &uz[..nx], &gq[..nx]);
+        let e = E[i];
+        for x in 0..nx {
+            let eu = dot(e, [ux[x], uy[x], uz[x]]);
+            let even_eq = aw * gq[x] + bw * rho[x] * (eu * eu);
+            let odd_eq = cw * rho[x] * eu;
+            let (a, b) = (fi[x], fj[x]);
+            let (qa, qb) = (even_eq + odd_eq, even_eq - odd_eq);
+            let (mut va, mut vb) = if bgk {
+                (kk * a + qa, kk * b + qb)
+            } else {
+                (ta * a + tb * b + qa, ta * b + tb * a + qb)
+            };
+            if forced {
+                let ef = dot(e, [fx[x], fy[x], fz[x]]);
                 let sp = w * (9.0 * eu * ef - 3.0 * uf[x]);
                 let sm = w * 3.0 * ef;
-                let (fp, fm) = (0.5 * (fi[x] + fj[x]), 0.5 * (fi[x] - fj[x]));
-                let even = -omega * (fp - ep) + ce * sp;
-                let odd = -omega_odd * (fm - em) + co * sm;
-                oi[x] = S::store(fi[x] + even + odd, w);
-                oj[x] = S::store(fj[x] + even - odd, w);
+                let (pe, po) = (ce * sp, co * sm);
+                va += pe + po;
+                vb += pe - po;
             }
-        } else {
-            // no force on this row: the same update without the source terms
-            for x in 0..nx {
-                let eu = ex * ux[x] + ey * uy[x] + ez * uz[x];
-                let ep = w * rho[x] * (1.0 + 4.5 * eu * eu - 1.5 * uu[x]);
-                let em = w * rho[x] * 3.0 * eu;
-                let (fp, fm) = (0.5 * (fi[x] + fj[x]), 0.5 * (fi[x] - fj[x]));
-                let even = -omega * (fp - ep);
-                let odd = -omega_odd * (fm - em);
-                oi[x] = S::store(fi[x] + even + odd, w);
-                oj[x] = S::store(fj[x] + even - odd, w);
-            }
+            oi[x] = S::store(va, w);
+            oj[x] = S::store(vb, w);
         }
     }
 }

@@ -440,13 +440,24 @@ struct Ctx<L, U, T> {
     half: L,
     c15: L,
     c3: L,
-    c45: L,
     c9: L,
     ce: L,
     co: L,
-    om: L,
-    nom: L,
-    nomo: L,
+    /// 1 - omega.
+    kk: L,
+    /// TRT: 1 - omega/2 - omega_odd/2 and omega_odd/2 - omega/2.
+    ta: L,
+    tb: L,
+    /// omega w_i of the rest, axis and diagonal classes.
+    ow0: L,
+    ow1: L,
+    ow2: L,
+    /// 4.5 omega w_i.
+    bw1: L,
+    bw2: L,
+    /// 3 omega_odd w_i.
+    cw1: L,
+    cw2: L,
     w0: L,
     w1: L,
     w2: L,
@@ -459,7 +470,15 @@ struct Ctx<L, U, T> {
 /// 64-byte lines for four-lane groups).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn chunk<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, const VEL: bool>(
+unsafe fn chunk<
+    L: Lanes,
+    U: Io<L>,
+    T: Io<L>,
+    const FORCED: bool,
+    const P: u8,
+    const VEL: bool,
+    const BGK: bool,
+>(
     k: &Ctx<L, U, T>,
     x: usize,
     first: bool,
@@ -517,44 +536,39 @@ unsafe fn chunk<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, c
             }
         }};
     }
-    let ahead = PF_BYTES / std::mem::size_of::<U>();
-    for i in 0..Q {
-        _mm_prefetch::<_MM_HINT_T0>(k.s[i].wrapping_add(x + ahead) as *const i8);
+    // the second group of a pair lies on the line of the first one's (or the next, which
+    // the first one's next pair asks for)
+    if mode != 2 {
+        let ahead = PF_BYTES / std::mem::size_of::<U>();
+        for i in 0..Q {
+            _mm_prefetch::<_MM_HINT_T0>(k.s[i].wrapping_add(x + ahead) as *const i8);
+        }
     }
     let (f0, f1, f2, f3, f4, f5, f6) = (ld!(0), ld!(1), ld!(2), ld!(3), ld!(4), ld!(5), ld!(6));
     let (f7, f8, f9, f10, f11, f12) = (ld!(7), ld!(8), ld!(9), ld!(10), ld!(11), ld!(12));
     let (f13, f14, f15, f16, f17, f18) = (ld!(13), ld!(14), ld!(15), ld!(16), ld!(17), ld!(18));
-    // the density: in f64 in the portable kernel's order f0 + f1 + ... + f18; in f32
-    // pairwise on the deviations (no reference order to keep)
-    let (rho, drho) = if L::DEVIATIONS {
-        let drho = f0
-            .add(f1)
-            .add(f2.add(f3))
-            .add(f4.add(f5).add(f6.add(f7)))
-            .add(
-                f8.add(f9)
-                    .add(f10.add(f11))
-                    .add(f12.add(f13).add(f14.add(f15)).add(f16.add(f17.add(f18)))),
-            );
-        (k.one.add(drho), drho)
-    } else {
-        let rho = f0.add(f1).add(f2).add(f3).add(f4).add(f5).add(f6).add(f7);
-        let rho = rho.add(f8).add(f9).add(f10).add(f11).add(f12).add(f13);
-        let rho = rho.add(f14).add(f15).add(f16).add(f17).add(f18);
-        (rho, rho)
-    };
-    let mx = f1
-        .sub(f2)
-        .add(f7.add(f8).sub(f9).sub(f10))
-        .add(f11.sub(f12).add(f13).sub(f14));
-    let my = f3
-        .sub(f4)
-        .add(f7.sub(f8).add(f9).sub(f10))
-        .add(f15.add(f16).sub(f17).sub(f18));
-    let mz = f5
-        .sub(f6)
-        .add(f11.add(f12).sub(f13).sub(f14))
-        .add(f15.sub(f16).add(f17).sub(f18));
+    // the density and momentum from the sums over the populations with e_x = +1 and
+    // -1 (and likewise for y and z) and the rest with e_x = 0, in the portable
+    // kernel's order ([`crate::collision::collide`]); on the deviations (f32 lanes)
+    // the sum is drho = rho - 1
+    let xp = f1.add(f7).add(f8).add(f11).add(f13);
+    let xm = f2.add(f9).add(f10).add(f12).add(f14);
+    let yp = f3.add(f7).add(f9).add(f15).add(f16);
+    let ym = f4.add(f8).add(f10).add(f17).add(f18);
+    let zp = f5.add(f11).add(f12).add(f15).add(f17);
+    let zm = f6.add(f13).add(f14).add(f16).add(f18);
+    let r0 = f0
+        .add(f3)
+        .add(f4)
+        .add(f5)
+        .add(f6)
+        .add(f15)
+        .add(f16)
+        .add(f17)
+        .add(f18);
+    let sum = xp.add(xm).add(r0);
+    let rho = if L::DEVIATIONS { k.one.add(sum) } else { sum };
+    let (mx, my, mz) = (xp.sub(xm), yp.sub(ym), zp.sub(zm));
     // the body force of the group's sites, by component (zero without)
     let zero = L::splat(0.0);
     let (gx, gy, gz) = match force {
@@ -575,63 +589,76 @@ unsafe fn chunk<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, c
         _ => (zero, zero, zero),
     };
     let inv = k.one.div(rho);
-    let ux = mx.add(k.half.mul(gx)).mul(inv);
-    let uy = my.add(k.half.mul(gy)).mul(inv);
-    let uz = mz.add(k.half.mul(gz)).mul(inv);
+    let (ux, uy, uz) = if FORCED {
+        (
+            mx.add(k.half.mul(gx)).mul(inv),
+            my.add(k.half.mul(gy)).mul(inv),
+            mz.add(k.half.mul(gz)).mul(inv),
+        )
+    } else {
+        (mx.mul(inv), my.mul(inv), mz.mul(inv))
+    };
     let uu = ux.mul(ux).add(uy.mul(uy)).add(uz.mul(uz));
-    let uf = ux.mul(gx).add(uy.mul(gy)).add(uz.mul(gz));
     if VEL {
         L::store_xyz(ux, uy, uz, vel[x..x + n].as_mut_ptr() as *mut f64);
     }
-    let uu15 = k.c15.mul(uu);
-    // the rest population: f0 - omega (f0 - w0 rho (1 - 1.5 u.u)), or on the
-    // deviations d0 - omega (d0 - w0 (drho - 1.5 rho u.u)); Guo's source
-    // - (1 - omega/2) 3 w0 u.F with a force
-    let eq0 = if L::DEVIATIONS {
-        k.w0.mul(drho.sub(rho.mul(uu15)))
+    // g = rho (1 - 1.5 u.u), or on the deviations drho - 1.5 rho u.u: omega w_i g is
+    // the relaxed equilibrium's part without e_i . u
+    let g = if L::DEVIATIONS {
+        sum.sub(rho.mul(k.c15.mul(uu)))
     } else {
-        k.w0.mul(rho).mul(k.one.sub(uu15))
+        rho.mul(k.one.sub(k.c15.mul(uu)))
     };
-    let mut o0 = f0.sub(k.om.mul(f0.sub(eq0)));
+    let uf = if FORCED {
+        ux.mul(gx).add(uy.mul(gy)).add(uz.mul(gz))
+    } else {
+        zero
+    };
+    // the rest population: (1 - omega) f0 + omega w0 g; Guo's source
+    // - (1 - omega/2) 3 w0 u.F with a force
+    let mut o0 = k.kk.mul(f0).add(k.ow0.mul(g));
     if FORCED {
         o0 = o0.sub(k.ce.mul(k.c3).mul(k.w0).mul(uf));
     }
     st!(0, o0);
-    let (wr1, wr2) = (k.w1.mul(rho), k.w2.mul(rho));
-    let (wd1, wd2) = (k.w1.mul(drho), k.w2.mul(drho));
-    let (wr1_3, wr2_3) = (wr1.mul(k.c3), wr2.mul(k.c3));
+    // per weight class: a = omega w g, b = 4.5 omega w rho, c = 3 omega_odd w rho
+    let (a1, b1, c1) = (k.ow1.mul(g), k.bw1.mul(rho), k.cw1.mul(rho));
+    let (a2, b2, c2) = (k.ow2.mul(g), k.bw2.mul(rho), k.cw2.mul(rho));
     macro_rules! pair {
-        ($i:expr, $j:expr, $fi:expr, $fj:expr, $eu:expr, $ef:expr, $wq:expr, $wr:expr, $wr3:expr, $wd:expr) => {{
+        ($i:expr, $j:expr, $fi:expr, $fj:expr, $eu:expr, $ef:expr, $wq:expr, $a:expr, $b:expr, $c:expr) => {{
             let eu: L = $eu;
             let (fi, fj): (L, L) = ($fi, $fj);
-            // the even and odd equilibria (on the deviations: the even one's deviation
-            // w (drho + rho (4.5 (e.u)^2 - 1.5 u.u)))
-            let ep = if L::DEVIATIONS {
-                $wd.add($wr.mul(k.c45.mul(eu).mul(eu).sub(uu15)))
+            // the relaxed equilibria's even and odd parts
+            let even_eq = $a.add($b.mul(eu.mul(eu)));
+            let odd_eq = $c.mul(eu);
+            let (qi, qj) = (even_eq.add(odd_eq), even_eq.sub(odd_eq));
+            let (mut oi, mut oj) = if BGK {
+                (k.kk.mul(fi).add(qi), k.kk.mul(fj).add(qj))
             } else {
-                $wr.mul(k.one.add(k.c45.mul(eu).mul(eu)).sub(uu15))
+                (
+                    k.ta.mul(fi).add(k.tb.mul(fj)).add(qi),
+                    k.ta.mul(fj).add(k.tb.mul(fi)).add(qj),
+                )
             };
-            let em = $wr3.mul(eu);
-            let mut even = k.nom.mul(k.half.mul(fi.add(fj)).sub(ep));
-            let mut odd = k.nomo.mul(k.half.mul(fi.sub(fj)).sub(em));
             if FORCED {
-                // Guo's source, as the row passes write it
+                // Guo's source, its even and odd parts weighted by (1 - omega/2)
                 let ef: L = $ef;
                 let sp = $wq.mul(k.c9.mul(eu).mul(ef).sub(k.c3.mul(uf)));
                 let sm = $wq.mul(k.c3).mul(ef);
-                even = even.add(k.ce.mul(sp));
-                odd = odd.add(k.co.mul(sm));
+                let (pe, po) = (k.ce.mul(sp), k.co.mul(sm));
+                oi = oi.add(pe.add(po));
+                oj = oj.add(pe.sub(po));
             }
-            st!($i, fi.add(even).add(odd));
-            st!($j, fj.add(even).sub(odd));
+            st!($i, oi);
+            st!($j, oj);
         }};
     }
     let (w1, w2) = (k.w1, k.w2);
-    // e_i . u of each pair's first velocity (Eq. 17's ordering)
-    pair!(1, 2, f1, f2, ux, gx, w1, wr1, wr1_3, wd1);
-    pair!(3, 4, f3, f4, uy, gy, w1, wr1, wr1_3, wd1);
-    pair!(5, 6, f5, f6, uz, gz, w1, wr1, wr1_3, wd1);
-    pair!(7, 10, f7, f10, ux.add(uy), gx.add(gy), w2, wr2, wr2_3, wd2);
+    // e_i . u of each pair's first velocity
+    pair!(1, 2, f1, f2, ux, gx, w1, a1, b1, c1);
+    pair!(3, 4, f3, f4, uy, gy, w1, a1, b1, c1);
+    pair!(5, 6, f5, f6, uz, gz, w1, a1, b1, c1);
+    pair!(7, 10, f7, f10, ux.add(uy), gx.add(gy), w2, a2, b2, c2);
     pair!(
         8,
         9,
@@ -640,22 +667,11 @@ unsafe fn chunk<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, c
         ux.add(uy.neg()),
         gx.add(gy.neg()),
         w2,
-        wr2,
-        wr2_3,
-        wd2
+        a2,
+        b2,
+        c2
     );
-    pair!(
-        11,
-        14,
-        f11,
-        f14,
-        ux.add(uz),
-        gx.add(gz),
-        w2,
-        wr2,
-        wr2_3,
-        wd2
-    );
+    pair!(11, 14, f11, f14, ux.add(uz), gx.add(gz), w2, a2, b2, c2);
     pair!(
         12,
         13,
@@ -664,22 +680,11 @@ unsafe fn chunk<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, c
         ux.neg().add(uz),
         gx.neg().add(gz),
         w2,
-        wr2,
-        wr2_3,
-        wd2
+        a2,
+        b2,
+        c2
     );
-    pair!(
-        15,
-        18,
-        f15,
-        f18,
-        uy.add(uz),
-        gy.add(gz),
-        w2,
-        wr2,
-        wr2_3,
-        wd2
-    );
+    pair!(15, 18, f15, f18, uy.add(uz), gy.add(gz), w2, a2, b2, c2);
     pair!(
         16,
         17,
@@ -688,9 +693,9 @@ unsafe fn chunk<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, c
         uy.add(uz.neg()),
         gy.add(gz.neg()),
         w2,
-        wr2,
-        wr2_3,
-        wd2
+        a2,
+        b2,
+        c2
     );
 }
 
@@ -703,10 +708,11 @@ unsafe fn chunk<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, c
 /// `op[to[i] + x + e_ix]`, x periodic). In place (1, 2) the groups start at `x0` and do
 /// not overlap; the sites from the returned one on are left to the caller.
 ///
-/// The operations, in order: the density and momentum as explicit sums in the order of
-/// Eq. (17), the velocity of Eq. (27), the velocities stored, the rest population and
-/// the BGK/TRT relaxation of each pair (i, opposite of i) from its even and odd parts,
-/// with Guo's source terms on a forced row (`FORCED`).
+/// The operations, in order: those of [`crate::collision::collide`] (the density and
+/// momentum from the sums over e_x = +1, -1 and 0, the velocity of Eq. (27), the
+/// velocities stored, the rest population and each pair (i, opposite of i) from the
+/// relaxed equilibria's even and odd parts, in the BGK form where `BGK` and the TRT
+/// form otherwise), with Guo's source terms added last on a forced row (`FORCED`).
 ///
 /// # Safety
 /// The CPU has the lane type's instruction set; every index in bounds, no site's writes
@@ -714,7 +720,15 @@ unsafe fn chunk<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, c
 /// slots).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn core<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, const VEL: bool>(
+unsafe fn core<
+    L: Lanes,
+    U: Io<L>,
+    T: Io<L>,
+    const FORCED: bool,
+    const P: u8,
+    const VEL: bool,
+    const BGK: bool,
+>(
     sp: *const U,
     from: &[usize; Q],
     op: *mut T,
@@ -751,13 +765,19 @@ unsafe fn core<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, co
         half: c!(0.5),
         c15: c!(1.5),
         c3: c!(3.0),
-        c45: c!(4.5),
         c9: c!(9.0),
         ce: c!(1.0 - 0.5 * omega),
         co: c!(1.0 - 0.5 * omega_odd),
-        om: c!(omega),
-        nom: c!(-omega),
-        nomo: c!(-omega_odd),
+        kk: c!(1.0 - omega),
+        ta: c!(1.0 - 0.5 * omega - 0.5 * omega_odd),
+        tb: c!(0.5 * omega_odd - 0.5 * omega),
+        ow0: c!(omega * W[0]),
+        ow1: c!(omega * W[1]),
+        ow2: c!(omega * W[7]),
+        bw1: c!(4.5 * omega * W[1]),
+        bw2: c!(4.5 * omega * W[7]),
+        cw1: c!(3.0 * omega_odd * W[1]),
+        cw2: c!(3.0 * omega_odd * W[7]),
         w0: c!(W[0]),
         w1: c!(W[1]),
         w2: c!(W[7]),
@@ -767,7 +787,9 @@ unsafe fn core<L: Lanes, U: Io<L>, T: Io<L>, const FORCED: bool, const P: u8, co
     let mut stash = [c!(0.0); Q];
     macro_rules! group {
         ($x:expr, $first:expr, $last:expr, $mode:expr) => {
-            chunk::<L, U, T, FORCED, P, VEL>(&k, $x, $first, $last, $mode, &mut stash, vel, force)
+            chunk::<L, U, T, FORCED, P, VEL, BGK>(
+                &k, $x, $first, $last, $mode, &mut stash, vel, force,
+            )
         };
     }
     if P == 0 {
@@ -847,7 +869,12 @@ macro_rules! build {
         /// The CPU has the instruction set; the rows as [`core`] requires.
         #[target_feature(enable = $features)]
         #[allow(clippy::too_many_arguments)]
-        pub(crate) unsafe fn $name<const FORCED: bool, const P: u8, const VEL: bool>(
+        pub(crate) unsafe fn $name<
+            const FORCED: bool,
+            const P: u8,
+            const VEL: bool,
+            const BGK: bool,
+        >(
             sp: *const $u,
             from: &[usize; Q],
             op: *mut $t,
@@ -861,7 +888,7 @@ macro_rules! build {
             omega_odd: f64,
             x0: usize,
         ) -> usize {
-            super::core::<$l, $u, $t, FORCED, P, VEL>(
+            super::core::<$l, $u, $t, FORCED, P, VEL, BGK>(
                 sp, from, op, to, vel, force, nx, wrap, ends, omega, omega_odd, x0,
             )
         }
@@ -922,15 +949,20 @@ fn pick(nx: usize, wide: usize, narrow: usize) -> Pick {
     }
 }
 
-/// `$f::<FORCED, P, VEL>(args..)` with FORCED where the row carries a force and VEL
-/// where it has velocities to store (a non-empty `vel`).
+/// `$f::<FORCED, P, VEL, BGK>(args..)` with FORCED where the row carries a force, VEL
+/// where it has velocities to store (a non-empty `vel`) and BGK where the odd rate is
+/// the even one (`$bgk`).
 macro_rules! forced_vel {
-    ($($f:ident)::+, $p:tt, $force:expr, $vel:expr, ($($a:expr),* $(,)?)) => {
-        match ($force.is_some(), !$vel.is_empty()) {
-            (true, true) => $($f)::+::<true, $p, true>($($a),*),
-            (true, false) => $($f)::+::<true, $p, false>($($a),*),
-            (false, true) => $($f)::+::<false, $p, true>($($a),*),
-            (false, false) => $($f)::+::<false, $p, false>($($a),*),
+    ($($f:ident)::+, $p:tt, $force:expr, $vel:expr, $bgk:expr, ($($a:expr),* $(,)?)) => {
+        match ($force.is_some(), !$vel.is_empty(), $bgk) {
+            (true, true, true) => $($f)::+::<true, $p, true, true>($($a),*),
+            (true, false, true) => $($f)::+::<true, $p, false, true>($($a),*),
+            (false, true, true) => $($f)::+::<false, $p, true, true>($($a),*),
+            (false, false, true) => $($f)::+::<false, $p, false, true>($($a),*),
+            (true, true, false) => $($f)::+::<true, $p, true, false>($($a),*),
+            (true, false, false) => $($f)::+::<true, $p, false, false>($($a),*),
+            (false, true, false) => $($f)::+::<false, $p, true, false>($($a),*),
+            (false, false, false) => $($f)::+::<false, $p, false, false>($($a),*),
         }
     };
 }
@@ -949,6 +981,7 @@ macro_rules! on_row {
             0,
             force,
             vel,
+            $o == $oo,
             (sp, &from, op, &to, vel, force, nx, wrap, ends, $o, $oo, 0)
         )
     }};
@@ -1031,11 +1064,11 @@ macro_rules! in_place {
             let (o, oo) = (omega, omega_odd);
             let mut done = 0;
             if pick(nx, $wn, usize::MAX) == Pick::Avx512 {
-                done = forced_vel!(avx512::$wide, P, force, vel,
+                done = forced_vel!(avx512::$wide, P, force, vel, o == oo,
                     (a, from, a, to, vel, force, nx, true, None, o, oo, 0));
             }
             if pick(nx, usize::MAX, $nn) == Pick::Avx2 && nx - done >= $nn {
-                done = forced_vel!(avx2::$narrow, P, force, vel,
+                done = forced_vel!(avx2::$narrow, P, force, vel, o == oo,
                     (a, from, a, to, vel, force, nx, true, None, o, oo, done));
             }
             done
@@ -1111,6 +1144,34 @@ mod tests {
         f64,
         usize,
     ) -> usize;
+
+    /// The same core over storage `f32` (pattern 0).
+    type F32Core = unsafe fn(
+        *const f32,
+        &[usize; Q],
+        *mut f32,
+        &[usize; Q],
+        &mut [[f64; 3]],
+        Option<&[[f64; 3]]>,
+        usize,
+        bool,
+        Option<&[[f64; Q]; 2]>,
+        f64,
+        f64,
+        usize,
+    ) -> usize;
+
+    /// `$f::<forced, 0, true, bgk>` (pattern 0, velocities stored) as a pointer.
+    macro_rules! core_ptr {
+        ($($f:ident)::+, $forced:expr, $bgk:expr) => {
+            match ($forced, $bgk) {
+                (false, false) => $($f)::+::<false, 0, true, false>,
+                (true, false) => $($f)::+::<true, 0, true, false>,
+                (false, true) => $($f)::+::<false, 0, true, true>,
+                (true, true) => $($f)::+::<true, 0, true, true>,
+            }
+        };
+    }
 
     /// Pattern 0 (two arrays): every f64 build gives the portable kernel's bits, for
     /// rows of 4 to 40 sites, periodic or not, with and without a body force, BGK and
@@ -1188,12 +1249,12 @@ mod tests {
                     };
                     let reference = run(None, None);
                     let what = format!("nx {nx} wrap {wrap} forced {forced} omega {omega}");
+                    let bgk = omega == omega_odd;
                     let forced_core = |wide: bool| -> F64Core {
-                        match (wide, forced) {
-                            (false, false) => avx2::f64_core::<false, 0, true>,
-                            (false, true) => avx2::f64_core::<true, 0, true>,
-                            (true, false) => avx512::f64_core::<false, 0, true>,
-                            (true, true) => avx512::f64_core::<true, 0, true>,
+                        if wide {
+                            core_ptr!(avx512::f64_core, forced, bgk)
+                        } else {
+                            core_ptr!(avx2::f64_core, forced, bgk)
                         }
                     };
                     let ends = wrap.then_some(&wrapped_ends);
@@ -1223,26 +1284,16 @@ mod tests {
                             let to: [usize; Q] = std::array::from_fn(|i| i * nx);
                             let (sp, op) = (src32.as_ptr(), out.as_mut_ptr());
                             let (o, oo) = (omega, omega_odd);
+                            let core: F32Core = if wide {
+                                core_ptr!(avx512::f32x16_core, forced, bgk)
+                            } else {
+                                core_ptr!(avx2::f32x8_core, forced, bgk)
+                            };
                             // SAFETY: as above
                             unsafe {
-                                match (wide, forced) {
-                                    (false, false) => avx2::f32x8_core::<false, 0, true>(
-                                        sp, &from, op, &to, &mut vel, force, nx, wrap, None, o, oo,
-                                        0,
-                                    ),
-                                    (false, true) => avx2::f32x8_core::<true, 0, true>(
-                                        sp, &from, op, &to, &mut vel, force, nx, wrap, None, o, oo,
-                                        0,
-                                    ),
-                                    (true, false) => avx512::f32x16_core::<false, 0, true>(
-                                        sp, &from, op, &to, &mut vel, force, nx, wrap, None, o, oo,
-                                        0,
-                                    ),
-                                    (true, true) => avx512::f32x16_core::<true, 0, true>(
-                                        sp, &from, op, &to, &mut vel, force, nx, wrap, None, o, oo,
-                                        0,
-                                    ),
-                                };
+                                core(
+                                    sp, &from, op, &to, &mut vel, force, nx, wrap, None, o, oo, 0,
+                                );
                             }
                             let bits: Vec<u32> = out.iter().map(|v| v.to_bits()).collect();
                             let vb: Vec<u64> = vel.iter().flatten().map(|v| v.to_bits()).collect();
@@ -1289,21 +1340,21 @@ mod tests {
                             let done = unsafe {
                                 let mut done = 0;
                                 if wide && stored {
-                                    done = avx512::$wide::<$f, $p, true>(
+                                    done = avx512::$wide::<$f, $p, true, false>(
                                         p, &from, p, &to, &mut vel, force, nx, true, None, o, oo, 0,
                                     );
                                 } else if wide {
-                                    done = avx512::$wide::<$f, $p, false>(
+                                    done = avx512::$wide::<$f, $p, false, false>(
                                         p, &from, p, &to, &mut vel, force, nx, true, None, o, oo, 0,
                                     );
                                 }
                                 if stored {
-                                    avx2::$narrow::<$f, $p, true>(
+                                    avx2::$narrow::<$f, $p, true, false>(
                                         p, &from, p, &to, &mut vel, force, nx, true, None, o, oo,
                                         done,
                                     )
                                 } else {
-                                    avx2::$narrow::<$f, $p, false>(
+                                    avx2::$narrow::<$f, $p, false, false>(
                                         p, &from, p, &to, &mut vel, force, nx, true, None, o, oo,
                                         done,
                                     )
