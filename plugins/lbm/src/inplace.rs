@@ -782,11 +782,13 @@ impl<S: Storage> InPlaceBlock<S> {
                         // every row inside the array, and on the odd step the one site before
                         // or after a row that a vector load takes (its value replaced by the
                         // end fix-ups)
-                        assert!((0..Q).all(|i| {
+                        // (without short cuts: one branch per row, not three per
+                        // population)
+                        assert!((0..Q).fold(true, |ok, i| {
                             let ex = if odd { E[i][0] } else { 0 };
-                            (ex <= 0 || from[i] >= 1)
-                                && from[i] + nx + usize::from(ex < 0) <= len
-                                && to[i] + nx <= len
+                            ok & (ex <= 0 || from[i] >= 1)
+                                & (from[i] + nx + usize::from(ex < 0) <= len)
+                                & (to[i] + nx <= len)
                         }));
                         // site x's source and destination slot of population i (in bounds
                         // by the assertion above: x and its wrapped neighbours lie in the row)
