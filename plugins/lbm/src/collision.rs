@@ -52,6 +52,85 @@ fn dot(e: [i32; 3], v: [f64; 3]) -> f64 {
     acc.unwrap_or(0.0)
 }
 
+/// The rates of a collision as the pair update takes them.
+#[derive(Clone, Copy)]
+struct Rates {
+    omega: f64,
+    omega_odd: f64,
+    /// 1 - omega (BGK).
+    kk: f64,
+    /// 1 - omega/2 - omega_odd/2 and omega_odd/2 - omega/2 (TRT).
+    ta: f64,
+    tb: f64,
+    /// 1 - omega/2 and 1 - omega_odd/2 (Guo's source).
+    ce: f64,
+    co: f64,
+    /// omega_odd = omega: the BGK form.
+    bgk: bool,
+}
+
+impl Rates {
+    fn new(omega: f64, omega_odd: f64) -> Self {
+        Self {
+            omega,
+            omega_odd,
+            kk: 1.0 - omega,
+            ta: 1.0 - 0.5 * omega - 0.5 * omega_odd,
+            tb: 0.5 * omega_odd - 0.5 * omega,
+            ce: 1.0 - 0.5 * omega,
+            co: 1.0 - 0.5 * omega_odd,
+            bgk: omega_odd == omega,
+        }
+    }
+
+    /// The rest population after the collision: (1 - omega) f0 + (omega w0) g, less
+    /// (1 - omega/2) 3 w0 u.F with a force (`uf`).
+    #[inline(always)]
+    fn rest(&self, f0: f64, g: f64, uf: Option<f64>) -> f64 {
+        let w = W[0];
+        let mut o = self.kk * f0 + (self.omega * w) * g;
+        if let Some(uf) = uf {
+            o -= self.ce * 3.0 * w * uf;
+        }
+        o
+    }
+
+    /// The pair (i, opposite j) of weight `w` after the collision ([`collide`]'s
+    /// operations), from e_i.u, g and rho; with a force, `source` = (e_i.F, u.F).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn pair(
+        &self,
+        w: f64,
+        fi: f64,
+        fj: f64,
+        eu: f64,
+        g: f64,
+        rho: f64,
+        source: Option<(f64, f64)>,
+    ) -> (f64, f64) {
+        let even_eq = (self.omega * w) * g + (4.5 * self.omega * w) * rho * (eu * eu);
+        let odd_eq = (3.0 * self.omega_odd * w) * rho * eu;
+        let (qi, qj) = (even_eq + odd_eq, even_eq - odd_eq);
+        let (mut oi, mut oj) = if self.bgk {
+            (self.kk * fi + qi, self.kk * fj + qj)
+        } else {
+            (
+                self.ta * fi + self.tb * fj + qi,
+                self.ta * fj + self.tb * fi + qj,
+            )
+        };
+        if let Some((ef, uf)) = source {
+            let sp = w * (9.0 * eu * ef - 3.0 * uf);
+            let sm = w * 3.0 * ef;
+            let (pe, po) = (self.ce * sp, self.co * sm);
+            oi += pe + po;
+            oj += pe - po;
+        }
+        (oi, oj)
+    }
+}
+
 /// The collision of one site's (pre-collision) populations `f`, with the body force
 /// `force` where its row carries one: the post-collision populations and the velocity
 /// of Eq. (27). Every kernel computes these operations in this order (the reference
@@ -97,41 +176,14 @@ pub(crate) fn collide(
     let [ux, uy, uz] = u;
     let uu = ux * ux + uy * uy + uz * uz;
     let g = rho * (1.0 - 1.5 * uu);
-    let kk = 1.0 - omega;
-    let (ce, co) = (1.0 - 0.5 * omega, 1.0 - 0.5 * omega_odd);
+    let rates = Rates::new(omega, omega_odd);
     let uf = uf_of.map(|[gx, gy, gz]| ux * gx + uy * gy + uz * gz);
-    post[0] = kk * f[0] + (omega * W[0]) * g;
-    if let Some(uf) = uf {
-        post[0] -= ce * 3.0 * W[0] * uf;
-    }
-    let bgk = omega_odd == omega;
-    let (ta, tb) = (
-        1.0 - 0.5 * omega - 0.5 * omega_odd,
-        0.5 * omega_odd - 0.5 * omega,
-    );
+    post[0] = rates.rest(f[0], g, uf);
     for i in PAIRS {
         let j = OPP[i];
-        let w = W[i];
         let eu = dot(E[i], u);
-        let even_eq = (omega * w) * g + (4.5 * omega * w) * rho * (eu * eu);
-        let odd_eq = (3.0 * omega_odd * w) * rho * eu;
-        let (fi, fj) = (f[i], f[j]);
-        let (qi, qj) = (even_eq + odd_eq, even_eq - odd_eq);
-        let (mut oi, mut oj) = if bgk {
-            (kk * fi + qi, kk * fj + qj)
-        } else {
-            (ta * fi + tb * fj + qi, ta * fj + tb * fi + qj)
-        };
-        if let (Some(gv), Some(uf)) = (uf_of, uf) {
-            let ef = dot(E[i], gv);
-            let sp = w * (9.0 * eu * ef - 3.0 * uf);
-            let sm = w * 3.0 * ef;
-            let (pe, po) = (ce * sp, co * sm);
-            oi += pe + po;
-            oj += pe - po;
-        }
-        post[i] = oi;
-        post[j] = oj;
+        let source = uf_of.zip(uf).map(|(gv, uf)| (dot(E[i], gv), uf));
+        (post[i], post[j]) = rates.pair(W[i], f[i], f[j], eu, g, rho, source);
     }
     (post, u)
 }
@@ -196,30 +248,17 @@ pub(crate) fn collide_row<S: Storage>(
         gq[x] = rho[x] * (1.0 - 1.5 * uu);
         vel[x] = [ux[x], uy[x], uz[x]];
     }
-    let kk = 1.0 - omega;
-    let (ce, co) = (1.0 - 0.5 * omega, 1.0 - 0.5 * omega_odd);
-    let (ta, tb) = (
-        1.0 - 0.5 * omega - 0.5 * omega_odd,
-        0.5 * omega_odd - 0.5 * omega,
-    );
+    let rates = Rates::new(omega, omega_odd);
     {
         let f0 = &f[..nx];
         let o = &mut out[dst(0)];
-        let w = W[0];
-        let ow = omega * w;
         for x in 0..nx {
-            let mut v = kk * f0[x] + ow * gq[x];
-            if forced {
-                v -= ce * 3.0 * w * uf[x];
-            }
-            o[x] = S::store(v, w);
+            o[x] = S::store(rates.rest(f0[x], gq[x], forced.then(|| uf[x])), W[0]);
         }
     }
-    let bgk = omega_odd == omega;
     for i in PAIRS {
         let j = OPP[i];
         let w = W[i];
-        let (aw, bw, cw) = (omega * w, 4.5 * omega * w, 3.0 * omega_odd * w);
         let (fi, fj) = (&f[i * nx..(i + 1) * nx], &f[j * nx..(j + 1) * nx]);
         let (ri, rj) = (dst(i), dst(j));
         let (oi, oj) = if ri.start < rj.start {
@@ -234,23 +273,8 @@ pub(crate) fn collide_row<S: Storage>(
         let e = E[i];
         for x in 0..nx {
             let eu = dot(e, [ux[x], uy[x], uz[x]]);
-            let even_eq = aw * gq[x] + bw * rho[x] * (eu * eu);
-            let odd_eq = cw * rho[x] * eu;
-            let (a, b) = (fi[x], fj[x]);
-            let (qa, qb) = (even_eq + odd_eq, even_eq - odd_eq);
-            let (mut va, mut vb) = if bgk {
-                (kk * a + qa, kk * b + qb)
-            } else {
-                (ta * a + tb * b + qa, ta * b + tb * a + qb)
-            };
-            if forced {
-                let ef = dot(e, [fx[x], fy[x], fz[x]]);
-                let sp = w * (9.0 * eu * ef - 3.0 * uf[x]);
-                let sm = w * 3.0 * ef;
-                let (pe, po) = (ce * sp, co * sm);
-                va += pe + po;
-                vb += pe - po;
-            }
+            let source = forced.then(|| (dot(e, [fx[x], fy[x], fz[x]]), uf[x]));
+            let (va, vb) = rates.pair(w, fi[x], fj[x], eu, gq[x], rho[x], source);
             oi[x] = S::store(va, w);
             oj[x] = S::store(vb, w);
         }

@@ -1130,26 +1130,11 @@ mod tests {
             .collect()
     }
 
-    type F64Core = unsafe fn(
-        *const f64,
+    /// The core over storage `S` (pattern 0) as a function pointer.
+    type Core<S> = unsafe fn(
+        *const S,
         &[usize; Q],
-        *mut f64,
-        &[usize; Q],
-        &mut [[f64; 3]],
-        Option<&[[f64; 3]]>,
-        usize,
-        bool,
-        Option<&[[f64; Q]; 2]>,
-        f64,
-        f64,
-        usize,
-    ) -> usize;
-
-    /// The same core over storage `f32` (pattern 0).
-    type F32Core = unsafe fn(
-        *const f32,
-        &[usize; Q],
-        *mut f32,
+        *mut S,
         &[usize; Q],
         &mut [[f64; 3]],
         Option<&[[f64; 3]]>,
@@ -1160,6 +1145,8 @@ mod tests {
         f64,
         usize,
     ) -> usize;
+    type F64Core = Core<f64>;
+    type F32Core = Core<f32>;
 
     /// `$f::<forced, 0, true, bgk>` (pattern 0, velocities stored) as a pointer.
     macro_rules! core_ptr {
