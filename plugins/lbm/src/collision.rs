@@ -280,3 +280,83 @@ pub(crate) fn collide_row<S: Storage>(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The textbook operator, written as Eq. (16) and the TRT/Guo form of
+    /// docs/references.md section 3 state it: f_i' = f_i - omega (f+_i - feq+_i) -
+    /// omega_odd (f-_i - feq-_i) + (1 - omega/2) S+_i + (1 - omega_odd/2) S-_i, with
+    /// feq_i = w_i rho (1 + 3 e.u + 4.5 (e.u)^2 - 1.5 u.u), u = (m + F/2) / rho and Guo's
+    /// S_i = w_i (3 (e_i - u) + 9 (e_i.u) e_i) . F.
+    fn textbook(f: &[f64; Q], g: [f64; 3], omega: f64, omega_odd: f64) -> [f64; Q] {
+        let rho: f64 = f.iter().sum();
+        let m: [f64; 3] =
+            std::array::from_fn(|a| (0..Q).map(|i| f[i] * E[i][a] as f64).sum::<f64>());
+        let u: [f64; 3] = std::array::from_fn(|a| (m[a] + 0.5 * g[a]) / rho);
+        let dot3 = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let e = |i: usize| E[i].map(|v| v as f64);
+        let feq = |i: usize| {
+            let eu = dot3(e(i), u);
+            W[i] * rho * (1.0 + 3.0 * eu + 4.5 * eu * eu - 1.5 * dot3(u, u))
+        };
+        let s = |i: usize| {
+            let c: [f64; 3] = std::array::from_fn(|a| 3.0 * (e(i)[a] - u[a]));
+            W[i] * (dot3(c, g) + 9.0 * dot3(e(i), u) * dot3(e(i), g))
+        };
+        std::array::from_fn(|i| {
+            let j = OPP[i];
+            let (fp, fm) = (0.5 * (f[i] + f[j]), 0.5 * (f[i] - f[j]));
+            let (ep, em) = (0.5 * (feq(i) + feq(j)), 0.5 * (feq(i) - feq(j)));
+            let (sp, sm) = (0.5 * (s(i) + s(j)), 0.5 * (s(i) - s(j)));
+            f[i] - omega * (fp - ep) - omega_odd * (fm - em)
+                + (1.0 - 0.5 * omega) * sp
+                + (1.0 - 0.5 * omega_odd) * sm
+        })
+    }
+
+    /// The factored update is the textbook one: for populations near a flow of Mach
+    /// ~0.1, with and without a force, BGK and TRT (and at the rest population, i = 0,
+    /// where the pair rule degenerates to the BGK relaxation), every post-collision
+    /// population within 1e-15 of the textbook operator's (the two orders of about 150
+    /// operations on values of order 0.05 differ by a few ulps; an error in a
+    /// coefficient or a sign is of order 1e-3; flipping the sign of the TRT
+    /// coefficient b fails it). The velocity is (m + F/2) / rho.
+    #[test]
+    fn factored_update_is_the_textbook_operator() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut noise = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for case in 0..200 {
+            let f: [f64; Q] = std::array::from_fn(|i| W[i] * (1.0 + 0.2 * noise()));
+            let g = [1e-3 * noise(), 1e-3 * noise(), 1e-3 * noise()];
+            let omega = 0.6 + 1.3 * (noise() + 1.0) / 2.0;
+            let trt = 1.0 / (0.5 + (3.0 / 16.0) / (1.0 / omega - 0.5));
+            for (omega_odd, force) in [(omega, None), (omega, Some(g)), (trt, None), (trt, Some(g))]
+            {
+                let (post, u) = collide(&f, force, omega, omega_odd);
+                let want = textbook(&f, force.unwrap_or([0.0; 3]), omega, omega_odd);
+                for i in 0..Q {
+                    assert!(
+                        (post[i] - want[i]).abs() < 1e-15,
+                        "case {case}, omega {omega} / {omega_odd}, force {force:?}, i {i}: \
+                         {} against {}",
+                        post[i],
+                        want[i]
+                    );
+                }
+                let rho: f64 = f.iter().sum();
+                let half = force.map_or([0.0; 3], |g| g.map(|v| 0.5 * v));
+                for a in 0..3 {
+                    let m: f64 = (0..Q).map(|i| f[i] * E[i][a] as f64).sum();
+                    assert!((u[a] - (m + half[a]) / rho).abs() < 1e-15);
+                }
+            }
+        }
+    }
+}
