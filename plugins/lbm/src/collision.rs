@@ -162,27 +162,24 @@ pub(crate) fn collide(
     let mut post = [0.0; Q];
     let (rho, [mx, my, mz]) = moments(|i| f[i]);
     let inv = 1.0 / rho;
-    let (u, uf_of) = match force {
-        Some([gx, gy, gz]) => (
-            [
-                (mx + 0.5 * gx) * inv,
-                (my + 0.5 * gy) * inv,
-                (mz + 0.5 * gz) * inv,
-            ],
-            Some([gx, gy, gz]),
-        ),
-        None => ([mx * inv, my * inv, mz * inv], None),
+    let u = match force {
+        Some([gx, gy, gz]) => [
+            (mx + 0.5 * gx) * inv,
+            (my + 0.5 * gy) * inv,
+            (mz + 0.5 * gz) * inv,
+        ],
+        None => [mx * inv, my * inv, mz * inv],
     };
     let [ux, uy, uz] = u;
     let uu = ux * ux + uy * uy + uz * uz;
     let g = rho * (1.0 - 1.5 * uu);
     let rates = Rates::new(omega, omega_odd);
-    let uf = uf_of.map(|[gx, gy, gz]| ux * gx + uy * gy + uz * gz);
+    let uf = force.map(|[gx, gy, gz]| ux * gx + uy * gy + uz * gz);
     post[0] = rates.rest(f[0], g, uf);
     for i in PAIRS {
         let j = OPP[i];
         let eu = dot(E[i], u);
-        let source = uf_of.zip(uf).map(|(gv, uf)| (dot(E[i], gv), uf));
+        let source = force.zip(uf).map(|(gv, uf)| (dot(E[i], gv), uf));
         (post[i], post[j]) = rates.pair(W[i], f[i], f[j], eu, g, rho, source);
     }
     (post, u)

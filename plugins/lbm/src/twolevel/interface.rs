@@ -69,10 +69,11 @@ fn runs(sites: &[[usize; 3]]) -> Vec<([usize; 3], usize)> {
     out
 }
 
-/// The interface state a fine surface node is set from: the next coarse level, or a
-/// blend at a time fraction of the coarse step (0: t, 1/2: t + 1/2).
+/// The interface state a fine surface node is set from: the current coarse level, the
+/// next one, or a blend at a time fraction of the coarse step (0: t, 1/2: t + 1/2).
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum Level {
+    Now,
     Next,
     Blend(f64),
 }
@@ -117,13 +118,11 @@ pub(crate) struct Interface {
     next: Vec<InterfaceState>,
     /// The fine block's surface nodes.
     surface: Vec<[usize; 3]>,
-    /// Work space: the populations of the surface nodes (or restricted coarse nodes).
+    /// Work space: the restricted coarse nodes' populations.
     buf: Vec<[f64; Q]>,
     /// The coarse nodes strictly inside the block, as runs along x (one per row, z then
     /// y ascending; [`UniformBlock::set_runs`]).
     inner_runs: Vec<([usize; 3], usize)>,
-    /// The fine surface nodes as runs along x.
-    surface_runs: Vec<([usize; 3], usize)>,
     /// The surface nodes on the x faces of the rows off the y and z faces (indices
     /// into `surface`, in its order: z, y, then x = 0 and x = nx - 1), which a fine
     /// step can set right after each row ([`FineLattice::set_x_faces_after_step`]) ...
@@ -182,13 +181,12 @@ impl Interface {
             nest,
             now: vec![InterfaceState::default(); cube],
             next: vec![InterfaceState::default(); cube],
-            buf: Vec::with_capacity(surface.len()),
+            buf: Vec::new(),
             inner_runs: (1..k[2])
                 .flat_map(|dz| (1..k[1]).map(move |dy| [c0[0] + 1, c0[1] + dy, c0[2] + dz]))
                 .filter(|_| k[0] > 1)
                 .map(|start| (start, k[0] - 1))
                 .collect(),
-            surface_runs: runs(&surface),
             x_surface,
             x_runs,
             rest_surface,
@@ -364,6 +362,7 @@ impl Interface {
         let state = |j: u32| -> InterfaceState {
             let j = j as usize;
             match level {
+                Level::Now => now[j],
                 Level::Next => next[j],
                 Level::Blend(theta) => {
                     let mut m = InterfaceState::default();
@@ -401,32 +400,15 @@ impl Interface {
         }
     }
 
-    /// Set the fine surface nodes from the interface state at the time fraction `theta`
-    /// (0: t, 1/2: t + 1/2) of the coarse step.
+    /// Set the fine surface nodes from the current interface state (`Level::Now`): the
+    /// start, and after the blocks are set anew.
     pub(crate) fn set_surface<C: CoarseLattice, B: FineLattice>(
         &mut self,
         coarse: &C,
         fine: &mut B,
-        theta: f64,
     ) {
-        let set = surface_populations(coarse, &*fine);
-        self.buf.resize(self.surface.len(), [0.0; Q]);
-        let out = self.buf.par_iter_mut().with_min_len(64);
-        if theta == 0.0 {
-            out.zip(self.surf_now.par_iter())
-                .for_each(|(out, m)| set(out, m));
-        } else {
-            // the surface nodes' states blended in time (the next level is set once a
-            // coarse step has begun)
-            out.zip(self.surf_now.par_iter().zip(self.surf_next.par_iter()))
-                .for_each(|(out, (now, next))| {
-                    let mut m = InterfaceState::default();
-                    m.add(now, 1.0 - theta);
-                    m.add(next, theta);
-                    set(out, &m);
-                });
-        }
-        fine.set_runs(&self.surface_runs, &self.buf);
+        self.prepare_surface(coarse, &*fine, Level::Now);
+        self.finish_surface(fine, false);
     }
 
     /// Set every coarse node strictly inside the fine block from its coincident fine

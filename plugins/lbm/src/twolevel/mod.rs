@@ -241,7 +241,7 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> TwoLevelSolver<S, B, C> {
             times: TwoLevelTimes::default(),
         };
         s.iface.capture(&s.coarse, false);
-        s.iface.set_surface(&s.coarse, s.fine.block_mut(), 0.0);
+        s.iface.set_surface(&s.coarse, s.fine.block_mut());
         s.set_face_mass_correction(true);
         Ok(s)
     }
@@ -263,8 +263,7 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> TwoLevelSolver<S, B, C> {
         });
         self.phase = 0;
         self.iface.capture(&self.coarse, false);
-        self.iface
-            .set_surface(&self.coarse, self.fine.block_mut(), 0.0);
+        self.iface.set_surface(&self.coarse, self.fine.block_mut());
     }
 
     /// Switch the mass correction at the interface on (the default) or off: at the end
