@@ -8,6 +8,7 @@ use crate::d3q19::{density_momentum, equilibria, OPP, Q};
 use crate::init::smooth_state;
 use crate::twolevel::fine::{CoarseLattice, FineLattice};
 use crate::twolevel::nest::Nest;
+use crate::twolevel::restrict::{restrict_nodes, Work};
 use rayon::prelude::*;
 
 /// The state exchanged at the interface: density, velocity and the pre-collision
@@ -437,12 +438,19 @@ impl Interface {
         debug_assert_eq!(self.inner_runs.len() % rows, 0);
         // the run's coarse nodes and the coincident fine nodes' span (every second)
         let nf = 2 * len - 1;
+        // the plane's nodes q = r len + j (run r, node j along it)
+        let n = rows * len;
+        let (mf, mc) = (fine.dims(), old_coarse.dims());
+        let (force_f, force_c) = (fine.fields().force(), old_coarse.fields().force());
         self.buf
-            .par_chunks_mut(rows * len)
+            .par_chunks_mut(n)
             .zip(self.inner_runs.par_chunks(rows))
             .for_each_init(
-                || (vec![0.0; Q * rows * len], vec![0.0; Q * rows * nf]),
-                |(cplane, fplane), (out, runs)| {
+                || {
+                    let planes = (vec![0.0; Q * n], vec![0.0; Q * rows * nf], vec![0.0; Q * n]);
+                    (planes, vec![0.0; 6 * n], Work::default())
+                },
+                |((cplane, fplane, fnodes), halves, work), (out, runs)| {
                     let fine_row = |&([cx0, cy, cz], _): &([usize; 3], usize)| {
                         (2 * (cx0 - c0[0]), 2 * (cy - c0[1]), 2 * (cz - c0[2]))
                     };
@@ -469,21 +477,32 @@ impl Interface {
                             fine.population_row(i, fy, fz, fx0, &mut fplane[f..f + nf]);
                         }
                     }
-                    for (r, (out, run)) in out.chunks_mut(len).zip(runs).enumerate() {
-                        let [cx0, cy, cz] = run.0;
-                        let (fx0, fy, fz) = fine_row(run);
-                        for (j, out) in out.iter_mut().enumerate() {
-                            let (cx, fx) = (cx0 + j, fx0 + 2 * j);
-                            let f: [f64; Q] =
-                                std::array::from_fn(|i| fplane[(i * rows + r) * nf + 2 * j]);
-                            let (rho, u) = fine.moments_of(&f, fx, fy, fz);
-                            let old: [f64; Q] =
-                                std::array::from_fn(|i| cplane[(i * rows + r) * len + j]);
-                            let (rc, uc) = old_coarse.moments_of(&old, cx, cy, cz);
-                            let (eq, eqc) = (equilibria(rho, u), equilibria(rc, uc));
-                            *out = std::array::from_fn(|i| eq[i] + (old[i] - eqc[i]));
+                    // the coincident fine nodes (every second one of the rows read), and
+                    // the half forces of both nodes (zero without a force field), by
+                    // population and by component over the plane's nodes
+                    for (i, to) in fnodes.chunks_exact_mut(n).enumerate() {
+                        for (r, to) in to.chunks_exact_mut(len).enumerate() {
+                            let from = &fplane[(i * rows + r) * nf..(i * rows + r + 1) * nf];
+                            for (t, v) in to.iter_mut().zip(from.iter().step_by(2)) {
+                                *t = *v;
+                            }
                         }
                     }
+                    let (hf, hc) = halves.split_at_mut(3 * n);
+                    for (r, run) in runs.iter().enumerate() {
+                        let [cx0, cy, cz] = run.0;
+                        let (fx0, fy, fz) = fine_row(run);
+                        for j in 0..len {
+                            let q = r * len + j;
+                            let sf = (fz * mf[1] + fy) * mf[0] + fx0 + 2 * j;
+                            let sc = (cz * mc[1] + cy) * mc[0] + cx0 + j;
+                            for a in 0..3 {
+                                hf[a * n + q] = force_f.map_or(0.0, |f| 0.5 * f[sf][a]);
+                                hc[a * n + q] = force_c.map_or(0.0, |f| 0.5 * f[sc][a]);
+                            }
+                        }
+                    }
+                    restrict_nodes(fnodes, hf, cplane, hc, work, out);
                 },
             );
         coarse.set_runs(&self.inner_runs, &self.buf);

@@ -75,6 +75,7 @@ mod fine;
 mod interface;
 mod mass;
 mod nest;
+mod restrict;
 
 pub use fine::{CoarseLattice, FineLattice};
 
