@@ -8,7 +8,7 @@ use crate::d3q19::{density_momentum, equilibria, OPP, Q};
 use crate::init::smooth_state;
 use crate::twolevel::fine::{CoarseLattice, FineLattice};
 use crate::twolevel::nest::Nest;
-use crate::twolevel::restrict::{restrict_nodes, Work};
+use crate::twolevel::restrict::{restrict_nodes, Nodes, Work};
 use rayon::prelude::*;
 
 /// The state exchanged at the interface: density, velocity and the pre-collision
@@ -502,7 +502,13 @@ impl Interface {
                             }
                         }
                     }
-                    restrict_nodes(fnodes, hf, cplane, hc, work, out);
+                    let nodes = Nodes {
+                        f: fnodes,
+                        hf,
+                        c: cplane,
+                        hc,
+                    };
+                    restrict_nodes(nodes, work, out);
                 },
             );
         coarse.set_runs(&self.inner_runs, &self.buf);

@@ -14,6 +14,21 @@
 use crate::d3q19::{E, Q, W};
 use crate::isa::{isa, Isa};
 
+/// What [`restrict_nodes`] reads, for the `n` nodes q of a plane: the fine nodes'
+/// populations `f` (`f[i * n + q]`) and half forces `hf` (`hf[a * n + q]`, component
+/// a), and the same of the coincident coarse nodes, `c` and `hc`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Nodes<'a> {
+    /// The fine nodes' populations.
+    pub f: &'a [f64],
+    /// The fine nodes' half forces (zero without a force field).
+    pub hf: &'a [f64],
+    /// The coarse nodes' populations.
+    pub c: &'a [f64],
+    /// The coarse nodes' half forces.
+    pub hc: &'a [f64],
+}
+
 /// Work space of [`restrict_nodes`], kept between calls (one per thread).
 #[derive(Debug, Default)]
 pub(crate) struct Work {
@@ -26,20 +41,13 @@ pub(crate) struct Work {
     out: Vec<f64>,
 }
 
-/// For the `n` nodes q of a plane: the restricted post-collision populations
+/// For the `n = out.len()` nodes q of a plane: the restricted post-collision populations
 /// `out[q][i] = eq_i(rho_f, u_f) + (c_i - eq_i(rho_c, u_c))`, where (rho_f, u_f) are the
-/// density and half-force-corrected velocity of the fine node's populations `f`
-/// (`f[i * n + q]`) with half forces `hf` (`hf[a * n + q]`, component a), and (rho_c,
-/// u_c) the same of the coarse node's own populations `c` with `hc`.
-pub(crate) fn restrict_nodes(
-    f: &[f64],
-    hf: &[f64],
-    c: &[f64],
-    hc: &[f64],
-    work: &mut Work,
-    out: &mut [[f64; Q]],
-) {
+/// density and half-force-corrected velocity of the fine node's populations and
+/// (rho_c, u_c) the same of the coarse node's own ([`Nodes`]).
+pub(crate) fn restrict_nodes(nodes: Nodes<'_>, work: &mut Work, out: &mut [[f64; Q]]) {
     let n = out.len();
+    let Nodes { f, hf, c, hc } = nodes;
     assert!(f.len() == Q * n && c.len() == Q * n && hf.len() == 3 * n && hc.len() == 3 * n);
     prepare(work, n);
     #[cfg(target_arch = "x86_64")]
@@ -47,11 +55,11 @@ pub(crate) fn restrict_nodes(
         // SAFETY: the CPU has AVX2 and FMA (detected by `isa`)
         #[allow(unsafe_code)]
         unsafe {
-            restrict_avx2(f, hf, c, hc, work, out)
+            restrict_avx2(nodes, work, out)
         };
         return;
     }
-    restrict_body(f, hf, c, hc, work, out);
+    restrict_body(nodes, work, out);
 }
 
 /// The work space sized for a block of nodes.
@@ -69,15 +77,8 @@ fn prepare(work: &mut Work, n: usize) {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[allow(unsafe_code)]
-unsafe fn restrict_avx2(
-    f: &[f64],
-    hf: &[f64],
-    c: &[f64],
-    hc: &[f64],
-    work: &mut Work,
-    out: &mut [[f64; Q]],
-) {
-    restrict_body(f, hf, c, hc, work, out)
+unsafe fn restrict_avx2(nodes: Nodes<'_>, work: &mut Work, out: &mut [[f64; Q]]) {
+    restrict_body(nodes, work, out)
 }
 
 /// Density, half-force-corrected velocity and u.u of `n` nodes' populations `f`
@@ -156,35 +157,25 @@ const BLOCK: usize = 32;
 
 /// The formula of [`restrict_nodes`], block of nodes by block.
 #[inline(always)]
-fn restrict_body(
-    f: &[f64],
-    hf: &[f64],
-    c: &[f64],
-    hc: &[f64],
-    work: &mut Work,
-    out: &mut [[f64; Q]],
-) {
+fn restrict_body(nodes: Nodes<'_>, work: &mut Work, out: &mut [[f64; Q]]) {
     let n = out.len();
     for (b, out) in out.chunks_mut(BLOCK).enumerate() {
-        restrict_block(f, hf, c, hc, n, b * BLOCK, work, out);
+        restrict_block(nodes, n, b * BLOCK, work, out);
     }
 }
 
 /// The formula of [`restrict_nodes`] for the nodes `q0 .. q0 + out.len()` of planes of
 /// `stride` nodes, population by population over the nodes.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn restrict_block(
-    f: &[f64],
-    hf: &[f64],
-    c: &[f64],
-    hc: &[f64],
+    nodes: Nodes<'_>,
     stride: usize,
     q0: usize,
     work: &mut Work,
     out: &mut [[f64; Q]],
 ) {
     let n = out.len();
+    let Nodes { f, hf, c, hc } = nodes;
     let (mf, mc) = work.moments[..10 * n].split_at_mut(5 * n);
     moments(f, hf, stride, q0, mf);
     moments(c, hc, stride, q0, mc);
@@ -269,19 +260,25 @@ mod tests {
             .collect();
         let bits = |v: &[[f64; Q]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
         let (f, hf, c, hc) = (soa(&f), soa(&hf), soa(&c), soa(&hc));
+        let nodes = Nodes {
+            f: &f,
+            hf: &hf,
+            c: &c,
+            hc: &hc,
+        };
         // the builds called directly (the process-wide choice left to other tests)
-        let mut builds: Vec<(&str, Build)> = vec![("portable", |f, hf, c, hc, w, o| {
+        let mut builds: Vec<(&str, Build)> = vec![("portable", |p, w, o| {
             prepare(w, o.len());
-            restrict_body(f, hf, c, hc, w, o)
+            restrict_body(p, w, o)
         })];
         #[cfg(target_arch = "x86_64")]
         if Isa::detected() >= Isa::Avx2 {
-            builds.push(("avx2", |f, hf, c, hc, w, o| {
+            builds.push(("avx2", |p, w, o| {
                 prepare(w, o.len());
                 // SAFETY: the CPU has AVX2 and FMA (checked above)
                 #[allow(unsafe_code)]
                 unsafe {
-                    restrict_avx2(f, hf, c, hc, w, o)
+                    restrict_avx2(p, w, o)
                 }
             }));
         } else {
@@ -293,11 +290,11 @@ mod tests {
             let mut out = vec![[0.0; Q]; n];
             // twice with the same work space: nothing left from the first call matters
             for _ in 0..2 {
-                build(&f, &hf, &c, &hc, &mut work, &mut out);
+                build(nodes, &mut work, &mut out);
                 assert_eq!(bits(&out), bits(&want), "{name} build");
             }
         }
     }
 
-    type Build = fn(&[f64], &[f64], &[f64], &[f64], &mut Work, &mut [[f64; Q]]);
+    type Build = fn(Nodes<'_>, &mut Work, &mut [[f64; Q]]);
 }
