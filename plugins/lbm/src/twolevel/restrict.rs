@@ -1,8 +1,10 @@
 //! The restriction's per-node formula ([`crate::twolevel::interface::Interface::restrict`])
-//! over a whole plane of coarse nodes at once, population by population: each loop runs
-//! over the nodes with a handful of live values, so the compiler puts four nodes in a
-//! register (AVX2, chosen at run time) or two (the portable x86-64 build), where the
-//! node-by-node formula keeps 19-value arrays of two states in flight and runs scalar.
+//! over the coarse nodes of a plane in blocks of 32, population by population: each loop
+//! runs over a block's nodes with a handful of live values, so the compiler puts four
+//! nodes in a register (AVX2, chosen at run time) or two (the portable x86-64 build),
+//! where the node-by-node formula keeps 19-value arrays of two states in flight and runs
+//! scalar; a block's arrays stay in the L1 cache (over a whole plane at once they did
+//! not, and the formula gained nothing: docs/lbm.md).
 //!
 //! Bit for bit the node-by-node formula: every value is computed by the same operations
 //! in the same order ([`crate::d3q19::density_momentum`], the half-force correction of
