@@ -176,23 +176,12 @@ pub(crate) fn prefetch_line<T>(at: *const T) {
 /// Ask the processor to fetch the cache lines of `values` (a hint: x86_64 `prefetcht0`
 /// on each 64-byte line they touch; nothing elsewhere). No value is read or changed.
 pub(crate) fn prefetch<T>(values: &[T]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        let start = values.as_ptr() as usize;
-        let end = start + std::mem::size_of_val(values);
-        // from the line holding the first value to the one holding the last
-        let mut line = start & !63;
-        while line < end {
-            // SAFETY: a prefetch is a hint that never faults, whatever the address
-            #[allow(unsafe_code)]
-            unsafe {
-                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-                    line as *const i8,
-                );
-            }
-            line += 64;
-        }
+    let start = values.as_ptr() as usize;
+    let end = start + std::mem::size_of_val(values);
+    // from the line holding the first value to the one holding the last
+    let mut line = start & !63;
+    while line < end {
+        prefetch_line(line as *const u8);
+        line += 64;
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = values;
 }
