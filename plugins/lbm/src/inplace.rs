@@ -32,9 +32,8 @@
 //! before the collision reads them, where the two-array block collides them in f64:
 //! within 1e-8). Interface faces (the two-level lattice's fine block) are skipped by the
 //! step and set by [`InPlaceBlock::set_runs`] after it, in whichever of the two layouts
-//! the step count gives; the x faces' sites of the other rows can instead be set by the
-//! step itself, right after their row ([`InPlaceBlock::set_x_faces_after_step`], the
-//! same bits). What it does not do: bounce-back walls, and the pre-collision
+//! the step count gives, or by the step itself, each plane's surface sites right after
+//! its rows ([`InPlaceBlock::set_surface_after_step`], the same bits). What it does not do: bounce-back walls, and the pre-collision
 //! state after a step (the two-level interface reads what a step will pull before it).
 //! `lbm_uniform` runs on it where the CPU has AVX2, and so do both blocks of
 //! `lbm_two_level`; `capflow bench lbm --pattern aa` measures it.
@@ -76,11 +75,11 @@ pub struct InPlaceBlock<S: Storage = f64> {
     work: Vec<f64>,
     /// Per plane, the prescribed velocities of a face row's sites; scratch.
     face_u: Vec<[f64; 3]>,
-    /// Values the next step sets the x faces' sites of the rows off the y and z faces
-    /// to, right after each row ([`InPlaceBlock::set_x_faces_after_step`]), and whether
-    /// it is to (the buffer is kept after the step, to be handed back for reuse).
-    x_faces: Vec<[f64; Q]>,
-    x_faces_pending: bool,
+    /// Values the next step sets the block's surface sites to, each plane's right after
+    /// its rows ([`InPlaceBlock::set_surface_after_step`]), and whether it is to (the
+    /// buffer is kept after the step, to be handed back for reuse).
+    surface: Vec<[f64; Q]>,
+    surface_pending: bool,
 }
 
 /// The array shared by the odd step's plane tasks: every site reads and writes only its
@@ -122,8 +121,8 @@ impl<S: Storage> InPlaceBlock<S> {
             imposed: None,
             work: Vec::new(),
             face_u: Vec::new(),
-            x_faces: Vec::new(),
-            x_faces_pending: false,
+            surface: Vec::new(),
+            surface_pending: false,
         };
         s.initialise(|_| (1.0, [0.0; 3], [[0.0; 3]; 3]));
         s.allocate_scratch();
@@ -297,41 +296,14 @@ impl<S: Storage> InPlaceBlock<S> {
                     }
                     continue;
                 }
-                // population by population, run by run (measured faster than population
-                // by population over the destination planes): the slots of population i
-                // of a run's sites lie along one row of the array, the row y + e_iy of
-                // plane z + e_iz shifted by e_ix and wrapped after an even count (each
-                // population in its neighbour's slot along e_i), the site's own row
-                // after an odd one (its opposite slot)
-                for (i, w) in W.iter().enumerate() {
-                    let [ex, ey, ez] = E[i].map(|e| e as isize);
-                    let (row, start) = if even {
-                        let (yd, zd) = (wrap(y as isize + ey, ny), wrap(z as isize + ez, nz));
-                        ((zd * Q + i) * plane + yd * nx, x as isize + ex)
-                    } else {
-                        ((z * Q + OPP[i]) * plane + y * nx, x as isize)
-                    };
-                    assert!(row + nx <= len_a);
-                    // SAFETY (both writes): the slot lies in the row checked above;
-                    // distinct (site, population) pairs have distinct slots in either
-                    // layout (each slot holds one population of one site), and a site
-                    // lies in one plane, so no two tasks write one slot
-                    #[allow(unsafe_code)]
-                    let put = |slot: usize, v: f64| unsafe {
-                        *base.ptr().add(slot) = S::store(v, *w);
-                    };
-                    // x + k + e_ix lies in -1 ..= nx: the sites k0 .. k1 land inside the
-                    // row in order, the one site beyond an end wraps
-                    let k0 = (-start).max(0) as usize;
-                    let k1 = (nx as isize - start).min(len as isize) as usize;
-                    let first = (start + k0 as isize) as usize;
-                    for (k, v) in vals[k0..k1].iter().enumerate() {
-                        put(row + first + k, v[i]);
-                    }
-                    for k in (0..k0).chain(k1..len) {
-                        put(row + wrap(start + k as isize, nx), vals[k][i]);
-                    }
-                }
+                // SAFETY: `base` is the array of `len_a` slots; distinct (site,
+                // population) pairs have distinct slots in either layout (each slot
+                // holds one population of one site), and a site lies in one plane, so no
+                // two tasks write one slot
+                #[allow(unsafe_code)]
+                unsafe {
+                    put_run(base, len_a, self.n, plane, even, [x, y, z], vals)
+                };
             }
         });
         let rows = self.fields.velocity_rows.as_ref();
@@ -353,29 +325,32 @@ impl<S: Storage> InPlaceBlock<S> {
             });
     }
 
-    /// Have the next step end with the post-collision populations of the sites x = 0
-    /// and x = nx - 1 of every row off the y and z faces set to `values` (in the order
-    /// z, then y, each from 1, then x = 0 and x = nx - 1), with their velocities on the
-    /// rows the step keeps: what [`InPlaceBlock::set_runs`] of those single sites after
-    /// the step does, bit for bit, but written right after each row's sweep, while the
-    /// sites' 19 cache lines are still in cache (after the whole sweep they are not, and
-    /// each of a site's slots is on its own line). For interface faces along x, whose
-    /// sites the step computes with the periodic wrap and these values replace. One step
-    /// only: the one after takes its own values. The values are swapped in: `values`
-    /// comes back holding the block's previous buffer (the values of an earlier step, or
+    /// Have the next step end with the post-collision populations of the block's
+    /// surface sites (every site on a face, in the order z, y, x) set to `values`, with
+    /// their velocities on the rows the step keeps: what [`InPlaceBlock::set_runs`] of
+    /// those sites after the step does, bit for bit, but written by the step's own
+    /// plane tasks, each plane's surface sites right after its rows (the x faces' sites
+    /// of a row right after that row), while their lines are still in cache (after the
+    /// whole sweep they are not: each of a site's slots is on its own line). For
+    /// interface faces, whose planes and rows the step skips (and whose x faces' sites
+    /// it computes with the periodic wrap): these values replace them. One step only:
+    /// the one after takes its own values. The values are swapped in: `values` comes
+    /// back holding the block's previous buffer (the values of an earlier step, or
     /// empty), so that the caller can fill it again without allocating.
     ///
     /// # Panics
-    /// If the x faces are not interface faces or `values` is not 2 (ny - 2)(nz - 2) long.
-    pub fn set_x_faces_after_step(&mut self, values: &mut Vec<[f64; Q]>) {
-        let [_, ny, nz] = self.n;
+    /// If the faces are not interface faces, the block is thinner than 2 sites along
+    /// an axis, or `values` is not one per surface site.
+    pub fn set_surface_after_step(&mut self, values: &mut Vec<[f64; Q]>) {
+        let n = self.n;
         assert!(
-            self.bounds[0] == AxisBoundary::Interface
-                && values.len() == 2 * ny.saturating_sub(2) * nz.saturating_sub(2),
-            "set_x_faces_after_step: interface x faces and two sites per row off the y and z faces"
+            self.bounds.iter().all(|&b| b == AxisBoundary::Interface)
+                && n.iter().all(|&k| k >= 2)
+                && values.len() == surface_offset(n, n[2]),
+            "set_surface_after_step: interface faces on every axis and one value per surface site"
         );
-        std::mem::swap(&mut self.x_faces, values);
-        self.x_faces_pending = true;
+        std::mem::swap(&mut self.surface, values);
+        self.surface_pending = true;
     }
 
     /// Set every site from `state(x) = (rho, u, grad u)`, as
@@ -730,11 +705,25 @@ impl<S: Storage> InPlaceBlock<S> {
         let base = Shared(self.a.as_mut_ptr());
         let plane = self.plane;
         let row_index = |i: usize, y: usize, z: usize| (z * Q + i) * plane + y * nx;
-        // the x faces' values for after this step (set_x_faces_after_step): in the
+        // the surface's values for after this step (set_surface_after_step): in the
         // layout of the step count after it (even after an odd step)
-        let x_values =
-            std::mem::take(&mut self.x_faces_pending).then(|| std::mem::take(&mut self.x_faces));
+        let surface =
+            std::mem::take(&mut self.surface_pending).then(|| std::mem::take(&mut self.surface));
+        let surface_values = surface.as_deref();
         let at_x = x_face_offsets(nx, plane, odd);
+        // a whole row (y, z) of the surface set from `vals`, with its velocities where
+        // the row's are kept (`vel`: the plane's)
+        let put_row = |y: usize, z: usize, vals: &[[f64; Q]], vel: &mut [[f64; 3]]| {
+            // SAFETY: the array of `len` slots; the row's sites' own slots, which no
+            // other task touches (a site lies in one plane)
+            unsafe { put_run(base, len, n, plane, odd, [0, y, z], vals) };
+            if keeps(velocity_rows.as_ref(), y, z) {
+                for (u, pop) in vel[y * nx..(y + 1) * nx].iter_mut().zip(vals) {
+                    let (rho, m) = density_momentum(pop);
+                    *u = m.map(|c| c / rho);
+                }
+            }
+        };
         self.fields
             .velocity
             .par_chunks_mut(nx * ny)
@@ -750,14 +739,32 @@ impl<S: Storage> InPlaceBlock<S> {
                 let skip = |axis: usize, c: usize| {
                     bounds[axis] == AxisBoundary::Interface && (c == 0 || c + 1 == n[axis])
                 };
+                // this plane's surface values (a whole plane on the z faces; rows 0 and
+                // ny - 1 and the x faces' sites of the others elsewhere)
+                let surface_here = surface_values.map(|v| {
+                    let from = surface_offset(n, z);
+                    &v[from..surface_offset(n, z + 1)]
+                });
                 if skip(2, z) {
+                    if let Some(v) = surface_here {
+                        for (y, vals) in v.chunks_exact(nx).enumerate() {
+                            put_row(y, z, vals, vel);
+                        }
+                    }
                     return;
                 }
                 VEL_SCRATCH.with(|scratch| {
                     let mut scratch = scratch.borrow_mut();
                     scratch.resize(nx, [0.0; 3]);
                     let fz = Self::normal(bounds, n, 2, z);
-                    for y in (0..ny).filter(|&y| !skip(1, y)) {
+                    for y in 0..ny {
+                        if skip(1, y) {
+                            if let Some(v) = surface_here {
+                                let from = if y == 0 { 0 } else { v.len() - nx };
+                                put_row(y, z, &v[from..from + nx], vel);
+                            }
+                            continue;
+                        }
                         let frow = row_force(force, force_rows.as_ref(), [nx, ny], y, z);
                         // the row starts of each population's source and destination slots
                         let (from, to): ([usize; Q], [usize; Q]) = if odd {
@@ -920,9 +927,11 @@ impl<S: Storage> InPlaceBlock<S> {
                         for x in done..nx {
                             site(x, &gather(x));
                         }
-                        if let Some(v) = x_values.as_deref() {
-                            if y > 0 && y + 1 < ny && z > 0 && z + 1 < nz {
-                                let k = 2 * ((z - 1) * (ny - 2) + (y - 1));
+                        if let Some(v) = surface_here {
+                            // a row off the faces (the faces are interface faces): its
+                            // two sites after row 0's nx
+                            {
+                                let k = nx + 2 * (y - 1);
                                 let start = z * Q * plane + y * nx;
                                 for (side, x) in [0, nx - 1].into_iter().enumerate() {
                                     let vals = &v[k + side];
@@ -943,8 +952,8 @@ impl<S: Storage> InPlaceBlock<S> {
                     }
                 })
             });
-        if let Some(v) = x_values {
-            self.x_faces = v; // the buffer, for the next caller to reuse
+        if let Some(v) = surface {
+            self.surface = v; // the buffer, for the next caller to reuse
         }
         self.steps += 1;
     }
@@ -1089,6 +1098,78 @@ fn site_offsets(nx: usize, plane: usize, even: bool) -> [isize; Q] {
 fn x_face_offsets(nx: usize, plane: usize, even: bool) -> [[isize; Q]; 2] {
     let fixed = site_offsets(nx, plane, even);
     [0, nx - 1].map(|x| std::array::from_fn(|i| fixed[i] + shifted(even, i, x, nx) as isize))
+}
+
+/// Where the sites of plane `z` start among the surface sites of a block of `n` sites
+/// (every site on a face, in the order z, y, x; at `z = n[2]` their count): a whole
+/// plane on each z face, and on each plane between them rows 0 and ny - 1 whole and
+/// the two x faces' sites of every other row. For blocks of at least 2 sites per axis.
+fn surface_offset(n: [usize; 3], z: usize) -> usize {
+    let [nx, ny, nz] = n;
+    let ring = 2 * nx + 2 * (ny - 2);
+    match z {
+        0 => 0,
+        _ if z < nz => nx * ny + (z - 1) * ring,
+        _ => 2 * nx * ny + (nz - 2) * ring,
+    }
+}
+
+/// Store `vals`, the post-collision populations of the sites (x + k, y, z), k = 0 ..
+/// vals.len(), in their slots of the layout after an `even` step count (or an odd one):
+/// population by population, run by run (measured faster than population by
+/// population over the destination planes), the slots of population i of the run's
+/// sites lying along one row of the array: the row y + e_iy of plane z + e_iz shifted by
+/// e_ix and wrapped after an even count (each population in its neighbour's slot along
+/// e_i), the site's own row after an odd one (its opposite slot).
+///
+/// # Panics
+/// If a row of slots lies past `len` (the run does not fit the block).
+///
+/// # Safety
+/// `base` points to the `len` slots of a block of `n` sites with planes of `plane`
+/// slots, and no other thread reads or writes these sites' slots meanwhile.
+#[allow(unsafe_code)]
+#[inline]
+unsafe fn put_run<S: Storage>(
+    base: Shared<S>,
+    len: usize,
+    n: [usize; 3],
+    plane: usize,
+    even: bool,
+    [x, y, z]: [usize; 3],
+    vals: &[[f64; Q]],
+) {
+    let [nx, ny, nz] = n;
+    let run = vals.len();
+    let row_of = |i: usize| {
+        let [ex, ey, ez] = E[i].map(|e| e as isize);
+        if even {
+            let (yd, zd) = (wrap(y as isize + ey, ny), wrap(z as isize + ez, nz));
+            ((zd * Q + i) * plane + yd * nx, x as isize + ex)
+        } else {
+            ((z * Q + OPP[i]) * plane + y * nx, x as isize)
+        }
+    };
+    for (i, w) in W.iter().enumerate() {
+        let (row, start) = row_of(i);
+        assert!(row + nx <= len);
+        // SAFETY (both writes): the slot lies in the row checked above, and it is one
+        // of the run's sites' own (the caller's contract)
+        let put = |slot: usize, v: f64| unsafe {
+            *base.ptr().add(slot) = S::store(v, *w);
+        };
+        // x + k + e_ix lies in -1 ..= nx: the sites k0 .. k1 land inside the row in
+        // order, the one site beyond an end wraps
+        let k0 = (-start).max(0) as usize;
+        let k1 = (nx as isize - start).min(run as isize) as usize;
+        let first = (start + k0 as isize) as usize;
+        for (k, v) in vals[k0..k1].iter().enumerate() {
+            put(row + first + k, v[i]);
+        }
+        for k in (0..k0).chain(k1..run) {
+            put(row + wrap(start + k as isize, nx), vals[k][i]);
+        }
+    }
 }
 
 /// The tag of the in-place block's checkpoints.
@@ -1386,12 +1467,13 @@ mod tests {
         }
     }
 
-    /// `set_x_faces_after_step` leaves the block as a step followed by `set_runs` of the
-    /// same values on those single sites does, bit for bit (every site, the velocities
-    /// of the kept rows included), after an even and an odd step, in f64 and f32, with
-    /// the vector kernel and the portable one.
+    /// `set_surface_after_step` leaves the block as a step followed by `set_runs` of the
+    /// same values on the surface sites does, bit for bit (every site, the velocities
+    /// of the kept rows included, on rows of every kind: z faces, y faces, the x faces'
+    /// sites), after an even and an odd step, in f64 and f32, with the vector kernel and
+    /// the portable one.
     #[test]
-    fn x_faces_set_in_the_step_as_after_it() {
+    fn surface_set_in_the_step_as_after_it() {
         fn check<S: Storage>(steps: usize, sweep: Sweep) {
             let n = [9, 6, 5];
             let make = || {
@@ -1406,8 +1488,9 @@ mod tests {
                         [[0.001; 3]; 3],
                     )
                 });
-                // the velocities kept on some rows only
-                b.fields_mut().set_velocity_rows(Some((1..4, 2..5)));
+                // the velocities kept on some rows only: a z face's and a y face's
+                // among them, the other faces' not
+                b.fields_mut().set_velocity_rows(Some((0..4, 2..6)));
                 b
             };
             let (mut after, mut within) = (make(), make());
@@ -1415,18 +1498,31 @@ mod tests {
                 after.step();
                 within.step();
             }
-            let runs: Vec<([usize; 3], usize)> = (1..n[2] - 1)
+            // the surface, z, y, x: whole rows on the y and z faces, the two x faces'
+            // sites of the other rows
+            let runs: Vec<([usize; 3], usize)> = (0..n[2])
                 .flat_map(|z| {
-                    (1..n[1] - 1).flat_map(move |y| [([0, y, z], 1), ([n[0] - 1, y, z], 1)])
+                    (0..n[1]).flat_map(move |y| {
+                        if z == 0 || z + 1 == n[2] || y == 0 || y + 1 == n[1] {
+                            vec![([0, y, z], n[0])]
+                        } else {
+                            vec![([0, y, z], 1), ([n[0] - 1, y, z], 1)]
+                        }
+                    })
                 })
                 .collect();
-            let values: Vec<[f64; Q]> = (0..runs.len())
+            let sites: usize = runs.iter().map(|r| r.1).sum();
+            assert_eq!(
+                sites,
+                n[0] * n[1] * n[2] - (n[0] - 2) * (n[1] - 2) * (n[2] - 2)
+            );
+            let values: Vec<[f64; Q]> = (0..sites)
                 .map(|k| std::array::from_fn(|i| W[i] * (1.0 + 0.01 * k as f64 - 0.003 * i as f64)))
                 .collect();
             after.step();
             after.set_runs(&runs, &values);
             let mut handed = values;
-            within.set_x_faces_after_step(&mut handed);
+            within.set_surface_after_step(&mut handed);
             assert!(handed.is_empty()); // the block held no buffer yet
             within.step();
             let bits = |b: &InPlaceBlock<S>| -> Vec<u64> {

@@ -49,12 +49,12 @@ pub trait FineLattice: Lattice + Sized {
     fn population_in_slot(&self, slot: usize, i: usize) -> f64;
     /// Set every site from `state(x) = (rho, u, grad u)` ([`UniformBlock::initialise`]).
     fn initialise_with(&mut self, state: SiteState<'_>);
-    /// Have the next step set the x faces' sites of the rows off the y and z faces to
-    /// `values` right after each row ([`InPlaceBlock::set_x_faces_after_step`]: swapped
-    /// in, `values` coming back with the block's previous buffer); false, `values`
-    /// untouched, where the block has no such step (the caller then sets them after the
-    /// step, [`FineLattice::set_runs`]).
-    fn set_x_faces_after_step(&mut self, values: &mut Vec<[f64; Q]>) -> bool {
+    /// Have the next step set the block's surface sites (z, y, x order) to `values`,
+    /// each plane's right after its rows ([`InPlaceBlock::set_surface_after_step`]:
+    /// swapped in, `values` coming back with the block's previous buffer); false,
+    /// `values` untouched, where the block has no such step (the caller then sets them
+    /// after the step, [`FineLattice::set_runs`]).
+    fn set_surface_after_step(&mut self, values: &mut Vec<[f64; Q]>) -> bool {
         let _ = values;
         false
     }
@@ -71,7 +71,7 @@ pub trait CoarseLattice: FineLattice + Clone {
 
 /// The traits by the blocks' own methods of the same names.
 macro_rules! fine_lattice {
-    ($t:ident $(, $x_faces:ident)?) => {
+    ($t:ident $(, $surface:ident)?) => {
         impl<S: Storage> FineLattice for $t<S> {
             fn driven_block(
                 n: [usize; 3],
@@ -109,8 +109,8 @@ macro_rules! fine_lattice {
                 self.initialise(state)
             }
             $(
-                fn set_x_faces_after_step(&mut self, values: &mut Vec<[f64; Q]>) -> bool {
-                    $t::$x_faces(self, values);
+                fn set_surface_after_step(&mut self, values: &mut Vec<[f64; Q]>) -> bool {
+                    $t::$surface(self, values);
                     true
                 }
             )?
@@ -123,4 +123,4 @@ macro_rules! fine_lattice {
     };
 }
 fine_lattice!(UniformBlock);
-fine_lattice!(InPlaceBlock, set_x_faces_after_step);
+fine_lattice!(InPlaceBlock, set_surface_after_step);

@@ -124,19 +124,13 @@ pub(crate) struct Interface {
     /// The coarse nodes strictly inside the block, as runs along x (one per row, z then
     /// y ascending; [`UniformBlock::set_runs`]).
     inner_runs: Vec<([usize; 3], usize)>,
-    /// The surface nodes on the x faces of the rows off the y and z faces (indices
-    /// into `surface`, in its order: z, y, then x = 0 and x = nx - 1), which a fine
-    /// step can set right after each row ([`FineLattice::set_x_faces_after_step`]) ...
-    x_surface: Vec<u32>,
-    /// ... as single-site runs (where the fine block sets them after the step) ...
-    x_runs: Vec<([usize; 3], usize)>,
-    /// ... and the other surface nodes (indices into `surface`), as runs along x.
-    rest_surface: Vec<u32>,
-    rest_runs: Vec<([usize; 3], usize)>,
-    /// The populations of the `x_surface` and `rest_surface` nodes, once prepared
-    /// ([`Interface::prepare_surface`]).
-    x_buf: Vec<[f64; Q]>,
-    rest_buf: Vec<[f64; Q]>,
+    /// The surface nodes as runs along x (where the fine block sets them after its step,
+    /// [`FineLattice::set_runs`]).
+    surface_runs: Vec<([usize; 3], usize)>,
+    /// The surface nodes' populations, once prepared ([`Interface::prepare_surface`]),
+    /// in `surface`'s order (z, y, x), which a fine step can set itself
+    /// ([`FineLattice::set_surface_after_step`]).
+    surface_buf: Vec<[f64; Q]>,
     /// The interpolation onto each surface node, fixed by the geometry: the taps
     /// (index into the interface cube, weight) of surface node `s` are
     /// `taps[tap_start[s]..tap_start[s + 1]]`, in the order they are summed.
@@ -169,15 +163,7 @@ impl Interface {
             }
         }
         let cube = nest.side().iter().product();
-        let on_x = |p: &[usize; 3]| {
-            (p[0] == 0 || p[0] == m[0] - 1)
-                && (1..m[1] - 1).contains(&p[1])
-                && (1..m[2] - 1).contains(&p[2])
-        };
-        let (x_surface, rest_surface): (Vec<u32>, Vec<u32>) =
-            (0..surface.len() as u32).partition(|&j| on_x(&surface[j as usize]));
-        let sites = |idx: &[u32]| idx.iter().map(|&j| surface[j as usize]).collect::<Vec<_>>();
-        let (x_runs, rest_runs) = (runs(&sites(&x_surface)), runs(&sites(&rest_surface)));
+        let surface_runs = runs(&surface);
         let mut s = Self {
             nest,
             now: vec![InterfaceState::default(); cube],
@@ -188,12 +174,8 @@ impl Interface {
                 .filter(|_| k[0] > 1)
                 .map(|start| (start, k[0] - 1))
                 .collect(),
-            x_surface,
-            x_runs,
-            rest_surface,
-            rest_runs,
-            x_buf: Vec::new(),
-            rest_buf: Vec::new(),
+            surface_runs,
+            surface_buf: Vec::new(),
             surface,
             taps: Vec::new(),
             tap_start: Vec::new(),
@@ -348,10 +330,9 @@ impl Interface {
     }
 
     /// The populations of the fine surface nodes from the interface state at `level`,
-    /// into `x_buf` (the x faces' nodes of the rows off the y and z faces) and
-    /// `rest_buf` (the others): what [`Interface::set_surface`] sets, computed before the
-    /// fine step that they are set after ([`Interface::finish_surface`]), so that the fine
-    /// step can set the x faces' nodes while it sweeps their rows.
+    /// into `surface_buf`: what [`Interface::set_surface`] sets, computed before the fine
+    /// step that they are set after ([`Interface::finish_surface`]), so that the fine
+    /// step can set them itself, plane by plane while it sweeps.
     pub(crate) fn prepare_surface<C: CoarseLattice, B: FineLattice>(
         &mut self,
         coarse: &C,
@@ -360,8 +341,7 @@ impl Interface {
     ) {
         let set = surface_populations(coarse, fine);
         let (now, next) = (&self.surf_now, &self.surf_next);
-        let state = |j: u32| -> InterfaceState {
-            let j = j as usize;
+        let state = |j: usize| -> InterfaceState {
             match level {
                 Level::Now => now[j],
                 Level::Next => next[j],
@@ -373,31 +353,25 @@ impl Interface {
                 }
             }
         };
-        for (buf, idx) in [
-            (&mut self.x_buf, &self.x_surface),
-            (&mut self.rest_buf, &self.rest_surface),
-        ] {
-            buf.resize(idx.len(), [0.0; Q]);
-            buf.par_iter_mut()
-                .zip(idx.par_iter())
-                .with_min_len(64)
-                .for_each(|(out, &j)| set(out, &state(j)));
-        }
+        self.surface_buf.resize(self.surface.len(), [0.0; Q]);
+        self.surface_buf
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(64)
+            .for_each(|(j, out)| set(out, &state(j)));
     }
 
-    /// The x faces' nodes' populations of [`Interface::prepare_surface`], for the fine
-    /// step to set ([`FineLattice::set_x_faces_after_step`] swaps them in).
-    pub(crate) fn x_values_mut(&mut self) -> &mut Vec<[f64; Q]> {
-        &mut self.x_buf
+    /// The surface nodes' populations of [`Interface::prepare_surface`], for the fine
+    /// step to set ([`FineLattice::set_surface_after_step`] swaps them in).
+    pub(crate) fn surface_values_mut(&mut self) -> &mut Vec<[f64; Q]> {
+        &mut self.surface_buf
     }
 
     /// After the fine step: set the surface nodes prepared by
-    /// [`Interface::prepare_surface`] that the step did not set; the x faces' ones too
-    /// unless the step set them (`x_set`).
-    pub(crate) fn finish_surface<B: FineLattice>(&mut self, fine: &mut B, x_set: bool) {
-        fine.set_runs(&self.rest_runs, &self.rest_buf);
-        if !x_set {
-            fine.set_runs(&self.x_runs, &self.x_buf);
+    /// [`Interface::prepare_surface`], unless the step set them (`set`).
+    pub(crate) fn finish_surface<B: FineLattice>(&mut self, fine: &mut B, set: bool) {
+        if !set {
+            fine.set_runs(&self.surface_runs, &self.surface_buf);
         }
     }
 

@@ -302,7 +302,7 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> TwoLevelSolver<S, B, C> {
             && self
                 .fine
                 .block_mut()
-                .set_x_faces_after_step(self.iface.x_values_mut())
+                .set_surface_after_step(self.iface.surface_values_mut())
     }
 
     /// The wall time by part since the last call, and the count restarted.
