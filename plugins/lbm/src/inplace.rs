@@ -470,6 +470,24 @@ impl<S: Storage> InPlaceBlock<S> {
     /// # Panics
     /// If a neighbour of `c` lies outside the block.
     pub fn pulled_site(&self, c: [usize; 3]) -> [f64; Q] {
+        let slots = self.pulled_slots(c);
+        std::array::from_fn(|i| self.a[slots[i]].load(W[i]))
+    }
+
+    /// Ask the processor for the cache lines of the populations that
+    /// [`InPlaceBlock::pulled_site`] of `c` reads (a hint: nothing is read or changed).
+    ///
+    /// # Panics
+    /// If a neighbour of `c` lies outside the block.
+    pub fn prefetch_pulled(&self, c: [usize; 3]) {
+        for slot in self.pulled_slots(c) {
+            crate::rows::prefetch_line(self.a.as_ptr().wrapping_add(slot));
+        }
+    }
+
+    /// The slots of the populations that site `c` will pull in the next step
+    /// ([`InPlaceBlock::pulled_site`]).
+    fn pulled_slots(&self, c: [usize; 3]) -> [usize; Q] {
         let n = self.n;
         assert!(
             (0..3).all(|a| c[a] > 0 && c[a] + 1 < n[a]),
@@ -483,7 +501,7 @@ impl<S: Storage> InPlaceBlock<S> {
         std::array::from_fn(|i| {
             let [ex, ey, ez] = E[i].map(|e| e as isize);
             let back = (ez * Q as isize * plane as isize) + ey * n[0] as isize + ex;
-            self.a[base.wrapping_add_signed(off[i] - back)].load(W[i])
+            base.wrapping_add_signed(off[i] - back)
         })
     }
 

@@ -67,11 +67,16 @@ pub trait CoarseLattice: FineLattice + Clone {
     /// post-collision population i of c - e_i, for a site whose neighbours all lie in
     /// the block.
     fn pulled_site(&self, c: [usize; 3]) -> [f64; Q];
+    /// Ask for the cache lines that [`CoarseLattice::pulled_site`] of `c` reads (a hint;
+    /// nothing where the block has none).
+    fn prefetch_pulled(&self, c: [usize; 3]) {
+        let _ = c;
+    }
 }
 
 /// The traits by the blocks' own methods of the same names.
 macro_rules! fine_lattice {
-    ($t:ident $(, $surface:ident)?) => {
+    ($t:ident $(, $surface:ident, $prefetch:ident)?) => {
         impl<S: Storage> FineLattice for $t<S> {
             fn driven_block(
                 n: [usize; 3],
@@ -119,8 +124,13 @@ macro_rules! fine_lattice {
             fn pulled_site(&self, c: [usize; 3]) -> [f64; Q] {
                 $t::pulled_site(self, c)
             }
+            $(
+                fn prefetch_pulled(&self, c: [usize; 3]) {
+                    $t::$prefetch(self, c)
+                }
+            )?
         }
     };
 }
 fine_lattice!(UniformBlock);
-fine_lattice!(InPlaceBlock, set_surface_after_step);
+fine_lattice!(InPlaceBlock, set_surface_after_step, prefetch_pulled);

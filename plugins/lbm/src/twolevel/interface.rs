@@ -233,10 +233,16 @@ impl Interface {
             InterfaceState::from_populations(&pre)
         };
         let is_face = &self.is_face;
+        // the pulls are scattered (19 lines a node, of a block swept long before): each
+        // face node's lines asked for a row of the cube ahead
+        let ahead = nest.side()[0];
         out.par_iter_mut()
             .enumerate()
             .with_min_len(256)
             .for_each(|(j, m)| {
+                if !initial && is_face.get(j + ahead) == Some(&true) {
+                    coarse.prefetch_pulled(nest.cube_node(j + ahead));
+                }
                 if is_face[j] {
                     *m = one(nest.cube_node(j));
                 }
