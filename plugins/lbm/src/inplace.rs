@@ -942,7 +942,16 @@ impl<S: Storage> InPlaceBlock<S> {
                             vrow[x] = v;
                             scatter(x, &post);
                         };
-                        for x in done..nx {
+                        // the sites past the vector groups, one by one (each about as
+                        // dear as a group of four), but not an interface face's end
+                        // sites, which are set after the step (or by it, below) and
+                        // whose slots no other site's update touches
+                        let (first, end) = if bounds[0] == AxisBoundary::Interface {
+                            (done.max(1), nx - 1)
+                        } else {
+                            (done, nx)
+                        };
+                        for x in first..end {
                             site(x, &gather(x));
                         }
                         if let Some(v) = surface_here {
