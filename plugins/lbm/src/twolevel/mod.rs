@@ -289,12 +289,11 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> TwoLevelSolver<S, B, C> {
     }
 
     /// The fine surface for after the next fine step, from the interface state at
-    /// `level`: its x faces' nodes handed to the fine block, which sets them while it
-    /// sweeps their rows (their cache lines are cold after the sweep); whether it took
-    /// them. It does not where it cannot (the two-array block) or should not (a fine
-    /// block holding its mass against face defects, whose correction reads the whole
-    /// block after the step): [`Interface::finish_surface`] then sets them after the
-    /// step with the rest.
+    /// `level`: handed to the fine block, which sets each plane's surface nodes while it
+    /// sweeps that plane; whether it took them. It does not where it cannot (the
+    /// two-array block) or should not (a fine block holding its mass against face
+    /// defects, whose correction reads the whole block after the step):
+    /// [`Interface::finish_surface`] then sets them after the step.
     fn pend_surface(&mut self, level: Level) -> bool {
         self.iface
             .prepare_surface(&self.coarse, self.fine.block(), level);
