@@ -33,8 +33,10 @@
 //! within 1e-8). Interface faces (the two-level lattice's fine block) are skipped by the
 //! step and set by [`InPlaceBlock::set_runs`] after it, in whichever of the two layouts
 //! the step count gives, or by the step itself, each plane's surface sites right after
-//! its rows ([`InPlaceBlock::set_surface_after_step`], the same bits). What it does not do: bounce-back walls, and the pre-collision
-//! state after a step (the two-level interface reads what a step will pull before it).
+//! its rows ([`InPlaceBlock::set_surface_after_step`], the same bits); the end sites of
+//! an interface face's rows are not computed. What it does not do: bounce-back walls,
+//! and the pre-collision state after a step (the two-level interface reads what a step
+//! will pull before it).
 //! `lbm_uniform` runs on it where the CPU has AVX2, and so do both blocks of
 //! `lbm_two_level`; `capflow bench lbm --pattern aa` measures it.
 
@@ -956,23 +958,21 @@ impl<S: Storage> InPlaceBlock<S> {
                         }
                         if let Some(v) = surface_here {
                             // a row off the faces (the faces are interface faces): its
-                            // two sites after row 0's nx
-                            {
-                                let k = nx + 2 * (y - 1);
-                                let start = z * Q * plane + y * nx;
-                                for (side, x) in [0, nx - 1].into_iter().enumerate() {
-                                    let vals = &v[k + side];
-                                    for (i, w) in W.iter().enumerate() {
-                                        let slot = start.wrapping_add_signed(at_x[side][i]);
-                                        assert!(slot < len);
-                                        // SAFETY: in bounds (above); the site's own slot,
-                                        // which its update above was the last to touch
-                                        unsafe { *base.ptr().add(slot) = S::store(vals[i], *w) };
-                                    }
-                                    if kept {
-                                        let (rho, m) = density_momentum(vals);
-                                        vrow[x] = m.map(|c| c / rho);
-                                    }
+                            // two sites, after row 0's nx
+                            let k = nx + 2 * (y - 1);
+                            let start = z * Q * plane + y * nx;
+                            for (side, x) in [0, nx - 1].into_iter().enumerate() {
+                                let vals = &v[k + side];
+                                for (i, w) in W.iter().enumerate() {
+                                    let slot = start.wrapping_add_signed(at_x[side][i]);
+                                    assert!(slot < len);
+                                    // SAFETY: in bounds (above); the site's own slot, which
+                                    // no other site's update touches
+                                    unsafe { *base.ptr().add(slot) = S::store(vals[i], *w) };
+                                }
+                                if kept {
+                                    let (rho, m) = density_momentum(vals);
+                                    vrow[x] = m.map(|c| c / rho);
                                 }
                             }
                         }
