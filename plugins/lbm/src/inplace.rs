@@ -948,12 +948,7 @@ impl<S: Storage> InPlaceBlock<S> {
                         // dear as a group of four), but not an interface face's end
                         // sites, which are set after the step (or by it, below) and
                         // whose slots no other site's update touches
-                        let (first, end) = if bounds[0] == AxisBoundary::Interface {
-                            (done.max(1), nx - 1)
-                        } else {
-                            (done, nx)
-                        };
-                        for x in first..end {
+                        for x in (done..nx).filter(|&x| !skip(0, x)) {
                             site(x, &gather(x));
                         }
                         if let Some(v) = surface_here {
@@ -1168,17 +1163,14 @@ unsafe fn put_run<S: Storage>(
 ) {
     let [nx, ny, nz] = n;
     let run = vals.len();
-    let row_of = |i: usize| {
+    for (i, w) in W.iter().enumerate() {
         let [ex, ey, ez] = E[i].map(|e| e as isize);
-        if even {
+        let (row, start) = if even {
             let (yd, zd) = (wrap(y as isize + ey, ny), wrap(z as isize + ez, nz));
             ((zd * Q + i) * plane + yd * nx, x as isize + ex)
         } else {
             ((z * Q + OPP[i]) * plane + y * nx, x as isize)
-        }
-    };
-    for (i, w) in W.iter().enumerate() {
-        let (row, start) = row_of(i);
+        };
         assert!(row + nx <= len);
         // SAFETY (both writes): the slot lies in the row checked above, and it is one
         // of the run's sites' own (the caller's contract)
