@@ -327,6 +327,141 @@ impl<S: Storage> InPlaceBlock<S> {
             });
     }
 
+    /// Change the post-collision populations of runs of sites in place, `group`
+    /// consecutive runs at a time, the groups in parallel: a group's populations read
+    /// population by population, run by run, into a buffer (`buf[(i * rows + r) * len +
+    /// j]`: population i of site j of run r, `rows` the group's runs, as
+    /// [`InPlaceBlock::population_row`] reads them), `update(state, g, buf, force)`
+    /// called on it (g the group's index, `state` the task's own, made by `init`,
+    /// `force` the block's body force), and the buffer written back into the same
+    /// slots, with the velocities (momentum / density) of the sites on the rows the
+    /// steps keep. What reading the runs, updating them and [`InPlaceBlock::set_runs`]
+    /// do, bit for bit, but each group's slots written right after they were read,
+    /// while their lines are in cache.
+    ///
+    /// # Panics
+    /// If the runs differ in length, leave the block, or are not in (z, y, x) order
+    /// without overlap ([`crate::rows::update_run_len`]), or `group` is 0.
+    #[allow(unsafe_code)]
+    pub fn update_runs<T, I, F>(
+        &mut self,
+        runs: &[([usize; 3], usize)],
+        group: usize,
+        init: I,
+        update: F,
+    ) where
+        I: Fn() -> T + Sync + Send,
+        F: Fn(&mut T, usize, &mut [f64], Option<&[[f64; 3]]>) + Sync + Send,
+    {
+        let len = crate::rows::update_run_len(runs, self.n);
+        assert!(group > 0, "update_runs: a group of no runs");
+        if len == 0 {
+            return;
+        }
+        let [nx, ny, _] = self.n;
+        let starts: Vec<(usize, isize)> = (0..Q)
+            .flat_map(|i| runs.iter().map(move |r| (i, r.0)))
+            .map(|(i, [_, y, z])| self.row_start(i, y, z))
+            .collect();
+        let n_runs = runs.len();
+        let len_a = self.a.len();
+        let base = Shared(self.a.as_mut_ptr());
+        let velocity = Shared(self.fields.velocity.as_mut_ptr());
+        let n_sites = self.fields.velocity.len();
+        let (force, rows) = (
+            self.fields.force.as_deref(),
+            self.fields.velocity_rows.as_ref(),
+        );
+        // the slots of population i of run k: from `first` on, contiguous, or the
+        // sites' own wrapped slots where the run meets a row's end
+        let slots = |i: usize, k: usize| {
+            let (start, shift) = starts[i * n_runs + k];
+            let x0 = runs[k].0[0] as isize + shift;
+            let inside = x0 >= 0 && x0 as usize + len <= nx;
+            assert!(start + nx <= len_a);
+            (start, x0, inside)
+        };
+        let slot =
+            move |(start, x0, _): (usize, isize, bool), j: usize| start + wrap(x0 + j as isize, nx);
+        runs.par_chunks(group).enumerate().for_each_init(
+            || (init(), Vec::new()),
+            |(state, buf), (g, chunk)| {
+                let k0 = g * group;
+                let rows_here = chunk.len();
+                buf.resize(Q * rows_here * len, 0.0);
+                // the rows asked for AHEAD rows before they are read
+                const AHEAD: usize = 4;
+                let prefetch = |m: usize| {
+                    if m < Q * rows_here {
+                        let (start, x0, _) = slots(m / rows_here, k0 + m % rows_here);
+                        let a = (x0 - 1).max(0) as usize;
+                        let b = (x0 + len as isize + 1).min(nx as isize) as usize;
+                        crate::rows::prefetch_span(base.ptr().wrapping_add(start + a), b - a);
+                    }
+                };
+                (0..AHEAD).for_each(prefetch);
+                for i in 0..Q {
+                    let w = W[i];
+                    for r in 0..rows_here {
+                        prefetch(i * rows_here + r + AHEAD);
+                        let at = slots(i, k0 + r);
+                        let out = &mut buf[(i * rows_here + r) * len..][..len];
+                        // SAFETY: in the array (the row checked by `slots`); the slots of
+                        // this group's sites, which no other task touches (the runs do
+                        // not overlap)
+                        unsafe {
+                            if at.2 {
+                                let p = base.ptr().add(at.0 + at.1 as usize);
+                                let row = std::slice::from_raw_parts(p, len);
+                                out.iter_mut().zip(row).for_each(|(o, v)| *o = v.load(w));
+                            } else {
+                                for (j, o) in out.iter_mut().enumerate() {
+                                    *o = (*base.ptr().add(slot(at, j))).load(w);
+                                }
+                            }
+                        }
+                    }
+                }
+                update(state, g, buf, force);
+                for i in 0..Q {
+                    let w = W[i];
+                    for r in 0..rows_here {
+                        let at = slots(i, k0 + r);
+                        let vals = &buf[(i * rows_here + r) * len..][..len];
+                        // SAFETY: as for the reads
+                        unsafe {
+                            if at.2 {
+                                let p = base.ptr().add(at.0 + at.1 as usize);
+                                let row = std::slice::from_raw_parts_mut(p, len);
+                                row.iter_mut()
+                                    .zip(vals)
+                                    .for_each(|(s, v)| *s = S::store(*v, w));
+                            } else {
+                                for (j, v) in vals.iter().enumerate() {
+                                    *base.ptr().add(slot(at, j)) = S::store(*v, w);
+                                }
+                            }
+                        }
+                    }
+                }
+                for (r, &([x0, y, z], _)) in chunk.iter().enumerate() {
+                    if !keeps(rows, y, z) {
+                        continue;
+                    }
+                    for j in 0..len {
+                        let pop: [f64; Q] =
+                            std::array::from_fn(|i| buf[(i * rows_here + r) * len + j]);
+                        let (rho, m) = density_momentum(&pop);
+                        let at = (z * ny + y) * nx + x0 + j;
+                        assert!(at < n_sites);
+                        // SAFETY: in the field (above); this group's sites' own entries
+                        unsafe { *velocity.ptr().add(at) = m.map(|c| c / rho) };
+                    }
+                }
+            },
+        );
+    }
+
     /// Have the next step end with the post-collision populations of the block's
     /// surface sites (every site on a face, in the order z, y, x) set to `values`, with
     /// their velocities on the rows the step keeps: what [`InPlaceBlock::set_runs`] of
@@ -1479,6 +1614,108 @@ mod tests {
             ab.step();
             aa.step();
             same(&ab, &aa);
+        }
+        for steps in [0, 1, 2, 3] {
+            check::<f64>(steps);
+            check::<f32>(steps);
+        }
+    }
+
+    /// `update_runs` (the in-place block's, and the two-array block's by the trait's
+    /// reading and `set_runs`) leaves the block as reading the runs' sites, updating
+    /// them and `set_runs` do, bit for bit: every site and the kept velocities, after
+    /// even and odd step counts, f64 and f32, runs at the row ends (the wrapped slots)
+    /// and on every face, groups of two runs and a last one of one; and the next step
+    /// from there too.
+    #[test]
+    fn update_runs_as_read_update_set() {
+        use crate::twolevel::CoarseLattice;
+        fn check<S: Storage>(steps: usize) {
+            let n = [7, 6, 5];
+            let trt = Collision::Trt { magic: 0.1875 };
+            let state = |p: [usize; 3]| {
+                let r = p.map(|v| v as f64);
+                (
+                    1.0 + 0.01 * r[2],
+                    [0.01 * r[1], -0.02 * r[0], 0.005],
+                    [[0.001; 3]; 3],
+                )
+            };
+            let sites = n[0] * n[1] * n[2];
+            let force: Vec<[f64; 3]> = (0..sites).map(|k| [1e-5 * k as f64, 0.0, -2e-6]).collect();
+            let made = || {
+                let mut ab = UniformBlock::<S>::new(n, 0.8, trt);
+                let mut aa = InPlaceBlock::<S>::new(n, 0.8, trt);
+                ab.initialise(state);
+                aa.initialise(state);
+                for b in [ab.fields_mut(), aa.fields_mut()] {
+                    b.set_velocity_rows(Some((1..4, 0..3)));
+                    b.set_force(Some(force.clone()));
+                }
+                for _ in 0..steps {
+                    ab.step();
+                    aa.step();
+                }
+                (ab, aa)
+            };
+            let runs = vec![
+                ([0, 0, 0], 3),
+                ([4, 0, 0], 3),
+                ([2, 3, 0], 3),
+                ([4, 5, 1], 3),
+                ([1, 2, 2], 3),
+                ([0, 1, 4], 3),
+                ([4, 4, 4], 3),
+            ];
+            let len = 3;
+            let group = 2;
+            let new_value = |g: usize, i: usize, q: usize, v: f64| {
+                v * (1.0 + 1e-3 * g as f64) + 1e-4 * W[i] * q as f64
+            };
+            // the reference: the sites read one by one, updated, set
+            let (mut want, _) = made();
+            let mut values = Vec::new();
+            for (k, &([x0, y, z], _)) in runs.iter().enumerate() {
+                let (g, r) = (k / group, k % group);
+                for j in 0..len {
+                    let f = want.site(x0 + j, y, z);
+                    values.push(std::array::from_fn(|i| new_value(g, i, r * len + j, f[i])));
+                }
+            }
+            want.set_runs(&runs, &values);
+            let (mut ab, mut aa) = made();
+            let update = |_: &mut (), g: usize, buf: &mut [f64], f: Option<&[[f64; 3]]>| {
+                assert_eq!(f.map(|f| f[9]), Some(force[9]));
+                let rows = buf.len() / (Q * len);
+                for (m, v) in buf.iter_mut().enumerate() {
+                    let (i, q) = (m / (rows * len), m % (rows * len));
+                    *v = new_value(g, i, q, *v);
+                }
+            };
+            CoarseLattice::update_runs(&mut ab, &runs, group, || (), update);
+            aa.update_runs(&runs, group, || (), update);
+            for round in 0..2 {
+                for z in 0..n[2] {
+                    for y in 0..n[1] {
+                        for x in 0..n[0] {
+                            let w = want.site(x, y, z).map(f64::to_bits);
+                            let what = format!("site {x} {y} {z}, {steps} steps, round {round}");
+                            assert!(
+                                ab.site(x, y, z).map(f64::to_bits) == w,
+                                "two arrays, {what}"
+                            );
+                            assert!(aa.site(x, y, z).map(f64::to_bits) == w, "in place, {what}");
+                            let k = (z * n[1] + y) * n[0] + x;
+                            let u = want.fields().velocity()[k].map(f64::to_bits);
+                            assert!(ab.fields().velocity()[k].map(f64::to_bits) == u, "{what}");
+                            assert!(aa.fields().velocity()[k].map(f64::to_bits) == u, "{what}");
+                        }
+                    }
+                }
+                want.step();
+                ab.step();
+                aa.step();
+            }
         }
         for steps in [0, 1, 2, 3] {
             check::<f64>(steps);

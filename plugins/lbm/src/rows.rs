@@ -48,6 +48,28 @@ pub(crate) fn run_offsets(
     offset
 }
 
+/// The common length of the runs of `update_runs` (runs `(start, len)` along x in a
+/// block of `n` sites; 0 without runs).
+///
+/// # Panics
+/// If the runs differ in length, one leaves the block, or they are not in strictly
+/// increasing (z, y, x) order without overlap (so that no two runs share a site).
+pub(crate) fn update_run_len(runs: &[([usize; 3], usize)], n: [usize; 3]) -> usize {
+    let [nx, ny, nz] = n;
+    let len = runs.first().map_or(0, |r| r.1);
+    let before = |a: &([usize; 3], usize), b: &([usize; 3], usize)| {
+        let ([ax, ay, az], [bx, by, bz]) = (a.0, b.0);
+        (az, ay) < (bz, by) || ((az, ay) == (bz, by) && ax + a.1 <= bx)
+    };
+    assert!(
+        runs.iter()
+            .all(|(p, l)| *l == len && p[0] + l <= nx && p[1] < ny && p[2] < nz)
+            && runs.windows(2).all(|w| before(&w[0], &w[1])),
+        "update_runs: runs of one length inside the block, in (z, y, x) order without overlap"
+    );
+    len
+}
+
 /// The body force of row (y, z) of a block of `nx` x `ny` rows per plane, where the row
 /// carries one: inside the rows the force may touch (`rows`; `None`: anywhere) and not
 /// zero on every site (such rows take the collision without source terms).
@@ -176,8 +198,15 @@ pub(crate) fn prefetch_line<T>(at: *const T) {
 /// Ask the processor to fetch the cache lines of `values` (a hint: x86_64 `prefetcht0`
 /// on each 64-byte line they touch; nothing elsewhere). No value is read or changed.
 pub(crate) fn prefetch<T>(values: &[T]) {
-    let start = values.as_ptr() as usize;
-    let end = start + std::mem::size_of_val(values);
+    prefetch_span(values.as_ptr(), values.len());
+}
+
+/// Ask for the cache lines of the `count` values from `p` on (a hint, which never
+/// faults: the values need not be in an allocation).
+#[inline]
+pub(crate) fn prefetch_span<T>(p: *const T, count: usize) {
+    let start = p as usize;
+    let end = start + count * std::mem::size_of::<T>();
     // from the line holding the first value to the one holding the last
     let mut line = start & !63;
     while line < end {

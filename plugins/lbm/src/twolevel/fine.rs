@@ -13,6 +13,7 @@ use crate::inplace::InPlaceBlock;
 use crate::storage::Storage;
 use crate::uniform::Lattice;
 use capflow_core::FlowField;
+use rayon::prelude::*;
 
 /// A site's initial state from its position: (rho, u, grad u) ([`UniformBlock::initialise`]).
 pub type SiteState<'a> = &'a dyn Fn([usize; 3]) -> (f64, [f64; 3], [[f64; 3]; 3]);
@@ -72,11 +73,60 @@ pub trait CoarseLattice: FineLattice + Clone {
     fn prefetch_pulled(&self, c: [usize; 3]) {
         let _ = c;
     }
+    /// Change the post-collision populations of runs of sites (all of one length, in
+    /// (z, y, x) order without overlap), `group` consecutive runs at a time, the groups
+    /// in parallel: each group's populations read into a buffer population by
+    /// population, run by run (`buf[(i * rows + r) * len + j]`, as
+    /// [`Lattice::population_row`] reads them), `update(state, g, buf, force)` called
+    /// on it (g the group's index, `state` the task's, from `init`, `force` the block's
+    /// body force) and the buffer set back ([`FineLattice::set_runs`]). The in-place
+    /// block writes each group back right after reading it
+    /// ([`InPlaceBlock::update_runs`], the same bits).
+    fn update_runs<T, I, F>(
+        &mut self,
+        runs: &[([usize; 3], usize)],
+        group: usize,
+        init: I,
+        update: F,
+    ) where
+        I: Fn() -> T + Sync + Send,
+        F: Fn(&mut T, usize, &mut [f64], Option<&[[f64; 3]]>) + Sync + Send,
+    {
+        let len = crate::rows::update_run_len(runs, self.dims());
+        assert!(group > 0, "update_runs: a group of no runs");
+        let mut values = vec![[0.0; Q]; runs.len() * len];
+        let this = &*self;
+        let force = this.fields().force();
+        values
+            .par_chunks_mut(group * len.max(1))
+            .zip(runs.par_chunks(group))
+            .enumerate()
+            .for_each_init(
+                || (init(), Vec::new()),
+                |(state, buf), (g, (vals, chunk))| {
+                    let rows = chunk.len();
+                    buf.resize(Q * rows * len, 0.0);
+                    for i in 0..Q {
+                        for (r, &([x0, y, z], _)) in chunk.iter().enumerate() {
+                            let row = &mut buf[(i * rows + r) * len..][..len];
+                            this.population_row(i, y, z, x0, row);
+                        }
+                    }
+                    update(state, g, buf, force);
+                    for (q, v) in vals.iter_mut().enumerate() {
+                        for (i, v) in v.iter_mut().enumerate() {
+                            *v = buf[i * rows * len + q];
+                        }
+                    }
+                },
+            );
+        self.set_runs(runs, &values);
+    }
 }
 
 /// The traits by the blocks' own methods of the same names.
 macro_rules! fine_lattice {
-    ($t:ident $(, $surface:ident, $prefetch:ident)?) => {
+    ($t:ident $(, $surface:ident, $prefetch:ident, $update:ident)?) => {
         impl<S: Storage> FineLattice for $t<S> {
             fn driven_block(
                 n: [usize; 3],
@@ -128,9 +178,26 @@ macro_rules! fine_lattice {
                 fn prefetch_pulled(&self, c: [usize; 3]) {
                     $t::$prefetch(self, c)
                 }
+                fn update_runs<T, I, F>(
+                    &mut self,
+                    runs: &[([usize; 3], usize)],
+                    group: usize,
+                    init: I,
+                    update: F,
+                ) where
+                    I: Fn() -> T + Sync + Send,
+                    F: Fn(&mut T, usize, &mut [f64], Option<&[[f64; 3]]>) + Sync + Send,
+                {
+                    $t::$update(self, runs, group, init, update)
+                }
             )?
         }
     };
 }
 fine_lattice!(UniformBlock);
-fine_lattice!(InPlaceBlock, set_surface_after_step, prefetch_pulled);
+fine_lattice!(
+    InPlaceBlock,
+    set_surface_after_step,
+    prefetch_pulled,
+    update_runs
+);

@@ -119,8 +119,6 @@ pub(crate) struct Interface {
     next: Vec<InterfaceState>,
     /// The fine block's surface nodes.
     surface: Vec<[usize; 3]>,
-    /// Work space: the restricted coarse nodes' populations.
-    buf: Vec<[f64; Q]>,
     /// The coarse nodes strictly inside the block, as runs along x (one per row, z then
     /// y ascending; [`UniformBlock::set_runs`]).
     inner_runs: Vec<([usize; 3], usize)>,
@@ -168,7 +166,6 @@ impl Interface {
             nest,
             now: vec![InterfaceState::default(); cube],
             next: vec![InterfaceState::default(); cube],
-            buf: Vec::new(),
             inner_runs: (1..k[2])
                 .flat_map(|dz| (1..k[1]).map(move |dy| [c0[0] + 1, c0[1] + dy, c0[2] + dz]))
                 .filter(|_| k[0] > 1)
@@ -404,13 +401,12 @@ impl Interface {
     /// fine steps against 0.005 % this way.)
     pub(crate) fn restrict<C: CoarseLattice, B: FineLattice>(&mut self, fine: &B, coarse: &mut C) {
         let c0 = self.nest.c0;
-        let old_coarse = &*coarse;
-        // plane by plane: each population's rows of the plane read one after the other
-        // (long regular streams), from both blocks, into a buffer that the plane's nodes
-        // then take their populations from (every run has the same length; a plane holds
-        // k_y - 1 runs)
+        // plane by plane (a plane holds k_y - 1 runs, all of one length): the coarse
+        // block reads the plane's coarse nodes into a buffer and writes the restricted
+        // values back while their lines are in cache (`update_runs`); each population's
+        // rows of the coincident fine nodes are read one after the other (long regular
+        // streams) into a buffer that the plane's nodes then take theirs from
         let len = self.inner_runs.first().map_or(0, |r| r.1);
-        self.buf.resize(self.inner_runs.len() * len, [0.0; Q]);
         if len == 0 {
             return;
         }
@@ -420,78 +416,73 @@ impl Interface {
         let nf = 2 * len - 1;
         // the plane's nodes q = r len + j (run r, node j along it)
         let n = rows * len;
-        let (mf, mc) = (fine.dims(), old_coarse.dims());
-        let (force_f, force_c) = (fine.fields().force(), old_coarse.fields().force());
-        self.buf
-            .par_chunks_mut(n)
-            .zip(self.inner_runs.par_chunks(rows))
-            .for_each_init(
-                || {
-                    let planes = (vec![0.0; Q * n], vec![0.0; Q * rows * nf], vec![0.0; Q * n]);
-                    (planes, vec![0.0; 6 * n], Work::default())
-                },
-                |((cplane, fplane, fnodes), halves, work), (out, runs)| {
-                    let fine_row = |&([cx0, cy, cz], _): &([usize; 3], usize)| {
-                        (2 * (cx0 - c0[0]), 2 * (cy - c0[1]), 2 * (cz - c0[2]))
-                    };
-                    // the rows come from memory (the blocks' sweeps have moved on): each
-                    // one asked for AHEAD rows before it is read
-                    const AHEAD: usize = 4;
-                    let prefetch = |k: usize| {
-                        if k < Q * rows {
-                            let run = &runs[k % rows];
-                            let [cx0, cy, cz] = run.0;
-                            let (fx0, fy, fz) = fine_row(run);
-                            old_coarse.prefetch_row(k / rows, cy, cz, cx0, len);
-                            fine.prefetch_row(k / rows, fy, fz, fx0, nf);
-                        }
-                    };
-                    (0..AHEAD).for_each(prefetch);
-                    for i in 0..Q {
-                        for (r, run) in runs.iter().enumerate() {
-                            prefetch(i * rows + r + AHEAD);
-                            let [cx0, cy, cz] = run.0;
-                            let (fx0, fy, fz) = fine_row(run);
-                            let (c, f) = ((i * rows + r) * len, (i * rows + r) * nf);
-                            old_coarse.population_row(i, cy, cz, cx0, &mut cplane[c..c + len]);
-                            fine.population_row(i, fy, fz, fx0, &mut fplane[f..f + nf]);
-                        }
+        let (mf, mc) = (fine.dims(), coarse.dims());
+        let force_f = fine.fields().force();
+        let runs = &self.inner_runs;
+        let fine_row = |&([cx0, cy, cz], _): &([usize; 3], usize)| {
+            (2 * (cx0 - c0[0]), 2 * (cy - c0[1]), 2 * (cz - c0[2]))
+        };
+        let init = || {
+            (
+                vec![0.0; Q * rows * nf],
+                vec![0.0; Q * n],
+                vec![0.0; 6 * n],
+                Work::default(),
+            )
+        };
+        coarse.update_runs(
+            runs,
+            rows,
+            init,
+            |(fplane, fnodes, halves, work), g, cplane, force_c| {
+                let runs = &runs[g * rows..(g + 1) * rows];
+                // the rows come from memory (the fine sweep has moved on): each one asked
+                // for AHEAD rows before it is read
+                const AHEAD: usize = 4;
+                let prefetch = |k: usize| {
+                    if k < Q * rows {
+                        let (fx0, fy, fz) = fine_row(&runs[k % rows]);
+                        fine.prefetch_row(k / rows, fy, fz, fx0, nf);
                     }
-                    // the coincident fine nodes (every second one of the rows read), and
-                    // the half forces of both nodes (zero without a force field), by
-                    // population and by component over the plane's nodes
-                    for (i, to) in fnodes.chunks_exact_mut(n).enumerate() {
-                        for (r, to) in to.chunks_exact_mut(len).enumerate() {
-                            let from = &fplane[(i * rows + r) * nf..(i * rows + r + 1) * nf];
-                            for (t, v) in to.iter_mut().zip(from.iter().step_by(2)) {
-                                *t = *v;
-                            }
-                        }
-                    }
-                    let (hf, hc) = halves.split_at_mut(3 * n);
+                };
+                (0..AHEAD).for_each(prefetch);
+                for i in 0..Q {
                     for (r, run) in runs.iter().enumerate() {
-                        let [cx0, cy, cz] = run.0;
+                        prefetch(i * rows + r + AHEAD);
                         let (fx0, fy, fz) = fine_row(run);
-                        for j in 0..len {
-                            let q = r * len + j;
-                            let sf = (fz * mf[1] + fy) * mf[0] + fx0 + 2 * j;
-                            let sc = (cz * mc[1] + cy) * mc[0] + cx0 + j;
-                            for a in 0..3 {
-                                hf[a * n + q] = force_f.map_or(0.0, |f| 0.5 * f[sf][a]);
-                                hc[a * n + q] = force_c.map_or(0.0, |f| 0.5 * f[sc][a]);
-                            }
+                        let f = (i * rows + r) * nf;
+                        fine.population_row(i, fy, fz, fx0, &mut fplane[f..f + nf]);
+                    }
+                }
+                // the coincident fine nodes (every second one of the rows read), and
+                // the half forces of both nodes (zero without a force field), by
+                // population and by component over the plane's nodes
+                for (i, to) in fnodes.chunks_exact_mut(n).enumerate() {
+                    for (r, to) in to.chunks_exact_mut(len).enumerate() {
+                        let from = &fplane[(i * rows + r) * nf..(i * rows + r + 1) * nf];
+                        for (t, v) in to.iter_mut().zip(from.iter().step_by(2)) {
+                            *t = *v;
                         }
                     }
-                    let nodes = Nodes {
-                        f: fnodes,
-                        hf,
-                        c: cplane,
-                        hc,
-                    };
-                    restrict_nodes(nodes, work, out);
-                },
-            );
-        coarse.set_runs(&self.inner_runs, &self.buf);
+                }
+                let (hf, hc) = halves.split_at_mut(3 * n);
+                for (r, run) in runs.iter().enumerate() {
+                    let [cx0, cy, cz] = run.0;
+                    let (fx0, fy, fz) = fine_row(run);
+                    for j in 0..len {
+                        let q = r * len + j;
+                        let sf = (fz * mf[1] + fy) * mf[0] + fx0 + 2 * j;
+                        let sc = (cz * mc[1] + cy) * mc[0] + cx0 + j;
+                        for a in 0..3 {
+                            hf[a * n + q] = force_f.map_or(0.0, |f| 0.5 * f[sf][a]);
+                            hc[a * n + q] = force_c.map_or(0.0, |f| 0.5 * f[sc][a]);
+                        }
+                    }
+                }
+                let nodes = Nodes { f: fnodes, hf, hc };
+                restrict_nodes(nodes, cplane, work);
+            },
+        );
     }
 
     /// The next level's states on the cube's face nodes (the only ones set), with the

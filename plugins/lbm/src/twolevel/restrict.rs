@@ -16,17 +16,16 @@
 use crate::d3q19::{E, Q, W};
 use crate::isa::{isa, Isa};
 
-/// What [`restrict_nodes`] reads, for the `n` nodes q of a plane: the fine nodes'
-/// populations `f` (`f[i * n + q]`) and half forces `hf` (`hf[a * n + q]`, component
-/// a), and the same of the coincident coarse nodes, `c` and `hc`.
+/// What [`restrict_nodes`] reads besides the coarse nodes' populations, for the `n`
+/// nodes q of a plane: the fine nodes' populations `f` (`f[i * n + q]`) and half forces
+/// `hf` (`hf[a * n + q]`, component a), and the coincident coarse nodes' half forces
+/// `hc`.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Nodes<'a> {
     /// The fine nodes' populations.
     pub f: &'a [f64],
     /// The fine nodes' half forces (zero without a force field).
     pub hf: &'a [f64],
-    /// The coarse nodes' populations.
-    pub c: &'a [f64],
     /// The coarse nodes' half forces.
     pub hc: &'a [f64],
 }
@@ -43,13 +42,14 @@ pub(crate) struct Work {
     out: Vec<f64>,
 }
 
-/// For the `n = out.len()` nodes q of a plane: the restricted post-collision populations
-/// `out[q][i] = eq_i(rho_f, u_f) + (c_i - eq_i(rho_c, u_c))`, where (rho_f, u_f) are the
-/// density and half-force-corrected velocity of the fine node's populations and
-/// (rho_c, u_c) the same of the coarse node's own ([`Nodes`]).
-pub(crate) fn restrict_nodes(nodes: Nodes<'_>, work: &mut Work, out: &mut [[f64; Q]]) {
-    let n = out.len();
-    let Nodes { f, hf, c, hc } = nodes;
+/// For the `n` nodes q of a plane, the coarse nodes' post-collision populations `c`
+/// (`c[i * n + q]`) replaced by the restricted ones, `eq_i(rho_f, u_f) + (c_i -
+/// eq_i(rho_c, u_c))`, where (rho_f, u_f) are the density and half-force-corrected
+/// velocity of the fine node's populations and (rho_c, u_c) the same of the coarse
+/// node's own ([`Nodes`]).
+pub(crate) fn restrict_nodes(nodes: Nodes<'_>, c: &mut [f64], work: &mut Work) {
+    let n = c.len() / Q;
+    let Nodes { f, hf, hc } = nodes;
     assert!(f.len() == Q * n && c.len() == Q * n && hf.len() == 3 * n && hc.len() == 3 * n);
     prepare(work, n);
     #[cfg(target_arch = "x86_64")]
@@ -57,11 +57,11 @@ pub(crate) fn restrict_nodes(nodes: Nodes<'_>, work: &mut Work, out: &mut [[f64;
         // SAFETY: the CPU has AVX2 and FMA (detected by `isa`)
         #[allow(unsafe_code)]
         unsafe {
-            restrict_avx2(nodes, work, out)
+            restrict_avx2(nodes, c, work)
         };
         return;
     }
-    restrict_body(nodes, work, out);
+    restrict_body(nodes, c, work);
 }
 
 /// The work space sized for a block of nodes.
@@ -79,8 +79,8 @@ fn prepare(work: &mut Work, n: usize) {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[allow(unsafe_code)]
-unsafe fn restrict_avx2(nodes: Nodes<'_>, work: &mut Work, out: &mut [[f64; Q]]) {
-    restrict_body(nodes, work, out)
+unsafe fn restrict_avx2(nodes: Nodes<'_>, c: &mut [f64], work: &mut Work) {
+    restrict_body(nodes, c, work)
 }
 
 /// Density, half-force-corrected velocity and u.u of `n` nodes' populations `f`
@@ -159,25 +159,26 @@ const BLOCK: usize = 32;
 
 /// The formula of [`restrict_nodes`], block of nodes by block.
 #[inline(always)]
-fn restrict_body(nodes: Nodes<'_>, work: &mut Work, out: &mut [[f64; Q]]) {
-    let n = out.len();
-    for (b, out) in out.chunks_mut(BLOCK).enumerate() {
-        restrict_block(nodes, n, b * BLOCK, work, out);
+fn restrict_body(nodes: Nodes<'_>, c: &mut [f64], work: &mut Work) {
+    let n = c.len() / Q;
+    for q0 in (0..n).step_by(BLOCK) {
+        restrict_block(nodes, c, n, q0..n.min(q0 + BLOCK), work);
     }
 }
 
-/// The formula of [`restrict_nodes`] for the nodes `q0 .. q0 + out.len()` of planes of
-/// `stride` nodes, population by population over the nodes.
+/// The formula of [`restrict_nodes`] for the nodes `q0 .. q1` of planes of `stride`
+/// nodes, population by population over the nodes: the results into the work space,
+/// then over the nodes' populations in `c` (which the formula reads first).
 #[inline(always)]
 fn restrict_block(
     nodes: Nodes<'_>,
+    c: &mut [f64],
     stride: usize,
-    q0: usize,
+    std::ops::Range { start: q0, end: q1 }: std::ops::Range<usize>,
     work: &mut Work,
-    out: &mut [[f64; Q]],
 ) {
-    let n = out.len();
-    let Nodes { f, hf, c, hc } = nodes;
+    let n = q1 - q0;
+    let Nodes { f, hf, hc } = nodes;
     let (mf, mc) = work.moments[..10 * n].split_at_mut(5 * n);
     moments(f, hf, stride, q0, mf);
     moments(c, hc, stride, q0, mc);
@@ -196,10 +197,8 @@ fn restrict_block(
             o[q] = eqf + (ci[q] - eqc);
         }
     }
-    for (q, node) in out.iter_mut().enumerate() {
-        for (i, v) in node.iter_mut().enumerate() {
-            *v = work.out[i * n + q];
-        }
+    for (i, o) in work.out[..Q * n].chunks_exact(n).enumerate() {
+        c[i * stride + q0..][..n].copy_from_slice(o);
     }
 }
 
@@ -265,38 +264,41 @@ mod tests {
         let nodes = Nodes {
             f: &f,
             hf: &hf,
-            c: &c,
             hc: &hc,
         };
         // the builds called directly (the process-wide choice left to other tests)
-        let mut builds: Vec<(&str, Build)> = vec![("portable", |p, w, o| {
-            prepare(w, o.len());
-            restrict_body(p, w, o)
+        let mut builds: Vec<(&str, Build)> = vec![("portable", |p, c, w| {
+            prepare(w, c.len() / Q);
+            restrict_body(p, c, w)
         })];
         #[cfg(target_arch = "x86_64")]
         if Isa::detected() >= Isa::Avx2 {
-            builds.push(("avx2", |p, w, o| {
-                prepare(w, o.len());
+            builds.push(("avx2", |p, c, w| {
+                prepare(w, c.len() / Q);
                 // SAFETY: the CPU has AVX2 and FMA (checked above)
                 #[allow(unsafe_code)]
                 unsafe {
-                    restrict_avx2(p, w, o)
+                    restrict_avx2(p, c, w)
                 }
             }));
         } else {
             println!("notice: this CPU has no AVX2: the restriction's AVX2 build is not tested");
         }
         builds.push(("dispatched", restrict_nodes));
+        let want = bits(&want);
         for (name, build) in builds {
             let mut work = Work::default();
-            let mut out = vec![[0.0; Q]; n];
             // twice with the same work space: nothing left from the first call matters
             for _ in 0..2 {
-                build(nodes, &mut work, &mut out);
-                assert_eq!(bits(&out), bits(&want), "{name} build");
+                let mut out = c.clone();
+                build(nodes, &mut out, &mut work);
+                let got: Vec<[f64; Q]> = (0..n)
+                    .map(|q| std::array::from_fn(|i| out[i * n + q]))
+                    .collect();
+                assert_eq!(bits(&got), want, "{name} build");
             }
         }
     }
 
-    type Build = fn(Nodes<'_>, &mut Work, &mut [[f64; Q]]);
+    type Build = fn(Nodes<'_>, &mut [f64], &mut Work);
 }
