@@ -617,6 +617,9 @@ pub struct TwoLevelBench {
     /// Whether the uniform lattice is built, timed and compared (false: the two-level
     /// lattice alone, no SPEEDUP line; for profiling its step).
     pub uniform: bool,
+    /// Whether every step stores every site's velocity (false: none, as a run's steps
+    /// between samples store only the rows of the capsule's stencils).
+    pub velocity_field: bool,
 }
 
 /// The seed's lattice against a uniform fine one on the same box, carrying the imposed
@@ -707,6 +710,13 @@ fn two_level_on<B: capflow_lbm::twolevel::CoarseLattice + 'static>(
     } else {
         None
     };
+    if !o.velocity_field {
+        // the velocities only where stencils ask for them: none here
+        two.set_velocity_demand(capflow_core::VelocityDemand::Stencils);
+        if let Some(uni) = uni.as_mut() {
+            uni.set_velocity_demand(capflow_core::VelocityDemand::Stencils);
+        }
+    }
     let exact = flow().map_err(bad)?;
     let time = |f: &mut dyn FluidSolver| -> Result<Vec<f64>, CommandError> {
         let mut times = Vec::with_capacity(o.repeat);
@@ -767,7 +777,7 @@ fn two_level_on<B: capflow_lbm::twolevel::CoarseLattice + 'static>(
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "seed box {} R0, R0 = {} fine cells, fine block {} R0; imposed shear Xi = 1, s = {s:.3e} per fine step, tau_f = {}, TRT, f64, {} threads; {}: {pattern}",
+        "seed box {} R0, R0 = {} fine cells, fine block {} R0; imposed shear Xi = 1, s = {s:.3e} per fine step, tau_f = {}, TRT, f64, {} threads; {}: {pattern}; velocities stored {}",
         o.box_r0,
         o.r0,
         o.fine_block,
@@ -777,6 +787,11 @@ fn two_level_on<B: capflow_lbm::twolevel::CoarseLattice + 'static>(
             "both blocks and the uniform lattice"
         } else {
             "both blocks (no uniform lattice: --no-uniform)"
+        },
+        if o.velocity_field {
+            "at every site (--velocity-field)"
+        } else {
+            "nowhere (as a run's steps off its capsule's stencils; --velocity-field: everywhere)"
         }
     );
     if let (Some(t_uni), Some(err_uni)) = (t_uni, err_uni) {

@@ -240,6 +240,11 @@ enum BenchTarget {
         /// timed, and no SPEEDUP line is printed (for profiling the two-level step)
         #[arg(long)]
         no_uniform: bool,
+        /// Store every site's velocity every step, in both lattices (what a run pays on
+        /// the steps it samples or writes fluid slices); default: none, as a run's
+        /// steps store them only on the rows of its capsule's stencils
+        #[arg(long)]
+        velocity_field: bool,
     },
     /// A scenario's coupled step by stage (membrane forces, stencils, spreading, the
     /// fluid step, interpolation and advection), per step; the last line is
@@ -575,6 +580,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                 repeat,
                 pattern,
                 no_uniform,
+                velocity_field,
             } => {
                 print!(
                     "{}",
@@ -589,6 +595,7 @@ fn run(cli: Cli) -> Result<(), CommandError> {
                         repeat,
                         pattern,
                         uniform: !no_uniform,
+                        velocity_field,
                     })?
                 )
             }

@@ -415,8 +415,14 @@ fn bench_commands_report_and_refuse() {
         !alone.contains("SPEEDUP")
             && !alone.contains("uniform fine")
             && alone.contains("not timed (--no-uniform)")
-            && alone.contains("restriction"),
+            && alone.contains("restriction")
+            && alone.contains("velocities stored nowhere"),
         "{alone}"
+    );
+    let stored = two_level(&["--no-uniform", "--velocity-field"]);
+    assert!(
+        stored.contains("velocities stored at every site"),
+        "{stored}"
     );
     let out = capflow(&[
         "bench",
