@@ -341,7 +341,7 @@ impl<S: Storage> InPlaceBlock<S> {
     ///
     /// # Panics
     /// If the runs differ in length, leave the block, or are not in (z, y, x) order
-    /// without overlap ([`crate::rows::update_run_len`]), or `group` is 0.
+    /// without overlap, or `group` is 0.
     #[allow(unsafe_code)]
     pub fn update_runs<T, I, F>(
         &mut self,
