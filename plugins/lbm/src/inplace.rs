@@ -1557,22 +1557,24 @@ mod tests {
     /// (whole rows among them, on every face, where the shifted slots wrap), f64 and f32
     /// storage: every site's post-collision populations and velocities the same bits,
     /// and the step after it too.
+    /// A smooth state varying along every axis: (rho, u, grad u) at site p.
+    fn sheared(p: [usize; 3]) -> (f64, [f64; 3], [[f64; 3]; 3]) {
+        let r = p.map(|v| v as f64);
+        (
+            1.0 + 0.01 * r[2],
+            [0.01 * r[1], -0.02 * r[0], 0.005],
+            [[0.001; 3]; 3],
+        )
+    }
+
     #[test]
     fn set_runs_as_two_arrays() {
         fn check<S: Storage>(steps: usize) {
             let n = [7, 6, 5];
             let mut ab = UniformBlock::<S>::new(n, 0.8, Collision::Trt { magic: 0.1875 });
             let mut aa = InPlaceBlock::<S>::new(n, 0.8, Collision::Trt { magic: 0.1875 });
-            let state = |p: [usize; 3]| {
-                let r = p.map(|v| v as f64);
-                (
-                    1.0 + 0.01 * r[2],
-                    [0.01 * r[1], -0.02 * r[0], 0.005],
-                    [[0.001; 3]; 3],
-                )
-            };
-            ab.initialise(state);
-            aa.initialise(state);
+            ab.initialise(sheared);
+            aa.initialise(sheared);
             for _ in 0..steps {
                 ab.step();
                 aa.step();
@@ -1633,21 +1635,13 @@ mod tests {
         fn check<S: Storage>(steps: usize) {
             let n = [7, 6, 5];
             let trt = Collision::Trt { magic: 0.1875 };
-            let state = |p: [usize; 3]| {
-                let r = p.map(|v| v as f64);
-                (
-                    1.0 + 0.01 * r[2],
-                    [0.01 * r[1], -0.02 * r[0], 0.005],
-                    [[0.001; 3]; 3],
-                )
-            };
             let sites = n[0] * n[1] * n[2];
             let force: Vec<[f64; 3]> = (0..sites).map(|k| [1e-5 * k as f64, 0.0, -2e-6]).collect();
             let made = || {
                 let mut ab = UniformBlock::<S>::new(n, 0.8, trt);
                 let mut aa = InPlaceBlock::<S>::new(n, 0.8, trt);
-                ab.initialise(state);
-                aa.initialise(state);
+                ab.initialise(sheared);
+                aa.initialise(sheared);
                 for b in [ab.fields_mut(), aa.fields_mut()] {
                     b.set_velocity_rows(Some((1..4, 0..3)));
                     b.set_force(Some(force.clone()));
@@ -1736,14 +1730,7 @@ mod tests {
                 let mut b = InPlaceBlock::<S>::new(n, 0.8, Collision::Trt { magic: 0.1875 })
                     .with_boundaries([AxisBoundary::Interface; 3])
                     .with_sweep(sweep);
-                b.initialise(|p| {
-                    let r = p.map(|v| v as f64);
-                    (
-                        1.0 + 0.01 * r[2],
-                        [0.01 * r[1], -0.02 * r[0], 0.005],
-                        [[0.001; 3]; 3],
-                    )
-                });
+                b.initialise(sheared);
                 // the velocities kept on some rows only: a z face's and a y face's
                 // among them, the other faces' not
                 b.fields_mut().set_velocity_rows(Some((0..4, 2..6)));
