@@ -372,8 +372,9 @@ impl<S: Storage> InPlaceBlock<S> {
             self.fields.force.as_deref(),
             self.fields.velocity_rows.as_ref(),
         );
-        // the slots of population i of run k: from `first` on, contiguous, or the
-        // sites' own wrapped slots where the run meets a row's end
+        // where population i of run k lies: its row's start, the first site's place
+        // in it, and whether the run's slots are contiguous there (else each site's
+        // own slot wraps where the run meets the row's end)
         let slots = |i: usize, k: usize| {
             let (start, shift) = starts[i * n_runs + k];
             let x0 = runs[k].0[0] as isize + shift;
