@@ -1553,11 +1553,6 @@ mod tests {
         }
     }
 
-    /// `set_runs` sets what the two-array block's `set_runs` sets, in either layout:
-    /// after an even and an odd number of steps, runs of one site and of several
-    /// (whole rows among them, on every face, where the shifted slots wrap), f64 and f32
-    /// storage: every site's post-collision populations and velocities the same bits,
-    /// and the step after it too.
     /// A smooth state varying along every axis: (rho, u, grad u) at site p.
     fn sheared(p: [usize; 3]) -> (f64, [f64; 3], [[f64; 3]; 3]) {
         let r = p.map(|v| v as f64);
@@ -1568,6 +1563,11 @@ mod tests {
         )
     }
 
+    /// `set_runs` sets what the two-array block's `set_runs` sets, in either layout:
+    /// after an even and an odd number of steps, runs of one site and of several
+    /// (whole rows among them, on every face, where the shifted slots wrap), f64 and f32
+    /// storage: every site's post-collision populations and velocities the same bits,
+    /// and the step after it too.
     #[test]
     fn set_runs_as_two_arrays() {
         fn check<S: Storage>(steps: usize) {

@@ -94,7 +94,9 @@ pub trait CoarseLattice: FineLattice + Clone {
     {
         let len = crate::rows::update_run_len(runs, self.dims());
         assert!(group > 0, "update_runs: a group of no runs");
-        let mut values = vec![[0.0; Q]; runs.len() * len];
+        // the buffer kept between calls (one a coarse step), as `set_runs` wants it
+        let mut values = RUN_VALUES.take();
+        values.resize(runs.len() * len, [0.0; Q]);
         let this = &*self;
         let force = this.fields().force();
         values
@@ -121,7 +123,14 @@ pub trait CoarseLattice: FineLattice + Clone {
                 },
             );
         self.set_runs(runs, &values);
+        RUN_VALUES.set(values);
     }
+}
+
+thread_local! {
+    /// The runs' new populations, node by node, of [`CoarseLattice::update_runs`]'s
+    /// default (the two-array block's), kept for the next call.
+    static RUN_VALUES: std::cell::Cell<Vec<[f64; Q]>> = const { std::cell::Cell::new(Vec::new()) };
 }
 
 /// The traits by the blocks' own methods of the same names.
