@@ -39,47 +39,48 @@ impl UniformGrid {
         p: DVec3,
         mut visit: impl FnMut(usize, f64),
     ) {
+        self.axes(kernel, p).visit(self.dims, &mut visit);
+    }
+
+    /// The stencil of `p` axis by axis: each axis's nodes inside the grid (wrapped on a
+    /// periodic axis) with a nonzero weight, ascending offsets (a product of nonzero
+    /// weights of this size is nonzero).
+    ///
+    /// # Panics
+    /// If the kernel's half-width is outside the contract's 1..=[`MAX_HALF_WIDTH`].
+    fn axes(&self, kernel: &dyn DeltaKernel, p: DVec3) -> Axes {
         let h = kernel.half_width();
         assert!(
             (1..=MAX_HALF_WIDTH).contains(&h),
             "kernel half-width {h} outside the contract's 1..={MAX_HALF_WIDTH}"
         );
-        let mut w = [[0.0; 2 * MAX_HALF_WIDTH]; 3];
+        let mut w = [0.0; 2 * MAX_HALF_WIDTH];
         let rel = (p - self.origin) / self.spacing;
-        let n = self.dims;
-        // each axis's nodes inside the grid with a nonzero weight, once (a product of
-        // nonzero weights of this size is nonzero), then the tensor product
-        let mut node = [[0usize; 2 * MAX_HALF_WIDTH]; 3];
-        let mut weight = [[0.0; 2 * MAX_HALF_WIDTH]; 3];
-        let mut len = [0usize; 3];
-        for a in 0..3 {
-            let base = rel[a].floor();
-            kernel.weights(rel[a] - base, &mut w[a][..2 * h]);
+        let mut a = Axes {
+            node: [[0; 2 * MAX_HALF_WIDTH]; 3],
+            weight: [[0.0; 2 * MAX_HALF_WIDTH]; 3],
+            len: [0; 3],
+        };
+        for ax in 0..3 {
+            let base = floor(rel[ax]);
+            kernel.weights(rel[ax] - base, &mut w[..2 * h]);
             let lo = base as i64 - (h as i64 - 1);
-            let m = n[a] as i64;
-            for (k, &wk) in w[a][..2 * h].iter().enumerate() {
+            let m = self.dims[ax] as i64;
+            for (k, &wk) in w[..2 * h].iter().enumerate() {
                 let c = lo + k as i64;
-                let at = if self.periodic[a] {
+                let at = if self.periodic[ax] {
                     Some(c.rem_euclid(m) as usize)
                 } else {
                     (0..m).contains(&c).then_some(c as usize)
                 };
                 if let (Some(c), true) = (at, wk != 0.0) {
-                    node[a][len[a]] = c;
-                    weight[a][len[a]] = wk;
-                    len[a] += 1;
+                    a.node[ax][a.len[ax]] = c;
+                    a.weight[ax][a.len[ax]] = wk;
+                    a.len[ax] += 1;
                 }
             }
         }
-        let (xs, wxs) = (&node[0][..len[0]], &weight[0][..len[0]]);
-        for (&z, &wz) in node[2][..len[2]].iter().zip(&weight[2][..len[2]]) {
-            for (&y, &wy) in node[1][..len[1]].iter().zip(&weight[1][..len[1]]) {
-                let row = (z * n[1] + y) * n[0];
-                for (&x, &wx) in xs.iter().zip(wxs) {
-                    visit(row + x, wx * wy * wz);
-                }
-            }
-        }
+        a
     }
 
     /// The stencils of `points`, written to `out` (its allocations reused). Each point
@@ -102,13 +103,29 @@ impl UniformGrid {
             .for_each(|(((site, weight), count), chunk)| {
                 for (j, p) in chunk.iter().enumerate() {
                     let base = j * per;
-                    let mut m = 0;
-                    self.for_stencil(kernel, *p, |s, w| {
-                        site[base + m] = s as u32;
-                        weight[base + m] = w;
-                        m += 1;
-                    });
-                    count[j] = m as u32;
+                    let a = self.axes(kernel, *p);
+                    let (site, weight) =
+                        (&mut site[base..base + per], &mut weight[base..base + per]);
+                    let d = self.dims;
+                    count[j] = match a.x_run() {
+                        Some((x0, 1)) => a.fill::<1>(x0, d, site, weight),
+                        Some((x0, 2)) => a.fill::<2>(x0, d, site, weight),
+                        Some((x0, 3)) => a.fill::<3>(x0, d, site, weight),
+                        Some((x0, 4)) => a.fill::<4>(x0, d, site, weight),
+                        Some((x0, 5)) => a.fill::<5>(x0, d, site, weight),
+                        Some((x0, 6)) => a.fill::<6>(x0, d, site, weight),
+                        Some((x0, 7)) => a.fill::<7>(x0, d, site, weight),
+                        Some((x0, 8)) => a.fill::<8>(x0, d, site, weight),
+                        _ => {
+                            let mut m = 0;
+                            a.visit(self.dims, |s, w| {
+                                site[m] = s as u32;
+                                weight[m] = w;
+                                m += 1;
+                            });
+                            m
+                        }
+                    } as u32;
                 }
             });
         let mut end = 0;
@@ -143,15 +160,138 @@ impl UniformGrid {
             .zip(points)
             .with_min_len(256)
             .for_each(|(o, p)| {
-                let mut u = [0.0; 3];
-                self.for_stencil(kernel, *p, |s, w| {
-                    let v = field[s];
-                    u[0] += w * v[0];
-                    u[1] += w * v[1];
-                    u[2] += w * v[2];
-                });
+                let a = self.axes(kernel, *p);
+                let d = self.dims;
+                let u = match a.x_run() {
+                    Some((x0, 1)) => a.gather::<1>(x0, d, field),
+                    Some((x0, 2)) => a.gather::<2>(x0, d, field),
+                    Some((x0, 3)) => a.gather::<3>(x0, d, field),
+                    Some((x0, 4)) => a.gather::<4>(x0, d, field),
+                    Some((x0, 5)) => a.gather::<5>(x0, d, field),
+                    Some((x0, 6)) => a.gather::<6>(x0, d, field),
+                    Some((x0, 7)) => a.gather::<7>(x0, d, field),
+                    Some((x0, 8)) => a.gather::<8>(x0, d, field),
+                    _ => {
+                        let mut u = [0.0; 3];
+                        a.visit(self.dims, |s, w| {
+                            let v = field[s];
+                            u[0] += w * v[0];
+                            u[1] += w * v[1];
+                            u[2] += w * v[2];
+                        });
+                        u
+                    }
+                };
                 *o = DVec3::from_array(u);
             });
+    }
+}
+
+/// One point's stencil axis by axis ([`UniformGrid::axes`]): `len[a]` nodes along axis
+/// `a` with their weights.
+struct Axes {
+    node: [[usize; 2 * MAX_HALF_WIDTH]; 3],
+    weight: [[f64; 2 * MAX_HALF_WIDTH]; 3],
+    len: [usize; 3],
+}
+
+impl Axes {
+    /// Visit the tensor product z-major with the weights `wx * wy * wz`: the order and
+    /// the products of [`UniformGrid::for_stencil`].
+    #[inline]
+    fn visit(&self, dims: [usize; 3], mut visit: impl FnMut(usize, f64)) {
+        let (xs, wxs) = (&self.node[0][..self.len[0]], &self.weight[0][..self.len[0]]);
+        for (&z, &wz) in self.node[2][..self.len[2]]
+            .iter()
+            .zip(&self.weight[2][..self.len[2]])
+        {
+            for (&y, &wy) in self.node[1][..self.len[1]]
+                .iter()
+                .zip(&self.weight[1][..self.len[1]])
+            {
+                let row = (z * dims[1] + y) * dims[0];
+                for (&x, &wx) in xs.iter().zip(wxs) {
+                    visit(row + x, wx * wy * wz);
+                }
+            }
+        }
+    }
+
+    /// The first x node and the number of x nodes when those are consecutive (not
+    /// wrapped): the common case, whose rows are runs of sites.
+    #[inline]
+    fn x_run(&self) -> Option<(usize, usize)> {
+        let (x0, len) = (self.node[0][0], self.len[0]);
+        (len > 0 && self.node[0][len - 1] == x0 + len - 1).then_some((x0, len))
+    }
+
+    /// [`Axes::visit`] for a stencil of `N` consecutive x nodes from `x0`, writing sites
+    /// and weights in its order; returns the number written. The same products
+    /// (`(wx * wy) * wz`), a row of `N` at a time.
+    #[inline]
+    fn fill<const N: usize>(
+        &self,
+        x0: usize,
+        dims: [usize; 3],
+        site: &mut [u32],
+        weight: &mut [f64],
+    ) -> usize {
+        let wx: [f64; N] = std::array::from_fn(|k| self.weight[0][k]);
+        let mut m = 0;
+        for iz in 0..self.len[2] {
+            let (z, wz) = (self.node[2][iz], self.weight[2][iz]);
+            for iy in 0..self.len[1] {
+                let (y, wy) = (self.node[1][iy], self.weight[1][iy]);
+                let row = (z * dims[1] + y) * dims[0] + x0;
+                let s: &mut [u32; N] = (&mut site[m..m + N]).try_into().unwrap();
+                let w: &mut [f64; N] = (&mut weight[m..m + N]).try_into().unwrap();
+                for k in 0..N {
+                    s[k] = (row + k) as u32;
+                    w[k] = wx[k] * wy * wz;
+                }
+                m += N;
+            }
+        }
+        m
+    }
+
+    /// The sums `sum w v` of [`Axes::visit`]'s order over `field`, for a stencil of `N`
+    /// consecutive x nodes from `x0`: the same products and the same additions, each
+    /// row's `N` cells read as one slice.
+    #[inline]
+    fn gather<const N: usize>(&self, x0: usize, dims: [usize; 3], field: &[[f64; 3]]) -> [f64; 3] {
+        let wx: [f64; N] = std::array::from_fn(|k| self.weight[0][k]);
+        let mut u = [0.0; 3];
+        for iz in 0..self.len[2] {
+            let (z, wz) = (self.node[2][iz], self.weight[2][iz]);
+            for iy in 0..self.len[1] {
+                let (y, wy) = (self.node[1][iy], self.weight[1][iy]);
+                let row = (z * dims[1] + y) * dims[0] + x0;
+                let cells: &[[f64; 3]; N] = (&field[row..row + N]).try_into().unwrap();
+                let w: [f64; N] = std::array::from_fn(|k| wx[k] * wy * wz);
+                for k in 0..N {
+                    u[0] += w[k] * cells[k][0];
+                    u[1] += w[k] * cells[k][1];
+                    u[2] += w[k] * cells[k][2];
+                }
+            }
+        }
+        u
+    }
+}
+
+/// `x.floor()`, exactly, without a library call where the target has no rounding
+/// instruction: truncation through an integer, one down for a negative non-integer.
+#[inline]
+fn floor(x: f64) -> f64 {
+    if x.abs() < 4_503_599_627_370_496.0 {
+        // |x| < 2^52: the integer part is exact in both types; floor keeps the sign
+        // of x, -0.0 included
+        let t = x as i64 as f64;
+        let down = if t > x { t - 1.0 } else { t };
+        down.copysign(x)
+    } else {
+        x.floor()
     }
 }
 
@@ -254,5 +394,126 @@ mod tests {
         let sum: f64 = weights.iter().sum();
         assert!((sum - 0.75 * 0.25).abs() < 1e-15, "{sum}");
         assert_eq!(st.point(1).0.len(), 2, "zero weights left out");
+    }
+
+    /// A smooth kernel of any half-width h: phi(r) = (1 + cos(pi r / h)) / (2 h).
+    #[derive(Debug)]
+    struct Wide(usize);
+    impl DeltaKernel for Wide {
+        fn half_width(&self) -> usize {
+            self.0
+        }
+        fn weight(&self, r: f64) -> f64 {
+            let h = self.0 as f64;
+            if r.abs() < h {
+                (1.0 + (std::f64::consts::PI * r / h).cos()) / (2.0 * h)
+            } else {
+                0.0
+            }
+        }
+        fn properties(&self) -> KernelProperties {
+            KernelProperties {
+                even_odd: false,
+                first_moment: false,
+                sum_of_squares: None,
+                membrane_number_limit: 1.0,
+            }
+        }
+    }
+
+    /// The row paths of `stencils` and `interpolate_at` (consecutive x nodes, products
+    /// a row at a time) give the bits of the site-by-site visit of `for_stencil`, for
+    /// every half-width, on periodic and bounded grids: points inside (whole stencils),
+    /// by the faces (clipped: rows; x wrapped: the visit), on a node (a zero weight).
+    #[test]
+    fn whole_stencils_give_the_visits_bits() {
+        let field: Vec<[f64; 3]> = (0..17 * 15 * 16)
+            .map(|s| {
+                let v = s as f64;
+                [(0.37 * v).sin(), (0.11 * v).cos(), 1e-3 * v]
+            })
+            .collect();
+        let mut points: Vec<DVec3> = (0..200)
+            .map(|k| {
+                let t = k as f64;
+                DVec3::new(
+                    8.5 + 8.3 * (0.71 * t).sin(),
+                    7.0 + 7.3 * (1.37 * t).cos(),
+                    7.5 + 7.9 * (0.23 * t + 1.0).sin(),
+                )
+            })
+            .collect();
+        points.extend([DVec3::new(6.0, 5.0, 4.0), DVec3::new(-0.25, 5.5, 15.75)]);
+        for periodic in [[true; 3], [false; 3], [false, true, true]] {
+            let grid = UniformGrid {
+                origin: DVec3::new(0.125, -0.5, 0.25),
+                spacing: 1.0,
+                dims: [17, 15, 16],
+                periodic,
+            };
+            for h in 1..=MAX_HALF_WIDTH {
+                let k = Wide(h);
+                let mut st = Stencils::default();
+                grid.stencils(&k, &points, &mut st);
+                let mut out = vec![DVec3::ZERO; points.len()];
+                grid.interpolate_at(&k, &points, &field, &mut out);
+                let (mut whole, mut rows) = (0, 0);
+                for (j, p) in points.iter().enumerate() {
+                    let (mut sites, mut weights, mut u) = (vec![], vec![], [0.0; 3]);
+                    grid.for_stencil(&k, *p, |s, w| {
+                        sites.push(s as u32);
+                        weights.push(w.to_bits());
+                        for c in 0..3 {
+                            u[c] += w * field[s][c];
+                        }
+                    });
+                    whole += usize::from(sites.len() == (2 * h).pow(3));
+                    let mut xs: Vec<u32> = sites.iter().map(|s| s % 17).collect();
+                    xs.sort_unstable();
+                    xs.dedup();
+                    rows += usize::from(xs.windows(2).all(|p| p[1] == p[0] + 1));
+                    let (s, w) = st.point(j);
+                    assert_eq!(s, &sites[..], "h {h} point {j} {periodic:?}");
+                    let w: Vec<u64> = w.iter().map(|w| w.to_bits()).collect();
+                    assert_eq!(w, weights, "h {h} point {j} {periodic:?}");
+                    let o = out[j].to_array().map(f64::to_bits);
+                    assert_eq!(o, u.map(f64::to_bits), "h {h} point {j} {periodic:?}");
+                }
+                // whole stencils; x wrapped (the visit) or stencils cut by a face (rows)
+                assert!(whole > 5, "h {h}: {whole} whole");
+                if periodic[0] {
+                    assert!(rows < points.len(), "h {h}: {rows} of {}", points.len());
+                } else {
+                    assert!(rows > whole, "h {h}: {rows} by rows, {whole} whole");
+                }
+            }
+        }
+    }
+
+    /// The rounding-free floor is `f64::floor`, sign of zero included.
+    #[test]
+    fn floor_is_the_library_floor() {
+        let xs = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            2.999_999,
+            -2.000_001,
+            1e15 + 0.5,
+            -1e15 - 0.5,
+            4.6e15,
+            -4.6e15,
+            1e300,
+            -1e300,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+        ];
+        for x in xs {
+            assert_eq!(floor(x).to_bits(), x.floor().to_bits(), "{x}");
+        }
+        assert!(floor(f64::NAN).is_nan());
     }
 }
