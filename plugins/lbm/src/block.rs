@@ -240,6 +240,27 @@ impl<S: Storage> UniformBlock<S> {
         }
     }
 
+    /// The post-collision populations `i` of every second site of row (y, z), `x0`,
+    /// `x0 + 2`, .. (`out.len()` sites).
+    ///
+    /// # Panics
+    /// If the sites run past the row's end.
+    pub fn population_nodes(&self, i: usize, y: usize, z: usize, x0: usize, out: &mut [f64]) {
+        let len = out.len();
+        if len == 0 {
+            return;
+        }
+        assert!(
+            x0 + 2 * (len - 1) < self.n[0],
+            "every second site from {x0}, {len} of them, past the row of {}",
+            self.n[0]
+        );
+        let k = self.index(i, x0, y, z);
+        for (o, v) in out.iter_mut().zip(self.f[k..].iter().step_by(2)) {
+            *o = v.load(W[i]);
+        }
+    }
+
     /// Ask the processor to fetch the values of [`UniformBlock::population_row`] for
     /// the sites `x0 .. x0 + len` of row (y, z) into its caches (a hint: no value
     /// changes).

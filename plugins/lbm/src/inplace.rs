@@ -561,6 +561,43 @@ impl<S: Storage> InPlaceBlock<S> {
         }
     }
 
+    /// The post-collision populations `i` of every second site of row (y, z), `x0`,
+    /// `x0 + 2`, .. (`out.len()` sites), as [`InPlaceBlock::population_row`] gives
+    /// them: the coincident nodes of a coarser lattice, read without the sites
+    /// between.
+    ///
+    /// # Panics
+    /// If the sites run past the row's end.
+    pub fn population_nodes(&self, i: usize, y: usize, z: usize, x0: usize, out: &mut [f64]) {
+        let nx = self.n[0];
+        let len = out.len();
+        if len == 0 {
+            return;
+        }
+        assert!(
+            x0 + 2 * (len - 1) < nx,
+            "every second site from {x0}, {len} of them, past the row of {nx}"
+        );
+        let (start, shift) = self.row_start(i, y, z);
+        let row = &self.a[start..start + nx];
+        let w = W[i];
+        // site x at wrap(x + shift): only the first site (x0 = 0, shift -1) or the
+        // last (at nx - 1, shift 1) wraps
+        let first = x0 as isize + shift;
+        let (mut k0, mut k1) = (0, len);
+        if first < 0 {
+            out[0] = row[nx - 1].load(w);
+            k0 = 1;
+        }
+        if first + 2 * (len as isize - 1) >= nx as isize {
+            out[len - 1] = row[0].load(w);
+            k1 = len - 1;
+        }
+        for (k, o) in out.iter_mut().enumerate().take(k1).skip(k0) {
+            *o = row[(first + 2 * k as isize) as usize].load(w);
+        }
+    }
+
     /// Where the post-collision populations `i` of row (y, z) are held: the index of
     /// the stored row's first value, and the shift along x of site x's value in it
     /// (site x at `wrap(x + shift)`).
@@ -1802,7 +1839,8 @@ mod tests {
     /// A part of a row, `population_row` from any `x0`, is the populations that `site`
     /// gives at those sites, bit for bit, for both blocks after an even and an odd step
     /// count: every population (each shift along x, the wrapped ends included), every
-    /// start and length on rows off and on the faces.
+    /// start and length on rows off and on the faces; and so is every second site of
+    /// it, `population_nodes`.
     #[test]
     fn population_row_parts_are_the_sites() {
         use crate::uniform::Lattice;
@@ -1823,6 +1861,18 @@ mod tests {
                                             want.to_bits(),
                                             "i {i} at ({}, {y}, {z}) from x0 {x0} after {steps} steps",
                                             x0 + k
+                                        );
+                                    }
+                                    // every second site
+                                    let mut nodes = vec![f64::NAN; len.div_ceil(2)];
+                                    b.population_nodes(i, y, z, x0, &mut nodes);
+                                    for (k, v) in nodes.iter().enumerate() {
+                                        let want = site(&b, x0 + 2 * k, y, z)[i];
+                                        assert_eq!(
+                                            v.to_bits(),
+                                            want.to_bits(),
+                                            "i {i} node at ({}, {y}, {z}) from x0 {x0} after {steps} steps",
+                                            x0 + 2 * k
                                         );
                                     }
                                 }

@@ -162,6 +162,10 @@ pub trait Lattice: Send + Sync + std::fmt::Debug {
     /// The post-collision populations `i` of the sites `x0 .. x0 + out.len()` of row
     /// (y, z), x ascending.
     fn population_row(&self, i: usize, y: usize, z: usize, x0: usize, out: &mut [f64]);
+    /// The post-collision populations `i` of every second site of row (y, z), `x0`,
+    /// `x0 + 2`, .. (`out.len()` sites): [`Lattice::population_row`]'s values at
+    /// those sites.
+    fn population_nodes(&self, i: usize, y: usize, z: usize, x0: usize, out: &mut [f64]);
     /// Fetch what [`Lattice::population_row`] of these sites reads into the caches (a
     /// hint for a read that comes soon; no value changes).
     fn prefetch_row(&self, i: usize, y: usize, z: usize, x0: usize, len: usize);
@@ -223,6 +227,9 @@ macro_rules! lattice {
             }
             fn population_row(&self, i: usize, y: usize, z: usize, x0: usize, out: &mut [f64]) {
                 $t::population_row(self, i, y, z, x0, out)
+            }
+            fn population_nodes(&self, i: usize, y: usize, z: usize, x0: usize, out: &mut [f64]) {
+                $t::population_nodes(self, i, y, z, x0, out)
             }
             fn prefetch_row(&self, i: usize, y: usize, z: usize, x0: usize, len: usize) {
                 $t::prefetch_row(self, i, y, z, x0, len)

@@ -404,8 +404,8 @@ impl Interface {
         // plane by plane (a plane holds k_y - 1 runs, all of one length): the coarse
         // block reads the plane's coarse nodes into a buffer and writes the restricted
         // values back while their lines are in cache (`update_runs`); each population's
-        // rows of the coincident fine nodes are read one after the other (long regular
-        // streams) into a buffer that the plane's nodes then take theirs from
+        // coincident fine nodes (every second site of a fine row) are read row after
+        // row (long regular streams) straight into the plane's node buffer
         let len = self.inner_runs.first().map_or(0, |r| r.1);
         if len == 0 {
             return;
@@ -422,19 +422,12 @@ impl Interface {
         let fine_row = |&([cx0, cy, cz], _): &([usize; 3], usize)| {
             (2 * (cx0 - c0[0]), 2 * (cy - c0[1]), 2 * (cz - c0[2]))
         };
-        let init = || {
-            (
-                vec![0.0; Q * rows * nf],
-                vec![0.0; Q * n],
-                vec![0.0; 6 * n],
-                Work::default(),
-            )
-        };
+        let init = || (vec![0.0; Q * n], vec![0.0; 6 * n], Work::default());
         coarse.update_runs(
             runs,
             rows,
             init,
-            |(fplane, fnodes, halves, work), g, cplane, force_c| {
+            |(fnodes, halves, work), g, cplane, force_c| {
                 let runs = &runs[g * rows..(g + 1) * rows];
                 // the rows come from memory (the fine sweep has moved on): each one asked
                 // for AHEAD rows before it is read
@@ -446,25 +439,16 @@ impl Interface {
                     }
                 };
                 (0..AHEAD).for_each(prefetch);
-                for i in 0..Q {
-                    for (r, run) in runs.iter().enumerate() {
+                // the coincident fine nodes by population over the plane's nodes
+                for (i, to) in fnodes.chunks_exact_mut(n).enumerate() {
+                    for (r, (run, to)) in runs.iter().zip(to.chunks_exact_mut(len)).enumerate() {
                         prefetch(i * rows + r + AHEAD);
                         let (fx0, fy, fz) = fine_row(run);
-                        let f = (i * rows + r) * nf;
-                        fine.population_row(i, fy, fz, fx0, &mut fplane[f..f + nf]);
+                        fine.population_nodes(i, fy, fz, fx0, to);
                     }
                 }
-                // the coincident fine nodes (every second one of the rows read), and
                 // the half forces of both nodes (zero without a force field), by
-                // population and by component over the plane's nodes
-                for (i, to) in fnodes.chunks_exact_mut(n).enumerate() {
-                    for (r, to) in to.chunks_exact_mut(len).enumerate() {
-                        let from = &fplane[(i * rows + r) * nf..(i * rows + r + 1) * nf];
-                        for (t, v) in to.iter_mut().zip(from.iter().step_by(2)) {
-                            *t = *v;
-                        }
-                    }
-                }
+                // component over the plane's nodes
                 let (hf, hc) = halves.split_at_mut(3 * n);
                 for (r, run) in runs.iter().enumerate() {
                     let [cx0, cy, cz] = run.0;
