@@ -218,11 +218,17 @@ impl Axes {
     }
 
     /// The first x node and the number of x nodes when those are consecutive (not
-    /// wrapped): the common case, whose rows are runs of sites.
+    /// wrapped): the common case, whose rows are runs of sites. Each node is checked
+    /// (on a periodic axis shorter than the support, a kernel with zero weights inside
+    /// it could give a first and a last node that look like a run).
     #[inline]
     fn x_run(&self) -> Option<(usize, usize)> {
         let (x0, len) = (self.node[0][0], self.len[0]);
-        (len > 0 && self.node[0][len - 1] == x0 + len - 1).then_some((x0, len))
+        let run = self.node[0][..len]
+            .iter()
+            .enumerate()
+            .all(|(k, &x)| x == x0 + k);
+        (len > 0 && run).then_some((x0, len))
     }
 
     /// [`Axes::visit`] for a stencil of `N` consecutive x nodes from `x0`, writing sites
@@ -488,6 +494,44 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Eight nodes a side with zero weights inside the support: on a periodic axis of
+    /// four nodes its x nodes 0, 3, 2 begin and end like a run of three; the stencil
+    /// still takes the visit's sites and weights.
+    #[test]
+    fn a_wrapped_gappy_row_is_not_a_run() {
+        #[derive(Debug)]
+        struct Gappy;
+        impl DeltaKernel for Gappy {
+            fn half_width(&self) -> usize {
+                4
+            }
+            fn weight(&self, _: f64) -> f64 {
+                unreachable!("weights are given whole")
+            }
+            fn properties(&self) -> KernelProperties {
+                Wide(4).properties()
+            }
+            fn weights(&self, _: f64, out: &mut [f64]) {
+                out.copy_from_slice(&[0.5, 0.0, 0.0, 0.3, 0.0, 0.0, 0.2, 0.0]);
+            }
+        }
+        let grid = UniformGrid {
+            origin: DVec3::ZERO,
+            spacing: 1.0,
+            dims: [4, 9, 9],
+            periodic: [true, false, false],
+        };
+        // x = 3.5: lowest node 0, so the x nodes are 0, 3 and 6 mod 4 = 2
+        let p = [DVec3::new(3.5, 4.5, 4.5)];
+        let mut st = Stencils::default();
+        grid.stencils(&Gappy, &p, &mut st);
+        let mut want = vec![];
+        grid.for_stencil(&Gappy, p[0], |s, _| want.push(s as u32 % 4));
+        assert_eq!(&want[..3], &[0, 3, 2]);
+        let got: Vec<u32> = st.point(0).0.iter().map(|s| s % 4).collect();
+        assert_eq!(got, want);
     }
 
     /// The rounding-free floor is `f64::floor`, sign of zero included.
