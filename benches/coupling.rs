@@ -46,6 +46,8 @@ fn transfers(c: &mut Criterion) {
         g.bench_function(format!("{name}/stencils"), |b| {
             b.iter(|| grid.stencils(kernel, &points, &mut st))
         });
+        // the stencils the two benches below read, whatever the filter runs
+        grid.stencils(kernel, &points, &mut st);
         g.bench_function(format!("{name}/spread"), |b| {
             b.iter(|| capflow::core::stencil::spread(&st, &forces, &mut density))
         });

@@ -302,15 +302,59 @@ fn floor(x: f64) -> f64 {
 }
 
 /// Add the point forces `forces[k]` at the points of `stencils` to the force density
-/// `field` (Eq. 22), point by point in order (deterministic).
+/// `field` (Eq. 22), point by point in order (deterministic). A point's entries are
+/// taken in runs as long as its first run of consecutive sites (a row of its stencil),
+/// each run's cells as one slice, with the same products and additions as entry by
+/// entry.
 pub fn spread(stencils: &Stencils, forces: &[DVec3], field: &mut [[f64; 3]]) {
     for (k, f) in forces.iter().enumerate().take(stencils.len()) {
         let (sites, weights) = stencils.point(k);
-        for (&s, &w) in sites.iter().zip(weights) {
-            let cell = &mut field[s as usize];
-            cell[0] += w * f.x;
-            cell[1] += w * f.y;
-            cell[2] += w * f.z;
+        let f = f.to_array();
+        // the length of the first run (at most 8, the widest stencil row)
+        let mut first = 1;
+        while first < sites.len().min(8) && sites[first] == sites[0].wrapping_add(first as u32) {
+            first += 1;
+        }
+        match first {
+            2 => spread_runs::<2>(sites, weights, f, field),
+            3 => spread_runs::<3>(sites, weights, f, field),
+            4 => spread_runs::<4>(sites, weights, f, field),
+            5 => spread_runs::<5>(sites, weights, f, field),
+            6 => spread_runs::<6>(sites, weights, f, field),
+            7 => spread_runs::<7>(sites, weights, f, field),
+            8 => spread_runs::<8>(sites, weights, f, field),
+            _ => spread_runs::<1>(sites, weights, f, field),
+        }
+    }
+}
+
+/// One point's entries added to `field` in order, `N` at a time where they lie on `N`
+/// consecutive sites, else one by one.
+#[inline]
+fn spread_runs<const N: usize>(
+    sites: &[u32],
+    weights: &[f64],
+    f: [f64; 3],
+    field: &mut [[f64; 3]],
+) {
+    let mut m = 0;
+    while m < sites.len() {
+        let s = sites[m] as usize;
+        let run = m + N <= sites.len() && (1..N).all(|j| sites[m + j] as usize == s + j);
+        if run {
+            let cells: &mut [[f64; 3]; N] = (&mut field[s..s + N]).try_into().unwrap();
+            let w: &[f64; N] = weights[m..m + N].try_into().unwrap();
+            for j in 0..N {
+                for c in 0..3 {
+                    cells[j][c] += w[j] * f[c];
+                }
+            }
+            m += N;
+        } else {
+            for c in 0..3 {
+                field[s][c] += weights[m] * f[c];
+            }
+            m += 1;
         }
     }
 }
@@ -428,7 +472,8 @@ mod tests {
     }
 
     /// The row paths of `stencils` and `interpolate_at` (consecutive x nodes, products
-    /// a row at a time) give the bits of the site-by-site visit of `for_stencil`, for
+    /// a row at a time) give the bits of the site-by-site visit of `for_stencil`, and
+    /// `spread`'s runs of sites those of adding entry by entry, for
     /// every half-width, on periodic and bounded grids: points inside (whole stencils),
     /// by the faces (clipped: rows; x wrapped: the visit), on a node (a zero weight).
     #[test]
@@ -463,6 +508,25 @@ mod tests {
                 grid.stencils(&k, &points, &mut st);
                 let mut out = vec![DVec3::ZERO; points.len()];
                 grid.interpolate_at(&k, &points, &field, &mut out);
+                // spreading (runs of sites at once) against entry by entry
+                let forces: Vec<DVec3> = (0..points.len())
+                    .map(|j| DVec3::new(1.0 + 0.1 * j as f64, -0.3, (0.7 * j as f64).sin()))
+                    .collect();
+                let mut density = vec![[0.0; 3]; field.len()];
+                spread(&st, &forces, &mut density);
+                let mut want = vec![[0.0; 3]; field.len()];
+                for (j, f) in forces.iter().enumerate() {
+                    let (sites, weights) = st.point(j);
+                    for (&s, &w) in sites.iter().zip(weights) {
+                        for c in 0..3 {
+                            want[s as usize][c] += w * f[c];
+                        }
+                    }
+                }
+                let bits = |v: &[[f64; 3]]| -> Vec<u64> {
+                    v.iter().flatten().map(|x| x.to_bits()).collect()
+                };
+                assert_eq!(bits(&density), bits(&want), "h {h} {periodic:?}");
                 let (mut whole, mut rows) = (0, 0);
                 for (j, p) in points.iter().enumerate() {
                     let (mut sites, mut weights, mut u) = (vec![], vec![], [0.0; 3]);
