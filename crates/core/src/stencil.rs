@@ -11,6 +11,48 @@ use crate::{DeltaKernel, Stencils, MAX_HALF_WIDTH};
 use glam::DVec3;
 use rayon::prelude::*;
 
+/// `$body` with the const `N` set to `$n`, a stencil row's length (1 to
+/// 2 [`MAX_HALF_WIDTH`]), for the row kernels' const generic.
+macro_rules! with_run_len {
+    ($n:expr, $body:expr) => {
+        match $n {
+            1 => {
+                const N: usize = 1;
+                $body
+            }
+            2 => {
+                const N: usize = 2;
+                $body
+            }
+            3 => {
+                const N: usize = 3;
+                $body
+            }
+            4 => {
+                const N: usize = 4;
+                $body
+            }
+            5 => {
+                const N: usize = 5;
+                $body
+            }
+            6 => {
+                const N: usize = 6;
+                $body
+            }
+            7 => {
+                const N: usize = 7;
+                $body
+            }
+            n => {
+                const N: usize = 8;
+                debug_assert_eq!(n, N, "a row of more than 2 MAX_HALF_WIDTH nodes");
+                $body
+            }
+        }
+    };
+}
+
 /// A uniform grid as the transfers see it: node (0, 0, 0) at `origin`, `spacing`
 /// between nodes, `dims` nodes per axis, site index `(z ny + y) nx + x`; on a
 /// `periodic` axis the stencil wraps, on the others the nodes outside are left out.
@@ -108,15 +150,8 @@ impl UniformGrid {
                         (&mut site[base..base + per], &mut weight[base..base + per]);
                     let d = self.dims;
                     count[j] = match a.x_run() {
-                        Some((x0, 1)) => a.fill::<1>(x0, d, site, weight),
-                        Some((x0, 2)) => a.fill::<2>(x0, d, site, weight),
-                        Some((x0, 3)) => a.fill::<3>(x0, d, site, weight),
-                        Some((x0, 4)) => a.fill::<4>(x0, d, site, weight),
-                        Some((x0, 5)) => a.fill::<5>(x0, d, site, weight),
-                        Some((x0, 6)) => a.fill::<6>(x0, d, site, weight),
-                        Some((x0, 7)) => a.fill::<7>(x0, d, site, weight),
-                        Some((x0, 8)) => a.fill::<8>(x0, d, site, weight),
-                        _ => {
+                        Some((x0, n)) => with_run_len!(n, a.fill::<N>(x0, d, site, weight)),
+                        None => {
                             let mut m = 0;
                             a.visit(self.dims, |s, w| {
                                 site[m] = s as u32;
@@ -163,15 +198,8 @@ impl UniformGrid {
                 let a = self.axes(kernel, *p);
                 let d = self.dims;
                 let u = match a.x_run() {
-                    Some((x0, 1)) => a.gather::<1>(x0, d, field),
-                    Some((x0, 2)) => a.gather::<2>(x0, d, field),
-                    Some((x0, 3)) => a.gather::<3>(x0, d, field),
-                    Some((x0, 4)) => a.gather::<4>(x0, d, field),
-                    Some((x0, 5)) => a.gather::<5>(x0, d, field),
-                    Some((x0, 6)) => a.gather::<6>(x0, d, field),
-                    Some((x0, 7)) => a.gather::<7>(x0, d, field),
-                    Some((x0, 8)) => a.gather::<8>(x0, d, field),
-                    _ => {
+                    Some((x0, n)) => with_run_len!(n, a.gather::<N>(x0, d, field)),
+                    None => {
                         let mut u = [0.0; 3];
                         a.visit(self.dims, |s, w| {
                             let v = field[s];
@@ -315,16 +343,7 @@ pub fn spread(stencils: &Stencils, forces: &[DVec3], field: &mut [[f64; 3]]) {
         while first < sites.len().min(8) && sites[first] == sites[0].wrapping_add(first as u32) {
             first += 1;
         }
-        match first {
-            2 => spread_runs::<2>(sites, weights, f, field),
-            3 => spread_runs::<3>(sites, weights, f, field),
-            4 => spread_runs::<4>(sites, weights, f, field),
-            5 => spread_runs::<5>(sites, weights, f, field),
-            6 => spread_runs::<6>(sites, weights, f, field),
-            7 => spread_runs::<7>(sites, weights, f, field),
-            8 => spread_runs::<8>(sites, weights, f, field),
-            _ => spread_runs::<1>(sites, weights, f, field),
-        }
+        with_run_len!(first, spread_runs::<N>(sites, weights, f, field));
     }
 }
 
