@@ -70,8 +70,7 @@ thread_local! {
 }
 
 /// Rebuild the populations of the `Velocity`-face sites of row (y, z), after pulling and
-/// before collision (`row`: the pulled rows, population i of site x at `i nx + x`, then
-/// at least `5 nx` values of scratch).
+/// before collision (`row`: the pulled rows, population i of site x at `i nx + x`).
 ///
 /// - A site on one face: Zou-He. With n the inward normal, the density follows from
 ///   the known populations, rho = (sum_{e.n = 0} f + 2 sum_{e.n < 0} f) / (1 - u.n); the
@@ -118,8 +117,8 @@ pub(crate) fn velocity_faces<S: Storage>(
     } else {
         return;
     };
-    let (row, work) = row.split_at_mut(Q * nx);
-    // a row on one y or z face: its sites off the x faces by Zou-He row by row (the
+    let row = &mut row[..Q * nx];
+    // a row on one y or z face: its sites off the x faces by Zou-He along the row (the
     // same operations per site as `zou_he`), the others one by one below
     let x_faces = bounds[0] == AxisBoundary::Velocity;
     let (x0, x1) = if x_faces { (1, nx - 1) } else { (0, nx) };
@@ -130,7 +129,7 @@ pub(crate) fn velocity_faces<S: Storage>(
             let mut u = u.borrow_mut();
             u.clear();
             u.extend((x0..x1).map(|x| im.flow.velocity(im.position([x, y, z]), time).to_array()));
-            zou_he_row(row, nx, x0, axis, sign, &u, work);
+            zou_he_row(row, nx, x0, axis, sign, &u);
         });
     }
     for x in (0..nx).step_by(stride) {
@@ -235,6 +234,23 @@ const fn face_sets(axis: usize, sign: i32) -> ([usize; 9], [usize; 5], [usize; 5
     (zero, out, inc)
 }
 
+/// The populations that Zou-He rebuilds on the face with inward normal `sign` along
+/// `axis` (those with e.n > 0), in ascending order (a table built at compile time).
+#[inline]
+pub(crate) fn incoming(axis: usize, sign: i32) -> [usize; 5] {
+    const SETS: [[[usize; 5]; 2]; 3] = {
+        let mut t = [[[0; 5]; 2]; 3];
+        let mut a = 0;
+        while a < 3 {
+            t[a][0] = face_sets(a, -1).2;
+            t[a][1] = face_sets(a, 1).2;
+            a += 1;
+        }
+        t
+    };
+    SETS[axis][usize::from(sign > 0)]
+}
+
 /// [`zou_he`] on the face with inward normal `SIGN` along `AXIS`, its sums over the
 /// face's population sets (compile-time lists, each in ascending order).
 #[inline(always)]
@@ -269,10 +285,9 @@ fn zou_he_on<const AXIS: usize, const SIGN: i32>(f: &mut [f64; Q], u: [f64; 3]) 
 
 /// [`zou_he`] on the sites `x0..x0 + u.len()` of a row of pulled populations
 /// (population `i` of site `x` at `f[i * nx + x]`), all on the face with inward normal
-/// `sign` along `axis` (a y or z face: an x face's sites are not in one row), with
-/// prescribed velocities `u`: the same operations per
-/// site as [`zou_he`] in the same order, done population row by population row so
-/// that they vectorise; `work` holds at least `5 u.len()` values.
+/// `sign` along `axis`, with prescribed velocities `u`: each site by [`zou_he`]'s own
+/// rule (the same bits), its known populations read from the rows and its unknowns
+/// written back.
 pub(crate) fn zou_he_row(
     f: &mut [f64],
     nx: usize,
@@ -280,71 +295,35 @@ pub(crate) fn zou_he_row(
     axis: usize,
     sign: i32,
     u: &[[f64; 3]],
-    work: &mut [f64],
 ) {
     match (axis, sign > 0) {
-        (0, true) => zou_he_row_on::<0, 1>(f, nx, x0, u, work),
-        (0, false) => zou_he_row_on::<0, -1>(f, nx, x0, u, work),
-        (1, true) => zou_he_row_on::<1, 1>(f, nx, x0, u, work),
-        (1, false) => zou_he_row_on::<1, -1>(f, nx, x0, u, work),
-        (2, true) => zou_he_row_on::<2, 1>(f, nx, x0, u, work),
-        _ => zou_he_row_on::<2, -1>(f, nx, x0, u, work),
+        (0, true) => zou_he_row_on::<0, 1>(f, nx, x0, u),
+        (0, false) => zou_he_row_on::<0, -1>(f, nx, x0, u),
+        (1, true) => zou_he_row_on::<1, 1>(f, nx, x0, u),
+        (1, false) => zou_he_row_on::<1, -1>(f, nx, x0, u),
+        (2, true) => zou_he_row_on::<2, 1>(f, nx, x0, u),
+        _ => zou_he_row_on::<2, -1>(f, nx, x0, u),
     }
 }
 
-/// [`zou_he_row`] on the face with inward normal `SIGN` along `AXIS`.
+/// [`zou_he_row`] on the face with inward normal `SIGN` along `AXIS`. One pass over the
+/// sites, each one's sums in registers: the population-row-by-row form this replaced
+/// (a pass per population over buffers of sums) cost about as much per face site as a
+/// whole bulk update.
 fn zou_he_row_on<const AXIS: usize, const SIGN: i32>(
     f: &mut [f64],
     nx: usize,
     x0: usize,
     u: &[[f64; 3]],
-    work: &mut [f64],
 ) {
-    let (zero, out, inc) = const { face_sets(AXIS, SIGN) };
-    let n = u.len();
-    let (s0, rest) = work.split_at_mut(n);
-    let (sout, rest) = rest.split_at_mut(n);
-    let (rho, rest) = rest.split_at_mut(n);
-    let (nt_a, rest) = rest.split_at_mut(n);
-    let nt_b = &mut rest[..n];
-    let row = |i: usize| i * nx + x0..i * nx + x0 + n;
-    s0.fill(0.0);
-    for i in zero {
-        s0.iter_mut().zip(&f[row(i)]).for_each(|(s, v)| *s += v);
-    }
-    sout.fill(0.0);
-    for i in out {
-        sout.iter_mut().zip(&f[row(i)]).for_each(|(s, v)| *s += v);
-    }
-    for k in 0..n {
-        rho[k] = (s0[k] + 2.0 * sout[k]) / (1.0 - u[k][AXIS] * SIGN as f64);
-    }
-    // the two transverse axes, in increasing order
-    let (ta, tb) = match AXIS {
-        0 => (1, 2),
-        1 => (0, 2),
-        _ => (0, 1),
-    };
-    for (t, nt) in [(ta, &mut *nt_a), (tb, &mut *nt_b)] {
-        // the sum of the per-site rule (its first term, the rest population's, is +0)
-        nt.fill(0.0);
-        for i in zero {
-            let e = E[i][t] as f64;
-            nt.iter_mut().zip(&f[row(i)]).for_each(|(m, v)| *m += v * e);
-        }
-        for k in 0..n {
-            nt[k] = 0.5 * nt[k] - rho[k] * u[k][t] / 3.0;
-        }
-    }
-    for i in inc {
-        let e = E[i].map(|v| v as f64);
-        let (ri, ro) = (row(i), row(OPP[i]));
-        for k in 0..n {
-            let eu = e[0] * u[k][0] + e[1] * u[k][1] + e[2] * u[k][2];
-            let mut v = f[ro.start + k] + 6.0 * W[i] * rho[k] * eu;
-            v -= e[ta] * nt_a[k];
-            v -= e[tb] * nt_b[k];
-            f[ri.start + k] = v;
+    let (_, _, inc) = const { face_sets(AXIS, SIGN) };
+    assert!(Q * nx <= f.len() && x0 + u.len() <= nx);
+    for (k, u) in u.iter().enumerate() {
+        let x = x0 + k;
+        let mut site: [f64; Q] = std::array::from_fn(|i| f[i * nx + x]);
+        zou_he_on::<AXIS, SIGN>(&mut site, *u);
+        for i in inc {
+            f[i * nx + x] = site[i];
         }
     }
 }
@@ -357,5 +336,45 @@ pub(crate) fn outside(b: AxisBoundary, s: isize, n: usize) -> Option<[f64; 3]> {
         AxisBoundary::Walls { lo, .. } if s < 0 => Some(lo),
         AxisBoundary::Walls { hi, .. } if s >= n as isize => Some(hi),
         _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `zou_he_row` gives each site `zou_he`'s bits, on all six faces (the x faces
+    /// included, which the in-place block sets along a column of rows): the row form is
+    /// what both blocks run, the per-site form what their x faces, edges and corners
+    /// run. Fails if the row form's order of operations strays from the per-site one's.
+    #[test]
+    fn the_row_form_is_the_site_form() {
+        let (nx, x0, n) = (11, 2, 7);
+        let value = |i: usize, x: usize| ((i * 37 + x * 11) % 23) as f64 / 23.0 * 0.1 + W[i];
+        let velocity = |k: usize| {
+            let h = |a: usize| ((k * 5 + a * 7) % 13) as f64 / 13.0 - 0.5;
+            [0.03 * h(0), 0.03 * h(1), 0.03 * h(2)]
+        };
+        let u: Vec<[f64; 3]> = (0..n).map(velocity).collect();
+        for axis in 0..3 {
+            for sign in [1, -1] {
+                let mut rows: Vec<f64> = (0..Q * nx).map(|j| value(j / nx, j % nx)).collect();
+                let before = rows.clone();
+                zou_he_row(&mut rows, nx, x0, axis, sign, &u);
+                for x in 0..nx {
+                    let mut f: [f64; Q] = std::array::from_fn(|i| before[i * nx + x]);
+                    if (x0..x0 + n).contains(&x) {
+                        zou_he(&mut f, axis, sign, u[x - x0]);
+                    }
+                    for i in 0..Q {
+                        assert_eq!(
+                            rows[i * nx + x].to_bits(),
+                            f[i].to_bits(),
+                            "axis {axis} sign {sign} site {x} population {i}"
+                        );
+                    }
+                }
+            }
+        }
     }
 }

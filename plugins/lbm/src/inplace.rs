@@ -40,7 +40,7 @@
 //! `lbm_uniform` runs on it where the CPU has AVX2, and so do both blocks of
 //! `lbm_two_level`; `capflow bench lbm --pattern aa` measures it.
 
-use crate::boundary::{face_site, zou_he_row, AxisBoundary, Imposed};
+use crate::boundary::{face_site, incoming, zou_he, zou_he_row, AxisBoundary, Imposed};
 use crate::collision::{collide, Collision};
 use crate::d3q19::{density_momentum, E, OPP, Q, W};
 use crate::fused::{wrap, Sweep};
@@ -177,12 +177,12 @@ impl<S: Storage> InPlaceBlock<S> {
         self.initialise(imposed_state(&*im.flow, im.origin));
     }
 
-    /// Length per plane of the scratch (a face row's pulled rows, the edge densities,
-    /// the row sums); at least 1, so that it splits into planes.
+    /// Length per plane of the scratch (a face row's pulled rows, the edge densities);
+    /// at least 1, so that it splits into planes.
     fn plane_work(&self) -> usize {
         let [nx, ny, _] = self.n;
         if self.bounds.contains(&AxisBoundary::Velocity) {
-            Q * nx + 2 * (nx + ny) + 5 * nx
+            Q * nx + 2 * (nx + ny)
         } else {
             1
         }
@@ -950,6 +950,22 @@ impl<S: Storage> InPlaceBlock<S> {
                     let mut scratch = scratch.borrow_mut();
                     scratch.resize(nx, [0.0; 3]);
                     let fz = Self::normal(bounds, n, 2, z);
+                    // the row starts of each population's source slots in row y
+                    let sources = |y: usize| -> [usize; Q] {
+                        if odd {
+                            std::array::from_fn(|i| {
+                                let ys = wrap(y as isize - E[i][1] as isize, ny);
+                                let zs = wrap(z as isize - E[i][2] as isize, nz);
+                                row_index(OPP[i], ys, zs)
+                            })
+                        } else {
+                            std::array::from_fn(|i| row_index(i, y, z))
+                        }
+                    };
+                    // a row on a y or z velocity face
+                    let face_row = |y: usize| {
+                        imposed.is_some() && (fz != 0 || Self::normal(bounds, n, 1, y) != 0)
+                    };
                     for y in 0..ny {
                         if skip(1, y) {
                             if let Some(v) = surface_here {
@@ -958,26 +974,28 @@ impl<S: Storage> InPlaceBlock<S> {
                             }
                             continue;
                         }
+                        // a face row's populations are copied out before its sweep, in a
+                        // pass that the sweep's own prefetching does not cover: the next
+                        // row's lines (with the site before and after each population's
+                        // row, which the odd step's shifted copy reads) asked for now, when
+                        // it is one (a hint; an address past the block is never read)
+                        if y + 1 < ny && face_row(y + 1) {
+                            for start in sources(y + 1) {
+                                let at = base.ptr().wrapping_add(start).wrapping_sub(1);
+                                crate::rows::prefetch_span(at as *const S, nx + 2);
+                            }
+                        }
                         let frow = row_force(force, force_rows.as_ref(), [nx, ny], y, z);
                         // the row starts of each population's source and destination slots
-                        let (from, to): ([usize; Q], [usize; Q]) = if odd {
-                            (
-                                std::array::from_fn(|i| {
-                                    let ys = wrap(y as isize - E[i][1] as isize, ny);
-                                    let zs = wrap(z as isize - E[i][2] as isize, nz);
-                                    row_index(OPP[i], ys, zs)
-                                }),
-                                std::array::from_fn(|i| {
-                                    let yd = wrap(y as isize + E[i][1] as isize, ny);
-                                    let zd = wrap(z as isize + E[i][2] as isize, nz);
-                                    row_index(i, yd, zd)
-                                }),
-                            )
+                        let from = sources(y);
+                        let to: [usize; Q] = if odd {
+                            std::array::from_fn(|i| {
+                                let yd = wrap(y as isize + E[i][1] as isize, ny);
+                                let zd = wrap(z as isize + E[i][2] as isize, nz);
+                                row_index(i, yd, zd)
+                            })
                         } else {
-                            (
-                                std::array::from_fn(|i| row_index(i, y, z)),
-                                std::array::from_fn(|i| row_index(OPP[i], y, z)),
-                            )
+                            std::array::from_fn(|i| row_index(OPP[i], y, z))
                         };
                         // every row inside the array, and on the odd step the one site before
                         // or after a row that a vector load takes (its value replaced by the
@@ -1039,8 +1057,7 @@ impl<S: Storage> InPlaceBlock<S> {
                         if let (true, Some(im)) = (fy != 0 || fz != 0, imposed) {
                             // a row on a y or z face: every site by the face rules
                             let (pulled, rest) = work.split_at_mut(Q * nx);
-                            let (edges, sums) = rest.split_at_mut(2 * (nx + ny));
-                            let edges = &*edges;
+                            let edges = &rest[..2 * (nx + ny)];
                             for i in 0..Q {
                                 let shift = if odd { -E[i][0] as isize } else { 0 };
                                 let row = &mut pulled[i * nx..(i + 1) * nx];
@@ -1058,10 +1075,27 @@ impl<S: Storage> InPlaceBlock<S> {
                                     let r = im.position([x0 + k, y, z]);
                                     *u = im.flow.velocity(r, time).to_array();
                                 }
-                                zou_he_row(pulled, nx, x0, axis, sign, u, sums);
-                                let mask = rebuilt_mask([0, fy, fz]);
-                                for i in (0..Q).filter(|i| mask >> i & 1 == 1) {
-                                    for x in x0..x1 {
+                                zou_he_row(pulled, nx, x0, axis, sign, u);
+                                for i in incoming(axis, sign) {
+                                    // the sites whose source slot does not wrap, as one
+                                    // run of slots, then the others
+                                    let shift = if odd { -E[i][0] as isize } else { 0 };
+                                    let lo = x0.max(usize::from(shift < 0));
+                                    let hi = x1.min(nx - usize::from(shift > 0)).max(lo);
+                                    let start = (from[i] + lo).wrapping_add_signed(shift);
+                                    // SAFETY: as for `rebuilt` (src(i, x) = start + x - lo
+                                    // for x in lo..hi, slots of the row's own sites)
+                                    let run = unsafe {
+                                        std::slice::from_raw_parts_mut(
+                                            base.ptr().add(start),
+                                            hi - lo,
+                                        )
+                                    };
+                                    let vals = &pulled[i * nx + lo..i * nx + hi];
+                                    for (slot, v) in run.iter_mut().zip(vals) {
+                                        *slot = S::store(*v, W[i]);
+                                    }
+                                    for x in (x0..lo).chain(hi..x1) {
                                         let v = S::store(pulled[i * nx + x], W[i]);
                                         // SAFETY: as for `rebuilt`
                                         unsafe { *base.ptr().add(src(i, x)) = v };
@@ -1087,13 +1121,16 @@ impl<S: Storage> InPlaceBlock<S> {
                                     crate::rows::prefetch_line(at);
                                 }
                             }
-                            // the sites on the x faces
+                            // the sites on the x faces: Zou-He ([`face_site`]'s rule for a
+                            // site on one face), its unknowns put back
                             for (x, normal) in [(0, 1), (nx - 1, -1)] {
                                 let mut f = gather(x);
-                                face_site(&mut f, [x, y, z], [normal, 0, 0], im, time, tau, |_| {
-                                    unreachable!("a site on one face")
-                                });
-                                rebuilt(x, [normal, 0, 0], &f);
+                                let u = im.flow.velocity(im.position([x, y, z]), time);
+                                zou_he(&mut f, 0, normal, u.to_array());
+                                for i in incoming(0, normal) {
+                                    // SAFETY: as for `rebuilt`
+                                    unsafe { *base.ptr().add(src(i, x)) = S::store(f[i], W[i]) };
+                                }
                             }
                         }
                         let done = if simd {
