@@ -221,6 +221,13 @@ impl<S: Storage> UniformBlock<S> {
         self.f[slot].load(W[i])
     }
 
+    /// Ask for the cache line of `slot` (a hint, for a later
+    /// [`UniformBlock::population_in_slot`]; never reads or faults).
+    #[inline]
+    pub fn prefetch_slot(&self, slot: usize) {
+        crate::rows::prefetch_line(self.f.as_ptr().wrapping_add(slot));
+    }
+
     /// The post-collision populations `i` of the sites `x0 .. x0 + out.len()` of row
     /// (y, z), x ascending.
     ///

@@ -239,6 +239,13 @@ impl<S: Storage> InPlaceBlock<S> {
         self.a[slot].load(W[i])
     }
 
+    /// Ask for the cache line of `slot` (a hint, for a later
+    /// [`InPlaceBlock::population_in_slot`]; never reads or faults).
+    #[inline]
+    pub fn prefetch_slot(&self, slot: usize) {
+        crate::rows::prefetch_line(self.a.as_ptr().wrapping_add(slot));
+    }
+
     /// Relaxation time (of the even moments).
     pub fn tau(&self) -> f64 {
         self.tau

@@ -48,6 +48,9 @@ pub trait FineLattice: Lattice + Sized {
     fn slot_after(&self, i: usize, p: [usize; 3], steps: u64) -> usize;
     /// The value in `slot` as population `i`.
     fn population_in_slot(&self, slot: usize, i: usize) -> f64;
+    /// Ask for the cache line of `slot` (a hint for a later
+    /// [`FineLattice::population_in_slot`]).
+    fn prefetch_slot(&self, slot: usize);
     /// Set every site from `state(x) = (rho, u, grad u)` ([`UniformBlock::initialise`]).
     fn initialise_with(&mut self, state: SiteState<'_>);
     /// Have the next step set the block's surface sites (z, y, x order) to `values`,
@@ -168,6 +171,9 @@ macro_rules! fine_lattice {
             }
             fn population_in_slot(&self, slot: usize, i: usize) -> f64 {
                 $t::population_in_slot(self, slot, i)
+            }
+            fn prefetch_slot(&self, slot: usize) {
+                $t::prefetch_slot(self, slot)
             }
             fn initialise_with(&mut self, state: SiteState<'_>) {
                 self.initialise(state)

@@ -12,12 +12,32 @@ use crate::twolevel::fine::{CoarseLattice, FineLattice};
 use crate::twolevel::nest::Nest;
 use rayon::prelude::*;
 
+/// How many items ahead [`chunked_sum`] asks for the lines the items read.
+const AHEAD: usize = 16;
+
 /// The sum of `term` over `items`, in chunks of fixed size summed in parallel and then in
-/// order: the same bits for any thread count.
-fn chunked_sum<T: Sync>(items: &[T], term: impl Fn(&T) -> f64 + Sync) -> f64 {
+/// order: the same bits for any thread count. `ask(item)` is called `AHEAD` items before
+/// `term(item)` (to ask for the lines that the term reads: the links' slots lie
+/// scattered over the block, and a sum that waits on each read is bound by latency).
+fn chunked_sum<T: Sync>(
+    items: &[T],
+    ask: impl Fn(&T) + Sync,
+    term: impl Fn(&T) -> f64 + Sync,
+) -> f64 {
     let parts: Vec<f64> = items
         .par_chunks(4096)
-        .map(|c| c.iter().map(&term).sum())
+        .map(|c| {
+            c.iter().take(AHEAD).for_each(&ask);
+            c.iter()
+                .enumerate()
+                .map(|(k, item)| {
+                    if let Some(next) = c.get(k + AHEAD) {
+                        ask(next);
+                    }
+                    term(item)
+                })
+                .sum()
+        })
         .collect();
     parts.iter().sum()
 }
@@ -199,7 +219,11 @@ impl MassBook {
     /// sum by (w(y + e_i) - w(y)) f_i(y) wherever the weights differ.
     pub(crate) fn coarse_defect<C: CoarseLattice>(&mut self, c: &C) {
         let links = &self.coarse_links[(c.steps() % 2) as usize];
-        self.defect += chunked_sum(links, |&(slot, i, dw)| dw * c.population_in_slot(slot, i));
+        self.defect += chunked_sum(
+            links,
+            |&(slot, _, _)| c.prefetch_slot(slot),
+            |&(slot, i, dw)| dw * c.population_in_slot(slot, i),
+        );
     }
 
     /// Add to `defect` the change of the fine inner nodes' mass that the fine step from
@@ -207,7 +231,11 @@ impl MassBook {
     /// onto it.
     pub(crate) fn fine_defect<B: FineLattice>(&mut self, f: &B) {
         let links = &self.fine_links[(f.steps() % 2) as usize];
-        self.defect += chunked_sum(links, |&(s, i, n)| {
+        let ask = |&(s, _, n): &(usize, usize, usize)| {
+            f.prefetch_slot(s);
+            f.prefetch_slot(n);
+        };
+        self.defect += chunked_sum(links, ask, |&(s, i, n)| {
             // f_i(s) enters the inner node n, which sends f_opp(n) back onto s
             f.population_in_slot(s, i) - f.population_in_slot(n, OPP[i])
         });
