@@ -871,9 +871,10 @@ impl<S: Storage> InPlaceBlock<S> {
     /// One time step in place: the even or the odd kind (see the module docs), all
     /// planes in parallel, row by row. Before the in-place kernel sweeps a row, its
     /// face sites are rebuilt where the sweep will read them: a row on a y or z
-    /// velocity face is gathered into a buffer, its single-face sites rebuilt by Zou-He
-    /// population row by population row (`zou_he_row`), its edge and corner sites and
-    /// the x faces' sites one by one (`face_site`), the rebuilt populations written
+    /// velocity face is gathered into a buffer (its lines asked for while the row before
+    /// it is done), its single-face sites rebuilt by Zou-He along the row
+    /// (`zou_he_row`), its edge and corner sites one by one (`face_site`); the x faces'
+    /// sites of the other rows by Zou-He one by one; the rebuilt populations written
     /// back into the sites' own slots. The populations from beyond a face are read and
     /// written with periodic wrap: the unknowns of the opposite face's sites, which the
     /// face rules replace.
