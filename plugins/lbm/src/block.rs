@@ -503,7 +503,12 @@ impl<S: Storage> UniformBlock<S> {
     /// Add `drho` to the rest populations at `slots` (storage indices of population 0,
     /// `facemass::rest_slots`): mass, no momentum.
     pub fn add_rest_density(&mut self, slots: &[usize], drho: f64) {
-        for &k in slots {
+        // the slots lie a cache line or more apart (on the x faces, a line each): the
+        // slot 16 on asked for first
+        for (j, &k) in slots.iter().enumerate() {
+            if let Some(&ahead) = slots.get(j + 16) {
+                crate::rows::prefetch_line(self.f.as_ptr().wrapping_add(ahead));
+            }
             self.f[k] = S::store(self.f[k].load(W[0]) + drho, W[0]);
         }
     }

@@ -746,13 +746,6 @@ impl<S: Storage> InPlaceBlock<S> {
             .collect()
     }
 
-    /// The storage index of unpadded index `k` (plane by plane, `nx ny` slots each).
-    #[inline]
-    fn padded(&self, k: usize) -> usize {
-        let row = self.n[0] * self.n[1];
-        k / row * self.plane + k % row
-    }
-
     /// Restore a state written by [`InPlaceBlock::checkpoint`], or by
     /// [`crate::UniformBlock::checkpoint`] (the same populations in the two-array
     /// layout, converted: a run checkpointed on either block continues on the other),
@@ -788,8 +781,18 @@ impl<S: Storage> InPlaceBlock<S> {
     /// `facemass::rest_slots`; the rest population stays in its site's slot on
     /// either kind of step): mass, no momentum.
     pub fn add_rest_density(&mut self, slots: &[usize], drho: f64) {
-        for &k in slots {
-            let k = self.padded(k);
+        // the slots of the face and surface sites lie a cache line or more apart (on
+        // the x faces, a line each): the slot `AHEAD` on asked for first; each slot's
+        // storage index from its plane, tracked as the slots (in storage order from the
+        // callers) ascend, with a division only where a slot leaves the plane tracked
+        const AHEAD: usize = 16;
+        let (row, plane) = (self.n[0] * self.n[1], self.plane);
+        let (mut now, mut next) = (PlaneTrack::new(row, plane), PlaneTrack::new(row, plane));
+        for (j, &k) in slots.iter().enumerate() {
+            if let Some(&ahead) = slots.get(j + AHEAD) {
+                crate::rows::prefetch_line(self.a.as_ptr().wrapping_add(next.padded(ahead)));
+            }
+            let k = now.padded(k);
             self.a[k] = S::store(self.a[k].load(W[0]) + drho, W[0]);
         }
     }
@@ -1199,6 +1202,39 @@ impl<S: Storage> InPlaceBlock<S> {
     }
 }
 
+/// The storage index of unpadded indices (plane by plane, `row` slots each) in planes
+/// `plane` slots apart, for indices that mostly follow each other: the plane of the
+/// last one kept, so that a division is taken only where an index leaves it.
+struct PlaneTrack {
+    row: usize,
+    plane: usize,
+    /// The plane kept and its first unpadded index.
+    at: usize,
+    start: usize,
+}
+
+impl PlaneTrack {
+    fn new(row: usize, plane: usize) -> Self {
+        Self {
+            row,
+            plane,
+            at: 0,
+            start: 0,
+        }
+    }
+
+    /// The storage index of unpadded index `k`: `k / row * plane + k % row`.
+    #[inline]
+    fn padded(&mut self, k: usize) -> usize {
+        // (an index below the plane's start wraps to a large offset)
+        if k.wrapping_sub(self.start) >= self.row {
+            self.at = k / self.row;
+            self.start = self.at * self.row;
+        }
+        self.at * self.plane + (k - self.start)
+    }
+}
+
 /// `out[x] = p[wrap(x + shift)]` loaded with weight `w`, for a row of `out.len()`
 /// slots from `p` and `shift` in -1..=1.
 ///
@@ -1435,6 +1471,19 @@ mod tests {
     /// The planes' stride is an odd number of 64-byte lines (19 rows of a site in 19
     /// cache sets), at most one line more than the plane, for f64 and f32 and planes
     /// of 2^k sites (the worst case without padding) as well as others.
+    /// `PlaneTrack` gives `k / row * plane + k % row` for indices in any order: rising
+    /// within a plane, across planes, falling back and jumping (it fails when a plane's
+    /// last index is taken for the next plane's first, or a fall is not noticed).
+    #[test]
+    fn the_plane_track_is_the_division() {
+        let (row, plane) = (7 * 5, 7 * 5 + 3);
+        let mut t = PlaneTrack::new(row, plane);
+        let ks = [0, 1, 34, 35, 36, 69, 70, 3, 140, 139, 105, 104, 0, 700, 34];
+        for k in ks {
+            assert_eq!(t.padded(k), k / row * plane + k % row, "index {k}");
+        }
+    }
+
     #[test]
     fn plane_stride_is_an_odd_number_of_lines() {
         for sites in [1, 7, 64, 100, 4096, 16384, 128 * 127, 14400] {

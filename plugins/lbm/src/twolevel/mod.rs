@@ -82,7 +82,7 @@ pub use fine::{CoarseLattice, FineLattice};
 use crate::block::UniformBlock;
 use crate::boundary::AxisBoundary;
 use crate::collision::Collision;
-use crate::d3q19::CS2;
+use crate::d3q19::{CS2, Q};
 use crate::options::{default_magic, Choices, CollisionChoice, Faces, Precision};
 use crate::storage::Storage;
 use crate::twolevel::interface::{Interface, Level};
@@ -280,7 +280,7 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> TwoLevelSolver<S, B, C> {
     pub fn set_face_mass_correction(&mut self, on: bool) {
         let (nest, coarse, fine) = (self.nest, &self.coarse, self.fine.block());
         self.book
-            .set_face_hold(on, coarse, || diagnostics_of(nest, coarse, fine).mass);
+            .set_face_hold(on, coarse, || mass_of(nest, coarse, fine));
     }
 
     /// Whether the total mass is held against the outer velocity faces' defect.
@@ -369,7 +369,7 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> TwoLevelSolver<S, B, C> {
     /// `TwoLevelSolver::coarse_weight`, plus the fine nodes strictly inside the block
     /// (a partition of the box; summed in a fixed order).
     pub fn mass(&self) -> f64 {
-        self.diagnostics().mass
+        mass_of(self.nest, &self.coarse, self.fine.block())
     }
 }
 
@@ -487,9 +487,8 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> FluidSolver for TwoLevelSolve
             lap(&mut t.interface);
             self.phase = 0;
             let (nest, fine) = (self.nest, &self.fine);
-            self.book.hold(&mut self.coarse, |c| {
-                diagnostics_of(nest, c, fine.block()).mass
-            });
+            self.book
+                .hold(&mut self.coarse, |c| mass_of(nest, c, fine.block()));
             lap(&mut t.mass);
         }
         t.steps += 1;
@@ -570,6 +569,61 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> FluidSolver for TwoLevelSolve
         self.iface.restore_levels(levels, self.phase);
         Ok(())
     }
+}
+
+/// The densities of a block's sites, plane by plane (planes in parallel), each read
+/// population row by population row and summed in the order of the populations from
+/// +0, as [`crate::d3q19::density_momentum`] sums them: the same bits as the density
+/// of [`Lattice::moments`].
+fn densities<L: Lattice>(b: &L) -> Vec<f64> {
+    let [nx, ny, nz] = b.dims();
+    let mut rho = vec![0.0; nx * ny * nz];
+    rho.par_chunks_mut(nx * ny)
+        .enumerate()
+        .for_each(|(z, plane)| {
+            let mut row = vec![0.0; nx];
+            for (y, acc) in plane.chunks_exact_mut(nx).enumerate() {
+                for i in 0..Q {
+                    b.population_row(i, y, z, 0, &mut row);
+                    for (a, v) in acc.iter_mut().zip(&row) {
+                        *a += v;
+                    }
+                }
+            }
+        });
+    rho
+}
+
+/// The mass of [`diagnostics_of`], to the bit: the same terms added in the same order,
+/// the densities found in parallel by rows ([`densities`]) instead of site by site
+/// with their velocities. The outer faces' mass hold asks for it every 64 coarse steps;
+/// site by site (serial) it was about a fifth of the mass book's time in the seed's
+/// step.
+fn mass_of<C: Lattice, B: Lattice>(nest: Nest, coarse: &C, fine: &B) -> f64 {
+    let mut mass = 0.0;
+    let nc = coarse.dims();
+    let rho = densities(coarse);
+    for z in 0..nc[2] {
+        for y in 0..nc[1] {
+            for x in 0..nc[0] {
+                let w = nest.coarse_weight([x, y, z]);
+                if w == 0.0 {
+                    continue;
+                }
+                mass += w * rho[(z * nc[1] + y) * nc[0] + x];
+            }
+        }
+    }
+    let m = fine.dims();
+    let rho = densities(fine);
+    for z in 1..m[2] - 1 {
+        for y in 1..m[1] - 1 {
+            for x in 1..m[0] - 1 {
+                mass += rho[(z * m[1] + y) * m[0] + x];
+            }
+        }
+    }
+    mass
 }
 
 /// The mass and momentum of the two blocks in fine-cell volumes (coarse nodes weighted
@@ -1183,6 +1237,34 @@ mod tests {
             planar(xi, 0.001),
         )
         .unwrap()
+    }
+
+    /// `mass_of` (densities by rows, in parallel) gives `diagnostics_of`'s mass (site by
+    /// site) to the bit, on both kinds of block and after odd and even step counts (the
+    /// in-place layout alternates); it fails when a density's terms are added in another
+    /// order or a node's weight is left out.
+    #[test]
+    fn the_mass_by_rows_is_the_mass_by_sites() {
+        fn check<B: FineLattice, C: CoarseLattice>() {
+            let mut two = TwoLevelSolver::<f64, B, C>::new(
+                [13; 3],
+                [4; 3],
+                0.9,
+                Collision::Trt { magic: 0.1875 },
+                AxisBoundary::Velocity,
+                planar(2.0, 0.003),
+            )
+            .unwrap();
+            for steps in 0..5 {
+                let (nest, c, f) = (two.nest, &two.coarse, two.fine.block());
+                let by_sites = diagnostics_of(nest, c, f).mass;
+                let by_rows = mass_of(nest, c, f);
+                assert_eq!(by_rows.to_bits(), by_sites.to_bits(), "after {steps} steps");
+                two.step().unwrap();
+            }
+        }
+        check::<UniformBlock<f64>, UniformBlock<f64>>();
+        check::<crate::InPlaceBlock<f64>, crate::InPlaceBlock<f64>>();
     }
 
     /// The step's timing by part counts every step, and every part runs in a coarse
