@@ -503,8 +503,8 @@ impl<S: Storage> UniformBlock<S> {
     /// Add `drho` to the rest populations at `slots` (storage indices of population 0,
     /// `facemass::rest_slots`): mass, no momentum.
     pub fn add_rest_density(&mut self, slots: &[usize], drho: f64) {
-        // the slots lie a cache line or more apart (on the x faces, a line each): the
-        // slot 16 on asked for first
+        // the slots lie a cache line or more apart (on the x faces, a line each): each
+        // slot's line asked for 16 slots before it is reached
         for (j, &k) in slots.iter().enumerate() {
             if let Some(&ahead) = slots.get(j + 16) {
                 crate::rows::prefetch_line(self.f.as_ptr().wrapping_add(ahead));

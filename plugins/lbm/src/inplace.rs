@@ -782,9 +782,10 @@ impl<S: Storage> InPlaceBlock<S> {
     /// either kind of step): mass, no momentum.
     pub fn add_rest_density(&mut self, slots: &[usize], drho: f64) {
         // the slots of the face and surface sites lie a cache line or more apart (on
-        // the x faces, a line each): the slot `AHEAD` on asked for first; each slot's
-        // storage index from its plane, tracked as the slots (in storage order from the
-        // callers) ascend, with a division only where a slot leaves the plane tracked
+        // the x faces, a line each): each slot's line asked for `AHEAD` slots before it
+        // is reached; each slot's storage index from its plane, tracked as the slots (in
+        // storage order from the callers) ascend, with a division only where a slot
+        // leaves the plane tracked
         const AHEAD: usize = 16;
         let (row, plane) = (self.n[0] * self.n[1], self.plane);
         let (mut now, mut next) = (PlaneTrack::new(row, plane), PlaneTrack::new(row, plane));
