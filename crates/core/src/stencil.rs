@@ -338,9 +338,11 @@ pub fn spread(stencils: &Stencils, forces: &[DVec3], field: &mut [[f64; 3]]) {
     for (k, f) in forces.iter().enumerate().take(stencils.len()) {
         let (sites, weights) = stencils.point(k);
         let f = f.to_array();
-        // the length of the first run (at most 8, the widest stencil row)
+        // the length of the first run (at most the widest stencil row)
+        let widest = 2 * MAX_HALF_WIDTH;
         let mut first = 1;
-        while first < sites.len().min(8) && sites[first] == sites[0].wrapping_add(first as u32) {
+        while first < sites.len().min(widest) && sites[first] == sites[0].wrapping_add(first as u32)
+        {
             first += 1;
         }
         with_run_len!(first, spread_runs::<N>(sites, weights, f, field));

@@ -1271,35 +1271,15 @@ unsafe fn load_shifted<S: Storage>(p: *const S, shift: isize, out: &mut [f64], w
 /// site, all of an edge or corner site.
 #[inline]
 fn rebuilt_mask(normals: [i32; 3]) -> u32 {
-    /// Bit i set where e_i points inward from the face with normal +1 (index 1) or
-    /// -1 (index 0) along each axis.
-    const INCOMING: [[u32; 2]; 3] = {
-        let mut m = [[0; 2]; 3];
-        let mut i = 0;
-        while i < Q {
-            let mut a = 0;
-            while a < 3 {
-                match E[i][a] {
-                    1 => m[a][1] |= 1 << i,
-                    -1 => m[a][0] |= 1 << i,
-                    _ => {}
-                }
-                a += 1;
-            }
-            i += 1;
-        }
-        m
-    };
     if normals.iter().filter(|&&s| s != 0).count() > 1 {
         return (1 << Q) - 1;
     }
-    let mut mask = 0;
-    for a in 0..3 {
-        if normals[a] != 0 {
-            mask |= INCOMING[a][usize::from(normals[a] > 0)];
-        }
+    match normals.iter().position(|&s| s != 0) {
+        Some(axis) => incoming(axis, normals[axis])
+            .iter()
+            .fold(0, |m, &i| m | 1 << i),
+        None => 0,
     }
-    mask
 }
 
 /// The slots per population plane for planes of `sites` sites: `sites` and a padding

@@ -603,53 +603,41 @@ fn mass_of<C: Lattice, B: Lattice>(nest: Nest, coarse: &C, fine: &B) -> f64 {
     let mut mass = 0.0;
     let (nc, m) = (coarse.dims(), fine.dims());
     let rho = densities(coarse);
-    partition(
-        nest,
-        nc,
-        m,
-        |x, y, z, w| {
-            mass += w * rho[(z * nc[1] + y) * nc[0] + x];
-        },
-        |_, _, _| {},
-    );
+    weighted_coarse_nodes(nest, nc, |x, y, z, w| {
+        mass += w * rho[(z * nc[1] + y) * nc[0] + x];
+    });
     let rho = densities(fine);
-    partition(
-        nest,
-        nc,
-        m,
-        |_, _, _, _| {},
-        |x, y, z| {
-            mass += rho[(z * m[1] + y) * m[0] + x];
-        },
-    );
+    inner_fine_nodes(m, |x, y, z| mass += rho[(z * m[1] + y) * m[0] + x]);
     mass
 }
 
-/// The partition of the box that the two-level lattice's totals sum over, in their
-/// fixed order: `coarse(x, y, z, w)` for every node of the coarse block (`nc` sites)
-/// with a nonzero weight w ([`Nest::coarse_weight`], in fine-cell volumes), then
-/// `fine(x, y, z)` for the fine block's (`m` sites) nodes strictly inside it.
-fn partition(
+/// The first part of the box's partition that the two-level lattice's totals sum over:
+/// `visit(x, y, z, w)` for every node of the coarse block (`nc` sites) with a nonzero
+/// weight w ([`Nest::coarse_weight`], in fine-cell volumes), in storage order.
+fn weighted_coarse_nodes(
     nest: Nest,
     nc: [usize; 3],
-    m: [usize; 3],
-    mut coarse: impl FnMut(usize, usize, usize, f64),
-    mut fine: impl FnMut(usize, usize, usize),
+    mut visit: impl FnMut(usize, usize, usize, f64),
 ) {
     for z in 0..nc[2] {
         for y in 0..nc[1] {
             for x in 0..nc[0] {
                 let w = nest.coarse_weight([x, y, z]);
                 if w != 0.0 {
-                    coarse(x, y, z, w);
+                    visit(x, y, z, w);
                 }
             }
         }
     }
+}
+
+/// The partition's second part: `visit(x, y, z)` for the fine block's (`m` sites)
+/// nodes strictly inside it, in storage order.
+fn inner_fine_nodes(m: [usize; 3], mut visit: impl FnMut(usize, usize, usize)) {
     for z in 1..m[2] - 1 {
         for y in 1..m[1] - 1 {
             for x in 1..m[0] - 1 {
-                fine(x, y, z);
+                visit(x, y, z);
             }
         }
     }
@@ -662,38 +650,23 @@ fn diagnostics_of<C: Lattice, B: Lattice>(nest: Nest, coarse: &C, fine: &B) -> F
     let mut mass = 0.0;
     let mut momentum = [0.0; 3];
     let mut max_u2: f64 = 0.0;
-    // a node's terms, for both blocks (a fine node's without a weight: rho and rho u,
-    // no product)
-    let mut add = |rho: f64, u: [f64; 3], w: Option<f64>| {
-        let m = w.map_or(rho, |w| w * rho);
+    // a node's terms, weighed by w (a fine node's by 1, which changes no bit)
+    let mut add = |rho: f64, u: [f64; 3], w: f64| {
+        let m = w * rho;
         mass += m;
         for a in 0..3 {
             momentum[a] += m * u[a];
         }
         max_u2 = max_u2.max(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
     };
-    // the coarse nodes' terms, then the fine ones' (two passes: one closure each)
-    let (nc, m) = (coarse.dims(), fine.dims());
-    partition(
-        nest,
-        nc,
-        m,
-        |x, y, z, w| {
-            let (rho, u) = coarse.moments(x, y, z);
-            add(rho, u, Some(w));
-        },
-        |_, _, _| {},
-    );
-    partition(
-        nest,
-        nc,
-        m,
-        |_, _, _, _| {},
-        |x, y, z| {
-            let (rho, u) = fine.moments(x, y, z);
-            add(rho, u, None);
-        },
-    );
+    weighted_coarse_nodes(nest, coarse.dims(), |x, y, z, w| {
+        let (rho, u) = coarse.moments(x, y, z);
+        add(rho, u, w);
+    });
+    inner_fine_nodes(fine.dims(), |x, y, z| {
+        let (rho, u) = fine.moments(x, y, z);
+        add(rho, u, 1.0);
+    });
     FluidDiagnostics {
         mass,
         momentum,
