@@ -909,7 +909,6 @@ impl<S: Storage> InPlaceBlock<S> {
         let len = self.a.len();
         let base = Shared(self.a.as_mut_ptr());
         let plane = self.plane;
-        let row_index = |i: usize, y: usize, z: usize| (z * Q + i) * plane + y * nx;
         // the surface's values for after this step (set_surface_after_step): in the
         // layout of the step count after it (even after an odd step)
         let surface =
@@ -962,16 +961,25 @@ impl<S: Storage> InPlaceBlock<S> {
                     let mut scratch = scratch.borrow_mut();
                     scratch.resize(nx, [0.0; 3]);
                     let fz = Self::normal(bounds, n, 2, z);
-                    // the row starts of each population's source slots in row y
+                    // the start of population i's row (y', z'), (z' Q + i) plane + y' nx,
+                    // as zq + i plane + yq: the plane's and the row's parts for z' and y'
+                    // one below, at and one above (wrapped) found once, not per population
+                    let zq: [usize; 3] =
+                        std::array::from_fn(|k| wrap(z as isize + k as isize - 1, nz) * Q * plane);
+                    let yq = |y: usize| -> [usize; 3] {
+                        std::array::from_fn(|k| wrap(y as isize + k as isize - 1, ny) * nx)
+                    };
+                    let at = |i: usize, dy: i32, dz: i32, yq: &[usize; 3]| {
+                        zq[(1 + dz) as usize] + i * plane + yq[(1 + dy) as usize]
+                    };
+                    // the row starts of each population's source slots in row y: population
+                    // i from (y - e_iy, z - e_iz) on the odd step (in its opposite's rows)
                     let sources = |y: usize| -> [usize; Q] {
+                        let yq = yq(y);
                         if odd {
-                            std::array::from_fn(|i| {
-                                let ys = wrap(y as isize - E[i][1] as isize, ny);
-                                let zs = wrap(z as isize - E[i][2] as isize, nz);
-                                row_index(OPP[i], ys, zs)
-                            })
+                            std::array::from_fn(|i| at(OPP[i], -E[i][1], -E[i][2], &yq))
                         } else {
-                            std::array::from_fn(|i| row_index(i, y, z))
+                            std::array::from_fn(|i| at(i, 0, 0, &yq))
                         }
                     };
                     // a row on a y or z velocity face
@@ -1000,14 +1008,11 @@ impl<S: Storage> InPlaceBlock<S> {
                         let frow = row_force(force, force_rows.as_ref(), [nx, ny], y, z);
                         // the row starts of each population's source and destination slots
                         let from = sources(y);
+                        let yq = yq(y);
                         let to: [usize; Q] = if odd {
-                            std::array::from_fn(|i| {
-                                let yd = wrap(y as isize + E[i][1] as isize, ny);
-                                let zd = wrap(z as isize + E[i][2] as isize, nz);
-                                row_index(i, yd, zd)
-                            })
+                            std::array::from_fn(|i| at(i, E[i][1], E[i][2], &yq))
                         } else {
-                            std::array::from_fn(|i| row_index(OPP[i], y, z))
+                            std::array::from_fn(|i| at(OPP[i], 0, 0, &yq))
                         };
                         // every row inside the array, and on the odd step the one site before
                         // or after a row that a vector load takes (its value replaced by the
