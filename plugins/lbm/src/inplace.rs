@@ -972,14 +972,14 @@ impl<S: Storage> InPlaceBlock<S> {
                     let at = |i: usize, dy: i32, dz: i32, yq: &[usize; 3]| {
                         zq[(1 + dz) as usize] + i * plane + yq[(1 + dy) as usize]
                     };
-                    // the row starts of each population's source slots in row y: population
-                    // i from (y - e_iy, z - e_iz) on the odd step (in its opposite's rows)
-                    let sources = |y: usize| -> [usize; Q] {
-                        let yq = yq(y);
+                    // the row starts of each population's source slots in the row of `yq`:
+                    // population i from (y - e_iy, z - e_iz) on the odd step (in its
+                    // opposite's rows)
+                    let sources = |yq: &[usize; 3]| -> [usize; Q] {
                         if odd {
-                            std::array::from_fn(|i| at(OPP[i], -E[i][1], -E[i][2], &yq))
+                            std::array::from_fn(|i| at(OPP[i], -E[i][1], -E[i][2], yq))
                         } else {
-                            std::array::from_fn(|i| at(i, 0, 0, &yq))
+                            std::array::from_fn(|i| at(i, 0, 0, yq))
                         }
                     };
                     // a row on a y or z velocity face
@@ -1000,15 +1000,15 @@ impl<S: Storage> InPlaceBlock<S> {
                         // row, which the odd step's shifted copy reads) asked for now, when
                         // it is one (a hint; an address past the block is never read)
                         if y + 1 < ny && face_row(y + 1) {
-                            for start in sources(y + 1) {
+                            for start in sources(&yq(y + 1)) {
                                 let at = base.ptr().wrapping_add(start).wrapping_sub(1);
                                 crate::rows::prefetch_span(at as *const S, nx + 2);
                             }
                         }
                         let frow = row_force(force, force_rows.as_ref(), [nx, ny], y, z);
                         // the row starts of each population's source and destination slots
-                        let from = sources(y);
                         let yq = yq(y);
+                        let from = sources(&yq);
                         let to: [usize; Q] = if odd {
                             std::array::from_fn(|i| at(i, E[i][1], E[i][2], &yq))
                         } else {
@@ -1454,9 +1454,6 @@ mod tests {
     use super::*;
     use crate::block::UniformBlock;
 
-    /// The planes' stride is an odd number of 64-byte lines (19 rows of a site in 19
-    /// cache sets), at most one line more than the plane, for f64 and f32 and planes
-    /// of 2^k sites (the worst case without padding) as well as others.
     /// `PlaneTrack` gives `k / row * plane + k % row` for indices in any order: rising
     /// within a plane, across planes, falling back and jumping (it fails when a plane's
     /// last index is taken for the next plane's first, or a fall is not noticed).
@@ -1470,6 +1467,9 @@ mod tests {
         }
     }
 
+    /// The planes' stride is an odd number of 64-byte lines (19 rows of a site in 19
+    /// cache sets), at most one line more than the plane, for f64 and f32 and planes
+    /// of 2^k sites (the worst case without padding) as well as others.
     #[test]
     fn plane_stride_is_an_odd_number_of_lines() {
         for sites in [1, 7, 64, 100, 4096, 16384, 128 * 127, 14400] {
