@@ -26,6 +26,7 @@
 //! give the same bits (tested). Measurements, and the one-array in-place scheme against
 //! these two arrays: docs/lbm.md and [`crate::inplace`].
 
+use crate::aligned::Aligned;
 use crate::boundary::{face_site, outside, site_density, velocity_faces, AxisBoundary, Imposed};
 use crate::collision::{collide, collide_row, Collision};
 use crate::d3q19::{density_momentum, CS2, E, OPP, Q, W};
@@ -47,8 +48,8 @@ pub struct UniformBlock<S: Storage = f64> {
     boundaries: [AxisBoundary; 3],
     tau: f64,
     collision: Collision,
-    f: Vec<S>,
-    g: Vec<S>,
+    f: Aligned<S>,
+    g: Aligned<S>,
     /// The body force and the velocity field.
     fields: SiteFields,
     imposed: Option<std::sync::Arc<Imposed>>,
@@ -71,8 +72,8 @@ impl<S: Storage> UniformBlock<S> {
             boundaries: [AxisBoundary::Periodic; 3],
             tau,
             collision,
-            f: vec![S::store(0.0, 0.0); Q * sites],
-            g: vec![S::store(0.0, 0.0); Q * sites],
+            f: Aligned::new(S::store(0.0, 0.0), Q * sites),
+            g: Aligned::new(S::store(0.0, 0.0), Q * sites),
             fields: SiteFields::new(sites),
             imposed: None,
             sweep: Sweep::default(),
@@ -465,14 +466,13 @@ impl<S: Storage> UniformBlock<S> {
         // differs in the last bits from the stored populations' moments)
         let f;
         (self.steps, f, self.fields.force, self.fields.velocity) = st;
-        self.f = if tag == 0 {
-            f
+        if tag == 0 {
+            self.f.copy_from_slice(&f);
         } else {
             // each population from the in-place slot it was held in
-            let mut out = f.clone();
+            let out = &mut self.f;
             crate::inplace::layout_pairs(self.n, self.steps, |two, one| out[two] = f[one]);
-            out
-        };
+        }
         self.fields.force_rows = None;
         Ok(())
     }
@@ -1309,7 +1309,7 @@ mod tests {
             for _ in 0..3 {
                 lat.step();
             }
-            (lat.f.clone(), lat.fields.velocity.clone())
+            (lat.f.to_vec(), lat.fields.velocity.clone())
         }
         let walls = AxisBoundary::Walls {
             lo: [0.0, 0.0, 0.01],

@@ -40,6 +40,7 @@
 //! `lbm_uniform` runs on it where the CPU has AVX2, and so do both blocks of
 //! `lbm_two_level`; `capflow bench lbm --pattern aa` measures it.
 
+use crate::aligned::Aligned;
 use crate::boundary::{face_site, incoming, zou_he, zou_he_row, AxisBoundary, Imposed};
 use crate::collision::{collide, Collision};
 use crate::d3q19::{density_momentum, E, OPP, Q, W};
@@ -62,7 +63,7 @@ pub struct InPlaceBlock<S: Storage = f64> {
     collision: Collision,
     /// The populations, plane by plane: population i of z-plane z from
     /// `(z Q + i) plane`, row y from there at `y nx` (see [`plane_stride`]).
-    a: Vec<S>,
+    a: Aligned<S>,
     /// Slots per population plane: nx ny and a padding ([`plane_stride`]).
     plane: usize,
     /// The body force and the velocity field.
@@ -114,7 +115,7 @@ impl<S: Storage> InPlaceBlock<S> {
             n,
             tau,
             collision,
-            a: vec![S::store(0.0, 0.0); Q * n[2] * plane],
+            a: Aligned::new(S::store(0.0, 0.0), Q * n[2] * plane),
             plane,
             fields: SiteFields::new(sites),
             sweep: Sweep::default(),

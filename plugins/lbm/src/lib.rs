@@ -33,6 +33,7 @@
 //! interface and mass bookkeeping in their own files).
 #![warn(missing_docs)]
 
+mod aligned;
 pub mod block;
 pub mod boundary;
 pub mod collision;
