@@ -95,6 +95,18 @@ pub(crate) trait Io<L: Lanes>: Copy {
     fn scalar_in(self, w: f64) -> f64;
     /// The stored value of one lane value.
     fn scalar_out(v: f64, w: f64) -> Self;
+    /// Store the lanes of `v` (lattice weight `w`) at `p` but one, lane 0 (`skip_first`)
+    /// or lane `L::N - 1`: lane l at `p + l`, each as [`Io::scalar_out`] stores it.
+    #[inline(always)]
+    unsafe fn store_but_one(p: *mut Self, v: L, w: f64, skip_first: bool) {
+        let lanes = v.lanes();
+        let skip = if skip_first { 0 } else { L::N - 1 };
+        for (l, value) in lanes[..L::N].iter().enumerate() {
+            if l != skip {
+                *p.add(l) = Self::scalar_out(*value, w);
+            }
+        }
+    }
 }
 
 /// Four f64 lanes (AVX2).
@@ -210,9 +222,11 @@ macro_rules! f64_lane_io {
 }
 
 /// An [`Io`] of a storage type `$t` whose lanes `$lanes` hold the stored values as they
-/// are (loaded by `$load`, stored by `$store`; no weight added).
+/// are (loaded by `$load`, stored by `$store`; no weight added), and where given, the
+/// store of all lanes but an end one by one masked store (`$masked`, mask type `$m`).
 macro_rules! plain_io {
-    ($(#[$doc:meta])* $lanes:ident, $t:ty, $load:ident, $store:ident) => {
+    ($(#[$doc:meta])* $lanes:ident, $t:ty, $load:ident, $store:ident
+        $(, $masked:ident, $m:ty)?) => {
         $(#[$doc])*
         impl Io<$lanes> for $t {
             #[inline(always)]
@@ -231,6 +245,13 @@ macro_rules! plain_io {
             fn scalar_out(v: f64, _w: f64) -> $t {
                 v as $t
             }
+            $(
+            #[inline(always)]
+            unsafe fn store_but_one(p: *mut $t, v: $lanes, _w: f64, skip_first: bool) {
+                let all: $m = !0;
+                $masked(p, if skip_first { all << 1 } else { all >> 1 }, v.0)
+            }
+            )?
         }
     };
 }
@@ -414,14 +435,28 @@ impl Io<F64x4> for f32 {
     }
 }
 
-plain_io!(F64x8, f64, _mm512_loadu_pd, _mm512_storeu_pd);
+plain_io!(
+    F64x8,
+    f64,
+    _mm512_loadu_pd,
+    _mm512_storeu_pd,
+    _mm512_mask_storeu_pd,
+    __mmask8
+);
 
 plain_io!(
     /// f32 storage with f32 arithmetic, both on the deviations.
     F32x8, f32, _mm256_loadu_ps, _mm256_storeu_ps
 );
 
-plain_io!(F32x16, f32, _mm512_loadu_ps, _mm512_storeu_ps);
+plain_io!(
+    F32x16,
+    f32,
+    _mm512_loadu_ps,
+    _mm512_storeu_ps,
+    _mm512_mask_storeu_ps,
+    __mmask16
+);
 
 /// A row's pointers and the collision's constants, as lanes.
 struct Ctx<L, U, T> {
@@ -524,12 +559,14 @@ unsafe fn chunk<
                     T::store(k.d[$i].add(x - n), stash[$i], W[$i]);
                 }
                 if P == 2 && ((first && E[$i][0] < 0) || (last && E[$i][0] > 0)) {
-                    // a lane written across the row's end: lane by lane
-                    let lanes = val.lanes();
-                    for (l, value) in lanes[..n].iter().enumerate() {
-                        let at = crate::fused::wrap((x + l) as isize + E[$i][0] as isize, k.nx);
-                        *k.op.add(k.to[$i] + at) = T::scalar_out(*value, W[$i]);
-                    }
+                    // one lane written across the row's end (lane 0 of the first group
+                    // going back, the last lane of the last group going on): it lands at
+                    // the row's other end, the others where they belong, together
+                    let back = E[$i][0] < 0;
+                    debug_assert!(if back { x == 0 } else { x + n == k.nx });
+                    T::store_but_one(k.d[$i].add(x), val, W[$i], back);
+                    let (lane, at) = if back { (0, k.nx - 1) } else { (n - 1, 0) };
+                    *k.op.add(k.to[$i] + at) = T::scalar_out(val.lanes()[lane], W[$i]);
                 } else {
                     T::store(k.d[$i].add(x), val, W[$i]);
                 }
