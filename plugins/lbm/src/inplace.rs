@@ -910,6 +910,20 @@ impl<S: Storage> InPlaceBlock<S> {
         let len = self.a.len();
         let base = Shared(self.a.as_mut_ptr());
         let plane = self.plane;
+        // every row inside the array, and on the odd step the one site before or after a
+        // row that a vector load takes (its value replaced by the end fix-ups), checked
+        // once for the step: the start of population p's row (y', z') is (z' Q + p) plane
+        // + y' nx with y' < ny and z' < nz (wrapped coordinates), so every row's start lies
+        // between those of rows (0, 0) and (ny - 1, nz - 1); a row reads population i
+        // from its own rows (even step) or its opposite's (odd), and writes the other
+        let far = (nz - 1) * Q * plane + (ny - 1) * nx;
+        assert!((0..Q).all(|i| {
+            let ex = if odd { E[i][0] } else { 0 };
+            let (from, to) = if odd { (OPP[i], i) } else { (i, OPP[i]) };
+            (ex <= 0 || from * plane >= 1)
+                && far + from * plane + nx + usize::from(ex < 0) <= len
+                && far + to * plane + nx <= len
+        }));
         // the surface's values for after this step (set_surface_after_step): in the
         // layout of the step count after it (even after an odd step)
         let surface =
@@ -1015,19 +1029,16 @@ impl<S: Storage> InPlaceBlock<S> {
                         } else {
                             std::array::from_fn(|i| at(OPP[i], 0, 0, &yq))
                         };
-                        // every row inside the array, and on the odd step the one site before
-                        // or after a row that a vector load takes (its value replaced by the
-                        // end fix-ups)
-                        // (without short cuts: one branch per row, not three per
-                        // population)
-                        assert!((0..Q).fold(true, |ok, i| {
+                        // every row inside the array (checked for the step above; here in
+                        // debug builds)
+                        debug_assert!((0..Q).fold(true, |ok, i| {
                             let ex = if odd { E[i][0] } else { 0 };
                             ok & (ex <= 0 || from[i] >= 1)
                                 & (from[i] + nx + usize::from(ex < 0) <= len)
                                 & (to[i] + nx <= len)
                         }));
                         // site x's source and destination slot of population i (in bounds
-                        // by the assertion above: x and its wrapped neighbours lie in the row)
+                        // by the step's assertion: x and its wrapped neighbours lie in the row)
                         let src = |i: usize, x: usize| {
                             from[i]
                                 + if odd {
