@@ -36,7 +36,7 @@
 
 #![allow(unsafe_code)]
 
-use crate::d3q19::{E, Q, W};
+use crate::d3q19::{E, OPP, Q, W};
 use crate::fused::Row;
 use std::arch::x86_64::*;
 
@@ -789,9 +789,21 @@ unsafe fn core<
             L::splat($v)
         };
     }
+    let s: [*const U; Q] = std::array::from_fn(|i| sp.add(from[i]).wrapping_offset(rs(i)));
+    // in place (patterns 1 and 2) a site writes population i into the slot it read the
+    // opposite population from (to[i] = from[OPP[i]], and the shifts are opposite): the
+    // same pointers, so that the kernel keeps 19 of them, not 38
+    debug_assert!(
+        P == 0 || (std::ptr::eq(sp.cast::<T>(), op) && (0..Q).all(|i| to[i] == from[OPP[i]]))
+    );
+    let d: [*mut T; Q] = if P == 0 {
+        std::array::from_fn(|i| op.add(to[i]).wrapping_offset(ws(i)))
+    } else {
+        std::array::from_fn(|i| s[OPP[i]].cast::<T>().cast_mut())
+    };
     let k = Ctx::<L, U, T> {
-        s: std::array::from_fn(|i| sp.add(from[i]).wrapping_offset(rs(i))),
-        d: std::array::from_fn(|i| op.add(to[i]).wrapping_offset(ws(i))),
+        s,
+        d,
         sp,
         op,
         from: *from,
