@@ -9,9 +9,15 @@
 //! or sixteen (f32) sites load and store whole lines on the even step of the in-place
 //! pattern and on the writes of the two-array one (docs/lbm.md has the figures).
 //!
-//! Safe code only: the array is a `Vec` eight (f64) or sixteen (f32) elements longer
-//! than asked, and the elements used start where its buffer meets a line. The buffer
-//! never grows, so it never moves.
+//! The array is a `Vec` eight (f64) or sixteen (f32) elements longer than asked, and
+//! the elements used start where its buffer meets a line. The buffer never grows, so it
+//! never moves, and a pointer to the first element used is kept beside it: the slice is
+//! made from that pointer and the length, as a `Vec`'s own is. (Through safe
+//! sub-slicing each access paid two more bounds checks, and through the buffer's pointer
+//! plus the offset one more load, which the mass book's scattered reads of single slots
+//! cannot hoist: callgrind counted its fine links at 28.1, 48.6 and 33.5 million
+//! instructions over twelve fine steps of the seed's lattice with a plain `Vec`, the
+//! sub-slice and the offset.)
 
 use std::ops::{Deref, DerefMut};
 
@@ -22,36 +28,57 @@ pub(crate) const LINE: usize = 64;
 /// allows it), read and written as a slice.
 pub(crate) struct Aligned<T> {
     buf: Vec<T>,
-    /// Where the elements start in `buf`.
-    off: usize,
+    /// The first element used, in `buf` (whose heap block never moves).
+    ptr: *mut T,
     len: usize,
 }
+
+// SAFETY: `ptr` points into `buf`'s heap block, owned by the value and reached only
+// through `&self` / `&mut self`, as the `Vec`'s own pointer is
+#[allow(unsafe_code)]
+unsafe impl<T: Send> Send for Aligned<T> {}
+// SAFETY: as for `Send`
+#[allow(unsafe_code)]
+unsafe impl<T: Sync> Sync for Aligned<T> {}
 
 impl<T: Copy> Aligned<T> {
     /// `len` copies of `value`.
     pub(crate) fn new(value: T, len: usize) -> Self {
         let pad = LINE / std::mem::size_of::<T>().max(1);
-        let buf = vec![value; len + pad];
+        let mut buf = vec![value; len + pad];
         // elements of an alignment that divides the line's: the offset is below `pad`;
         // were it not (an odd element type), the array just starts unaligned
         let off = match buf.as_ptr().align_offset(LINE) {
             off if off < pad => off,
             _ => 0,
         };
-        Self { buf, off, len }
+        let ptr = buf[off..off + len].as_mut_ptr();
+        Self { buf, ptr, len }
     }
 }
 
 impl<T> Deref for Aligned<T> {
     type Target = [T];
+    #[inline(always)]
     fn deref(&self) -> &[T] {
-        &self.buf[self.off..self.off + self.len]
+        // SAFETY: `ptr` and `len` are those of a sub-slice of `buf` (set in `new`, never
+        // changed; the buffer never grows, so its block never moves), initialised and
+        // borrowed with `self`
+        #[allow(unsafe_code)]
+        unsafe {
+            std::slice::from_raw_parts(self.ptr, self.len)
+        }
     }
 }
 
 impl<T> DerefMut for Aligned<T> {
+    #[inline(always)]
     fn deref_mut(&mut self) -> &mut [T] {
-        &mut self.buf[self.off..self.off + self.len]
+        // SAFETY: as for `deref`, borrowed mutably with `self`
+        #[allow(unsafe_code)]
+        unsafe {
+            std::slice::from_raw_parts_mut(self.ptr, self.len)
+        }
     }
 }
 
