@@ -783,7 +783,6 @@ unsafe fn core<
     // rebuilt end sites take the place of the wrapped ones
     let wrap = wrap || ends.is_some();
     let rs = |i: usize| if P == 1 { 0 } else { -E[i][0] as isize };
-    let ws = |i: usize| if P == 2 { E[i][0] as isize } else { 0 };
     macro_rules! c {
         ($v:expr) => {
             L::splat($v)
@@ -797,7 +796,7 @@ unsafe fn core<
         P == 0 || (std::ptr::eq(sp.cast::<T>(), op) && (0..Q).all(|i| to[i] == from[OPP[i]]))
     );
     let d: [*mut T; Q] = if P == 0 {
-        std::array::from_fn(|i| op.add(to[i]).wrapping_offset(ws(i)))
+        std::array::from_fn(|i| op.add(to[i]))
     } else {
         std::array::from_fn(|i| s[OPP[i]].cast::<T>().cast_mut())
     };
