@@ -1173,7 +1173,8 @@ impl<S: Storage> InPlaceBlock<S> {
                                     vector::in_place::<S, 1>
                                 };
                                 let v: &mut [[f64; 3]] = if kept { &mut *vrow } else { &mut [] };
-                                pattern(base.ptr(), &from, &to, v, frow, nx, omega, omega_odd)
+                                let last = !skip(0, nx - 1);
+                                pattern(base.ptr(), &from, &to, v, frow, nx, last, omega, omega_odd)
                             }
                         } else {
                             0
@@ -1183,10 +1184,10 @@ impl<S: Storage> InPlaceBlock<S> {
                             vrow[x] = v;
                             scatter(x, &post);
                         };
-                        // the sites past the vector groups, one by one (each about as
-                        // dear as a group of four), but not an interface face's end
-                        // sites, which are set after the step (or by it, below) and
-                        // whose slots no other site's update touches
+                        // the sites past the vector groups (none where the f64 kernel
+                        // runs: it ends a row one lane at a time), one by one, but not an
+                        // interface face's end sites, which are set after the step (or by
+                        // it, below) and whose slots no other site's update touches
                         for x in (done..nx).filter(|&x| !skip(0, x)) {
                             site(x, &gather(x));
                         }

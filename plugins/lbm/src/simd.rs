@@ -109,6 +109,10 @@ pub(crate) trait Io<L: Lanes>: Copy {
     }
 }
 
+/// One f64 lane (the low lane of an SSE2 register, scalar operations): the in-place
+/// rows' last sites past the groups of four, by the groups' own code.
+#[derive(Clone, Copy)]
+pub(crate) struct F64x1(__m128d);
 /// Four f64 lanes (AVX2).
 #[derive(Clone, Copy)]
 pub(crate) struct F64x4(__m256d);
@@ -254,6 +258,47 @@ macro_rules! plain_io {
             )?
         }
     };
+}
+
+impl Lanes for F64x1 {
+    lane_arith!(
+        1,
+        false,
+        f64,
+        _mm_set1_pd,
+        _mm_add_sd,
+        _mm_sub_sd,
+        _mm_mul_sd,
+        _mm_div_sd
+    );
+    #[inline(always)]
+    unsafe fn neg(self) -> Self {
+        Self(_mm_xor_pd(self.0, _mm_set1_pd(-0.0)))
+    }
+    #[inline(always)]
+    unsafe fn with_first(self, v: f64) -> Self {
+        Self(_mm_set_sd(v))
+    }
+    #[inline(always)]
+    unsafe fn with_last(self, v: f64) -> Self {
+        Self(_mm_set_sd(v))
+    }
+    #[inline(always)]
+    unsafe fn lanes(self) -> [f64; 16] {
+        let mut out = [0.0; 16];
+        _mm_store_sd(out.as_mut_ptr(), self.0);
+        out
+    }
+    #[inline(always)]
+    unsafe fn from_f64(v: *const f64) -> Self {
+        Self(_mm_load_sd(v))
+    }
+    #[inline(always)]
+    unsafe fn store_xyz(x: Self, y: Self, z: Self, out: *mut f64) {
+        _mm_store_sd(out, x.0);
+        _mm_store_sd(out.add(1), y.0);
+        _mm_store_sd(out.add(2), z.0);
+    }
 }
 
 impl Lanes for F64x4 {
@@ -410,6 +455,7 @@ impl Lanes for F32x16 {
     }
 }
 
+plain_io!(F64x1, f64, _mm_load_sd, _mm_store_sd);
 plain_io!(F64x4, f64, _mm256_loadu_pd, _mm256_storeu_pd);
 
 /// f32 storage (deviations) with f64 arithmetic on the populations.
@@ -946,8 +992,12 @@ macro_rules! build {
 /// The AVX2 builds (with FMA detected, although no fused operation is used: the
 /// reference's bits).
 pub(crate) mod avx2 {
-    use super::{F32x8, F64x4};
+    use super::{F32x8, F64x1, F64x4};
     use crate::d3q19::Q;
+    build!(
+        /// f64 storage, one f64 lane (the in-place rows' last sites).
+        "avx2,fma", f64x1_core, F64x1, f64, f64
+    );
     build!(
         /// f64 storage, four f64 lanes.
         "avx2,fma", f64_core, F64x4, f64, f64
@@ -1090,10 +1140,13 @@ pub(crate) fn f32_pulled_row(row: &mut Row<'_, f32, f64>, omega: f64, omega_odd:
 }
 
 /// An in-place (AA) row kernel of one storage type, pattern `P` (1 or 2): the wide
-/// build's groups from site 0, then the narrow build's on the rest; returns the first
-/// site left to the caller. An empty `vel` stores no velocities.
+/// build's groups from site 0, then the narrow build's on the rest, then (where given)
+/// the single-lane build's on the sites left, unless the last site alone is left and
+/// not wanted (`last` false: it is set after the step); returns the first site left to
+/// the caller. An empty `vel` stores no velocities.
 macro_rules! in_place {
-    ($(#[$doc:meta])* $name:ident, $t:ty, $wide:ident, $wn:expr, $narrow:ident, $nn:expr) => {
+    ($(#[$doc:meta])* $name:ident, $t:ty, $wide:ident, $wn:expr, $narrow:ident, $nn:expr
+        $(, $single:ident)?) => {
         $(#[$doc])*
         ///
         /// # Safety
@@ -1106,10 +1159,12 @@ macro_rules! in_place {
             vel: &mut [[f64; 3]],
             force: Option<&[[f64; 3]]>,
             nx: usize,
+            last: bool,
             omega: f64,
             omega_odd: f64,
         ) -> usize {
             let (o, oo) = (omega, omega_odd);
+            let _ = last;
             let mut done = 0;
             if pick(nx, $wn, usize::MAX) == Pick::Avx512 {
                 done = forced_vel!(avx512::$wide, P, force, vel, o == oo,
@@ -1119,14 +1174,23 @@ macro_rules! in_place {
                 done = forced_vel!(avx2::$narrow, P, force, vel, o == oo,
                     (a, from, a, to, vel, force, nx, true, None, o, oo, done));
             }
+            $(
+                // the last sites one lane at a time, by the groups' code (a site by the
+                // portable kernel cost about three groups of eight: measured, Zen 5,
+                // one thread, 57^3 against 56^3)
+                if done > 0 && done < nx && (last || nx - done > 1) {
+                    done = forced_vel!(avx2::$single, P, force, vel, o == oo,
+                        (a, from, a, to, vel, force, nx, true, None, o, oo, done));
+                }
+            )?
             done
         }
     };
 }
 
 in_place!(
-    /// f64 storage: groups of eight, then of four.
-    f64_in_place, f64, f64_core, 8, f64_core, 4
+    /// f64 storage: groups of eight, then of four, then single sites.
+    f64_in_place, f64, f64_core, 8, f64_core, 4, f64x1_core
 );
 in_place!(
     /// f32 storage: f32 arithmetic in groups of sixteen, then of eight (so that the

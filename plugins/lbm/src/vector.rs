@@ -62,7 +62,10 @@ pub(crate) fn pulled_row<S: Storage>(
 
 /// The in-place (AA) vector kernel on a row of storage `S`, pattern `P` (1: even step,
 /// 2: odd step; see `crate::simd`): returns the first site it left, 0 where there is no
-/// such kernel. An empty `vel` stores no velocities.
+/// such kernel. An empty `vel` stores no velocities. `last`: whether the row's last
+/// site is wanted (not where it is set after the step): a row's last sites past the
+/// groups, which the f64 kernel takes one lane at a time, are left to the caller where
+/// the last one alone is left and not wanted.
 ///
 /// # Safety
 /// `a` and the rows as the kernel's contract requires (every index in bounds, each
@@ -75,6 +78,7 @@ pub(crate) unsafe fn in_place<S: Storage, const P: u8>(
     vel: &mut [[f64; 3]],
     force: Option<&[[f64; 3]]>,
     nx: usize,
+    last: bool,
     omega: f64,
     omega_odd: f64,
 ) -> usize {
@@ -84,16 +88,16 @@ pub(crate) unsafe fn in_place<S: Storage, const P: u8>(
         if TypeId::of::<S>() == TypeId::of::<f64>() {
             // SAFETY: S is f64; the rest is the caller's contract
             return unsafe {
-                crate::simd::f64_in_place::<P>(a.cast(), from, to, vel, force, nx, o, oo)
+                crate::simd::f64_in_place::<P>(a.cast(), from, to, vel, force, nx, last, o, oo)
             };
         }
         if TypeId::of::<S>() == TypeId::of::<f32>() {
             // SAFETY: S is f32; the rest is the caller's contract
             return unsafe {
-                crate::simd::f32_in_place::<P>(a.cast(), from, to, vel, force, nx, o, oo)
+                crate::simd::f32_in_place::<P>(a.cast(), from, to, vel, force, nx, last, o, oo)
             };
         }
     }
-    let _ = (a, from, to, vel, force, nx, omega, omega_odd);
+    let _ = (a, from, to, vel, force, nx, last, omega, omega_odd);
     0
 }
