@@ -1929,6 +1929,55 @@ mod tests {
         }
     }
 
+    /// With interface faces, the vector kernel (which ends a row one lane at a time and
+    /// may compute a row's last site, set after the step) gives the portable kernel's
+    /// bits in f64, every site and kept velocity, after even and odd steps, for rows
+    /// whose sites past the groups of eight and four are one (9: the last site alone,
+    /// left to the caller), three (11) and seven (15: a group of four and three).
+    #[test]
+    fn interface_rows_end_as_the_portable_kernel() {
+        for nx in [9, 11, 15] {
+            let n = [nx, 6, 5];
+            let make = |sweep: Sweep| {
+                let mut b = InPlaceBlock::<f64>::new(n, 0.8, Collision::Trt { magic: 0.1875 })
+                    .with_boundaries([AxisBoundary::Interface; 3])
+                    .with_sweep(sweep);
+                b.initialise(sheared);
+                b.fields_mut().set_velocity_rows(Some((0..4, 2..6)));
+                b
+            };
+            let (mut vector, mut portable) = (make(Sweep::FusedSimd), make(Sweep::Fused));
+            let sites = surface_offset(n, n[2]);
+            let bits = |b: &InPlaceBlock<f64>| -> Vec<u64> {
+                let mut v = Vec::new();
+                for z in 0..n[2] {
+                    for y in 0..n[1] {
+                        for x in 0..n[0] {
+                            v.extend(b.site(x, y, z).map(f64::to_bits));
+                            let k = (z * n[1] + y) * n[0] + x;
+                            v.extend(b.fields().velocity()[k].map(f64::to_bits));
+                        }
+                    }
+                }
+                v
+            };
+            for step in 0..3 {
+                let values: Vec<[f64; Q]> = (0..sites)
+                    .map(|k| {
+                        std::array::from_fn(|i| {
+                            W[i] * (1.0 + 1e-3 * (k + step) as f64 - 2e-4 * i as f64)
+                        })
+                    })
+                    .collect();
+                vector.set_surface_after_step(&mut values.clone());
+                portable.set_surface_after_step(&mut values.clone());
+                vector.step();
+                portable.step();
+                assert!(bits(&vector) == bits(&portable), "nx {nx}, step {step}");
+            }
+        }
+    }
+
     /// A part of a row, `population_row` from any `x0`, is the populations that `site`
     /// gives at those sites, bit for bit, for both blocks after an even and an odd step
     /// count: every population (each shift along x, the wrapped ends included), every
