@@ -1899,27 +1899,14 @@ mod tests {
             within.set_surface_after_step(&mut handed);
             assert!(handed.is_empty()); // the block held no buffer yet
             within.step();
-            let bits = |b: &InPlaceBlock<S>| -> Vec<u64> {
-                let mut v = Vec::new();
-                for z in 0..n[2] {
-                    for y in 0..n[1] {
-                        for x in 0..n[0] {
-                            v.extend(b.site(x, y, z).map(f64::to_bits));
-                            let k = (z * n[1] + y) * n[0] + x;
-                            v.extend(b.fields().velocity()[k].map(f64::to_bits));
-                        }
-                    }
-                }
-                v
-            };
             assert!(
-                bits(&after) == bits(&within),
+                bits_of(&after) == bits_of(&within),
                 "{steps} steps before, {sweep:?}"
             );
             // one step only: the next one sets nothing
             after.step();
             within.step();
-            assert!(bits(&after) == bits(&within), "the step after");
+            assert!(bits_of(&after) == bits_of(&within), "the step after");
         }
         for steps in [0, 1, 2] {
             for sweep in [Sweep::FusedSimd, Sweep::Fused] {
@@ -1929,11 +1916,28 @@ mod tests {
         }
     }
 
+    /// Every site's post-collision populations and stored velocity, as bits, in the
+    /// order z, y, x.
+    fn bits_of<S: Storage>(b: &InPlaceBlock<S>) -> Vec<u64> {
+        let n = b.n;
+        let mut v = Vec::new();
+        for z in 0..n[2] {
+            for y in 0..n[1] {
+                for x in 0..n[0] {
+                    v.extend(b.site(x, y, z).map(f64::to_bits));
+                    let k = (z * n[1] + y) * n[0] + x;
+                    v.extend(b.fields().velocity()[k].map(f64::to_bits));
+                }
+            }
+        }
+        v
+    }
+
     /// With interface faces, the vector kernel (which ends a row one lane at a time and
     /// may compute a row's last site, set after the step) gives the portable kernel's
     /// bits in f64, every site and kept velocity, after even and odd steps, for rows
-    /// whose sites past the groups of eight and four are one (9: the last site alone,
-    /// left to the caller), three (11) and seven (15: a group of four and three).
+    /// whose sites past the groups of eight are one (9: the last site alone, left to the
+    /// caller), three (11) and seven (15: a group of four, then three).
     #[test]
     fn interface_rows_end_as_the_portable_kernel() {
         for nx in [9, 11, 15] {
@@ -1948,19 +1952,6 @@ mod tests {
             };
             let (mut vector, mut portable) = (make(Sweep::FusedSimd), make(Sweep::Fused));
             let sites = surface_offset(n, n[2]);
-            let bits = |b: &InPlaceBlock<f64>| -> Vec<u64> {
-                let mut v = Vec::new();
-                for z in 0..n[2] {
-                    for y in 0..n[1] {
-                        for x in 0..n[0] {
-                            v.extend(b.site(x, y, z).map(f64::to_bits));
-                            let k = (z * n[1] + y) * n[0] + x;
-                            v.extend(b.fields().velocity()[k].map(f64::to_bits));
-                        }
-                    }
-                }
-                v
-            };
             for step in 0..3 {
                 let values: Vec<[f64; Q]> = (0..sites)
                     .map(|k| {
@@ -1973,7 +1964,10 @@ mod tests {
                 portable.set_surface_after_step(&mut values.clone());
                 vector.step();
                 portable.step();
-                assert!(bits(&vector) == bits(&portable), "nx {nx}, step {step}");
+                assert!(
+                    bits_of(&vector) == bits_of(&portable),
+                    "nx {nx}, step {step}"
+                );
             }
         }
     }
