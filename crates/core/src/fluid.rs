@@ -16,54 +16,6 @@ pub struct GridGeometry {
     pub dims: [usize; 3],
 }
 
-/// The delta-kernel stencils of a set of points on a solver's coupling grid: for each
-/// point, the grid sites it touches (in the solver's own indexing) and their
-/// tensor-product weights (Eq. 23), stored back to back (compressed rows).
-///
-/// The engine computes them once per step, after the nodes moved, and uses them both
-/// to spread the forces (Eq. 22) and to interpolate the velocity (Eq. 25): the nodes
-/// do not move in between, so the two operations are exact adjoints of each other.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Stencils {
-    /// Point k's entries are `start[k]..start[k + 1]`.
-    pub start: Vec<u32>,
-    /// Site index of each entry.
-    pub site: Vec<u32>,
-    /// Weight of each entry.
-    pub weight: Vec<f64>,
-}
-
-impl Stencils {
-    /// Empty the stencils, keeping the allocations.
-    pub fn clear(&mut self) {
-        self.start.clear();
-        self.start.push(0);
-        self.site.clear();
-        self.weight.clear();
-    }
-
-    /// Close the current point's entries.
-    pub fn end_point(&mut self) {
-        self.start.push(self.site.len() as u32);
-    }
-
-    /// Number of points.
-    pub fn len(&self) -> usize {
-        self.start.len().saturating_sub(1)
-    }
-
-    /// Whether there are no points.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// Sites and weights of point `k`.
-    pub fn point(&self, k: usize) -> (&[u32], &[f64]) {
-        let r = self.start[k] as usize..self.start[k + 1] as usize;
-        (&self.site[r.clone()], &self.weight[r])
-    }
-}
-
 /// Scalar health figures of a fluid state, sampled by the engine's observers.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FluidDiagnostics {

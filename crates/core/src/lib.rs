@@ -51,12 +51,12 @@ pub use error::CoreError;
 pub use flow::{BuildContext, FlowField, FlowSpec, InSteps, PlanarRates};
 pub use fluid::{
     BlockLayout, FluidDiagnostics, FluidLayout, FluidSolver, FluidSpec, GridGeometry, GridSetup,
-    Stencils, VelocityDemand,
+    VelocityDemand,
 };
 pub use kernel::{first_moment_error, DeltaKernel, KernelProperties, KernelSpec, MAX_HALF_WIDTH};
 pub use law::{ConstitutiveLaw, LawSpec};
 pub use plugin::{registry, Family, PluginDescriptor};
-pub use stencil::UniformGrid;
+pub use stencil::{Stencils, UniformGrid};
 
 /// Math crates re-exported so that every plugin uses the same versions.
 pub use glam;

@@ -391,19 +391,15 @@ impl<S: Storage, B: Lattice> UniformSolver<S, B> {
 impl<S: Storage, B: Lattice> UniformSolver<S, B> {
     /// Spread `forces` at the points of `stencils`, tracking the rows touched.
     fn spread_stencils(&mut self, stencils: &Stencils, forces: &[DVec3]) {
-        let [nx, ny, _] = self.block.dims();
         // The rows touched: a stencil's sites run z-major, so (without periodic
         // wrapping, where this tracking is off) its first and last sites bound them.
         let periodic = self.block.boundaries().contains(&AxisBoundary::Periodic);
         self.touched = match self.touched.take() {
             Some((mut zr, mut yr)) if !periodic => {
-                let zy = |s: u32| (s as usize / (nx * ny), (s as usize / nx) % ny);
                 for k in 0..stencils.len() {
-                    let (sites, _) = stencils.point(k);
-                    let (Some(&a), Some(&b)) = (sites.first(), sites.last()) else {
+                    let Some(((za, ya), (zb, yb))) = first_and_last_rows(stencils, k) else {
                         continue;
                     };
-                    let ((za, ya), (zb, yb)) = (zy(a), zy(b));
                     if zr.is_empty() {
                         (zr, yr) = (za..zb + 1, ya..yb + 1);
                     } else {
@@ -449,11 +445,10 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
         match self.touched.take() {
             Some((zr, yr)) => {
                 let field = self.block.fields_mut().force_in_rows_mut(0..0, 0..0);
-                for z in zr {
-                    for y in yr.clone() {
-                        field[(z * ny + y) * nx..(z * ny + y + 1) * nx].fill([0.0; 3]);
-                    }
-                }
+                // the planes in parallel (zeros: no order to keep)
+                field[zr.start * nx * ny..zr.end * nx * ny]
+                    .par_chunks_mut(nx * ny)
+                    .for_each(|plane| plane[yr.start * nx..yr.end * nx].fill([0.0; 3]));
             }
             None => {
                 self.block
@@ -597,6 +592,22 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
     }
 }
 
+/// The (z, y) rows of point `k`'s first and last stencil sites (z-major: on axes that
+/// do not wrap, the rows it spans); `None` for a stencil without sites.
+fn first_and_last_rows(stencils: &Stencils, k: usize) -> Option<((usize, usize), (usize, usize))> {
+    let (x, y, z) = (
+        stencils.axis(k, 0).0,
+        stencils.axis(k, 1).0,
+        stencils.axis(k, 2).0,
+    );
+    if x.is_empty() {
+        return None;
+    }
+    let ends = |a: &[u32]| Some((*a.first()? as usize, *a.last()? as usize));
+    let ((z0, z1), (y0, y1)) = (ends(z)?, ends(y)?);
+    Some(((z0, y0), (z1, y1)))
+}
+
 /// Rows stored around the stencils' rows under [`VelocityDemand::Stencils`]: a node
 /// moves by a small fraction of a spacing per step (the Mach limit), so that the
 /// stencils of a predictor's positions lie within one row of the step's own.
@@ -609,17 +620,11 @@ impl<S: Storage, B: Lattice> UniformSolver<S, B> {
         let Some((zr, yr)) = &self.stored else {
             return true;
         };
-        let [nx, ny, _] = self.block.dims();
-        let zy = |s: u32| (s as usize / (nx * ny), (s as usize / nx) % ny);
-        (0..stencils.len()).all(|k| {
-            let (sites, _) = stencils.point(k);
-            match (sites.first(), sites.last()) {
-                (Some(&a), Some(&b)) => {
-                    let ((za, ya), (zb, yb)) = (zy(a), zy(b));
-                    zr.contains(&za) && zr.contains(&zb) && yr.contains(&ya) && yr.contains(&yb)
-                }
-                _ => true,
+        (0..stencils.len()).all(|k| match first_and_last_rows(stencils, k) {
+            Some(((za, ya), (zb, yb))) => {
+                zr.contains(&za) && zr.contains(&zb) && yr.contains(&ya) && yr.contains(&yb)
             }
+            None => true,
         })
     }
 
