@@ -185,9 +185,12 @@ impl UniformGrid {
         for ax in 0..3 {
             let base = floor(rel[ax]);
             kernel.weights(rel[ax] - base, &mut w[..2 * h]);
-            let lo = base as i64 - (h as i64 - 1);
+            // saturating: a point far outside (or not finite) gets no nodes on a
+            // bounded axis instead of an overflow
+            let lo = (base as i64).saturating_sub(h as i64 - 1);
             let m = self.dims[ax] as i64;
-            if lo >= 0 && lo + 2 * h as i64 <= m && w[..2 * h].iter().all(|&wk| wk != 0.0) {
+            let inside = lo >= 0 && lo.saturating_add(2 * h as i64) <= m;
+            if inside && w[..2 * h].iter().all(|&wk| wk != 0.0) {
                 // inside the grid with no zero weight: every node, no wrap (the common
                 // case; the loop below gives the same)
                 for k in 0..2 * h {
@@ -198,7 +201,7 @@ impl UniformGrid {
                 continue;
             }
             for (k, &wk) in w[..2 * h].iter().enumerate() {
-                let c = lo + k as i64;
+                let c = lo.saturating_add(k as i64);
                 let at = if self.periodic[ax] {
                     Some(c.rem_euclid(m) as u32)
                 } else {
@@ -1083,6 +1086,67 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// Points far outside the grid, or not finite, do not overflow the node
+    /// arithmetic: on a bounded grid their stencils are empty, on a periodic one they
+    /// wrap; spreading and interpolating them panics on neither.
+    #[test]
+    fn far_and_non_finite_points_neither_overflow_nor_panic() {
+        let far = [
+            DVec3::splat(1e30),
+            DVec3::splat(-1e30),
+            DVec3::new(f64::INFINITY, 2.0, 2.0),
+            DVec3::new(2.0, f64::NEG_INFINITY, 2.0),
+            DVec3::new(2.0, 2.0, f64::NAN),
+        ];
+        // no zero weight at a node, so a far point (no fraction left) would take the
+        // whole-row path
+        #[derive(Debug)]
+        struct Flat;
+        impl DeltaKernel for Flat {
+            fn half_width(&self) -> usize {
+                2
+            }
+            fn weight(&self, r: f64) -> f64 {
+                if r.abs() < 2.0 {
+                    0.25
+                } else {
+                    0.0
+                }
+            }
+            fn properties(&self) -> KernelProperties {
+                Wide(2).properties()
+            }
+            fn weights(&self, _: f64, out: &mut [f64]) {
+                out.fill(0.25);
+            }
+        }
+        let kernels: [&dyn DeltaKernel; 2] = [&Wide(2), &Flat];
+        for (periodic, kernel) in [[false; 3], [true; 3]]
+            .into_iter()
+            .flat_map(|p| kernels.map(|k| (p, k)))
+        {
+            let grid = UniformGrid {
+                origin: DVec3::ZERO,
+                spacing: 1.0,
+                dims: [6, 5, 4],
+                periodic,
+            };
+            let mut st = Stencils::default();
+            grid.stencils(kernel, &far, &mut st);
+            if !periodic[0] {
+                // the infinite and far ones (a NaN offset has no weight in `Wide`)
+                for k in 0..4 {
+                    assert_eq!(st.entries(k), 0, "point {k} {kernel:?}");
+                }
+            }
+            let mut field = vec![[0.0; 3]; 120];
+            spread(&st, &[DVec3::ONE; 5], &mut field);
+            let mut out = [DVec3::ZERO; 5];
+            interpolate(&st, &field, &mut out);
+            grid.interpolate_at(kernel, &far, &field, &mut out);
         }
     }
 
