@@ -295,24 +295,27 @@ impl UniformGrid {
             .par_chunks_mut(4)
             .zip(points.par_chunks(4))
             .with_min_len(64)
-            .for_each(|(o, p)| {
-                if let Ok(p4) = <&[DVec3; 4]>::try_from(p) {
-                    let mut a = [Axes::EMPTY; 4];
-                    for (a, p) in a.iter_mut().zip(p4) {
-                        self.axes_into(kernel, *p, a);
+            // four stencils' slots a task, reused (every slot read is written first)
+            .for_each_init(
+                || [Axes::EMPTY; 4],
+                |a, (o, p)| {
+                    if let Ok(p4) = <&[DVec3; 4]>::try_from(p) {
+                        for (a, p) in a.iter_mut().zip(p4) {
+                            self.axes_into(kernel, *p, a);
+                        }
+                        let views = std::array::from_fn(|j| a[j].view());
+                        let u = sum4(&views, self.dims, field, vector);
+                        for (o, u) in o.iter_mut().zip(u) {
+                            *o = DVec3::from_array(u);
+                        }
+                    } else {
+                        for (o, p) in o.iter_mut().zip(p) {
+                            let a = self.axes(kernel, *p);
+                            *o = DVec3::from_array(a.view().sum(self.dims, field, vector));
+                        }
                     }
-                    let views = std::array::from_fn(|j| a[j].view());
-                    let u = sum4(&views, self.dims, field, vector);
-                    for (o, u) in o.iter_mut().zip(u) {
-                        *o = DVec3::from_array(u);
-                    }
-                } else {
-                    for (o, p) in o.iter_mut().zip(p) {
-                        let a = self.axes(kernel, *p);
-                        *o = DVec3::from_array(a.view().sum(self.dims, field, vector));
-                    }
-                }
-            });
+                },
+            );
     }
 }
 
@@ -615,7 +618,7 @@ mod avx2 {
     use super::{Vector, View};
     use std::arch::x86_64::*;
 
-    /// [`gather`] where `vector` says AVX2 was detected (else the portable rows).
+    /// [`gather`], for a caller that found `vector` to say AVX2 was detected.
     #[inline]
     pub(super) fn sum<const N: usize>(
         vector: Vector,
@@ -624,15 +627,12 @@ mod avx2 {
         dims: [usize; 3],
         field: &[[f64; 3]],
     ) -> [f64; 3] {
-        if vector.0 {
-            // SAFETY: `Vector(true)` comes from `Vector::detected` on an AVX2 CPU
-            unsafe { gather::<N>(v, x0, dims, field) }
-        } else {
-            v.gather::<N>(x0, dims, field)
-        }
+        assert!(vector.0, "the AVX2 path without AVX2 detected");
+        // SAFETY: `Vector(true)` comes from `Vector::detected` on an AVX2 CPU
+        unsafe { gather::<N>(v, x0, dims, field) }
     }
 
-    /// [`gather4`] where `vector` says AVX2 was detected (else the portable rows).
+    /// [`gather4`], for a caller that found `vector` to say AVX2 was detected.
     #[inline]
     pub(super) fn sum4(
         vector: Vector,
@@ -641,15 +641,12 @@ mod avx2 {
         dims: [usize; 3],
         field: &[[f64; 3]],
     ) -> [[f64; 3]; 4] {
-        if vector.0 {
-            // SAFETY: `Vector(true)` comes from `Vector::detected` on an AVX2 CPU
-            unsafe { gather4(v, x0, dims, field) }
-        } else {
-            std::array::from_fn(|j| v[j].gather::<4>(x0[j], dims, field))
-        }
+        assert!(vector.0, "the AVX2 path without AVX2 detected");
+        // SAFETY: `Vector(true)` comes from `Vector::detected` on an AVX2 CPU
+        unsafe { gather4(v, x0, dims, field) }
     }
 
-    /// [`add_rows4`] where `vector` says AVX2 was detected (else the portable rows).
+    /// [`add_rows4`], for a caller that found `vector` to say AVX2 was detected.
     #[inline]
     pub(super) fn add(
         vector: Vector,
@@ -659,12 +656,9 @@ mod avx2 {
         f: [f64; 3],
         field: &mut [[f64; 3]],
     ) {
-        if vector.0 {
-            // SAFETY: `Vector(true)` comes from `Vector::detected` on an AVX2 CPU
-            unsafe { add_rows4(v, x0, dims, f, field) }
-        } else {
-            v.add_rows::<4>(x0, dims, f, field)
-        }
+        assert!(vector.0, "the AVX2 path without AVX2 detected");
+        // SAFETY: `Vector(true)` comes from `Vector::detected` on an AVX2 CPU
+        unsafe { add_rows4(v, x0, dims, f, field) }
     }
 
     /// [`View::gather`]: the x, y, z sums as the lanes 0 to 2 of one accumulator, each
