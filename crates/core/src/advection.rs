@@ -40,3 +40,16 @@ impl Advection {
         }
     }
 }
+
+/// Where a solver writes the velocities of one Heun step at the coupled points `X`
+/// ([`crate::FluidSolver::interpolate_heun`]); the three slices have as many entries as
+/// there are points.
+#[derive(Debug)]
+pub struct HeunReads<'a> {
+    /// U(X), as [`crate::FluidSolver::interpolate_coupled`] gives it.
+    pub velocities: &'a mut [glam::DVec3],
+    /// The predicted points X* = X + dt U(X).
+    pub predicted: &'a mut [glam::DVec3],
+    /// U(X*), as [`crate::FluidSolver::interpolate`] gives it.
+    pub predicted_velocities: &'a mut [glam::DVec3],
+}

@@ -1,6 +1,6 @@
 //! Fluid solvers: the Eulerian side of the immersed-boundary coupling.
 
-use crate::{BuildContext, CoreError, DeltaKernel, FlowField};
+use crate::{BuildContext, CoreError, DeltaKernel, FlowField, HeunReads};
 use glam::DVec3;
 use std::io::{Read, Write};
 
@@ -14,6 +14,19 @@ pub struct GridGeometry {
     pub spacing: f64,
     /// Number of nodes along each axis.
     pub dims: [usize; 3],
+}
+
+impl GridGeometry {
+    /// Position of the last node (index `dims - 1` along each axis).
+    pub fn far_corner(&self) -> DVec3 {
+        let last = |a: usize| self.dims[a] as f64 - 1.0;
+        self.origin + DVec3::new(last(0), last(1), last(2)) * self.spacing
+    }
+
+    /// Whether `p` is finite and within the grid's nodes (faces included).
+    pub fn contains(&self, p: DVec3) -> bool {
+        p.is_finite() && !(p.cmplt(self.origin).any() || p.cmpgt(self.far_corner()).any())
+    }
 }
 
 /// Scalar health figures of a fluid state, sampled by the engine's observers.
@@ -196,6 +209,34 @@ pub trait FluidSolver: Send {
     /// (Heun's predictor, output slices): the values [`FluidSolver::interpolate_coupled`]
     /// gives at the same points, bit for bit.
     fn interpolate(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut [DVec3]);
+    /// Heun's reads of one step in one call ([`crate::Advection::Heun`]): U(X) at the
+    /// coupled points X (`points`, as passed to [`FluidSolver::couple`]), the predicted
+    /// points X* = X + dt U(X) and U(X*) with `kernel`, written to `out`: bit for bit
+    /// [`FluidSolver::interpolate_coupled`], the sums `points[k] + dt * velocities[k]`
+    /// and [`FluidSolver::interpolate`] at X*. A solver may do them in one pass (a grid
+    /// solver reads the predictor's stencil rows while the first sums' are still in
+    /// cache). Where a predicted point is not [`GridGeometry::contains`]ed, the
+    /// predicted velocities are unspecified (the engine stops the run on that point).
+    /// Default: the three steps, the last one left out (zeros) when a predicted point
+    /// is outside.
+    fn interpolate_heun(
+        &self,
+        kernel: &dyn DeltaKernel,
+        points: &[DVec3],
+        dt: f64,
+        out: HeunReads<'_>,
+    ) {
+        self.interpolate_coupled(out.velocities);
+        for ((p, x), u) in out.predicted.iter_mut().zip(points).zip(&*out.velocities) {
+            *p = *x + dt * *u;
+        }
+        let g = self.geometry();
+        if out.predicted.iter().all(|p| g.contains(*p)) {
+            self.interpolate(kernel, out.predicted, out.predicted_velocities);
+        } else {
+            out.predicted_velocities.fill(DVec3::ZERO);
+        }
+    }
     /// Advance one time step.
     fn step(&mut self) -> Result<(), CoreError>;
     /// Where the following steps must store the velocity ([`VelocityDemand`]); a solver

@@ -45,7 +45,7 @@ pub mod law;
 pub mod plugin;
 pub mod stencil;
 
-pub use advection::Advection;
+pub use advection::{Advection, HeunReads};
 pub use bending::{BendingContext, BendingModel, BendingSpec};
 pub use error::CoreError;
 pub use flow::{BuildContext, FlowField, FlowSpec, InSteps, PlanarRates};

@@ -13,7 +13,7 @@
 //! stencils and interpolation with stencils computed on the fly all take these products
 //! in this order, so they agree bit for bit.
 
-use crate::{DeltaKernel, MAX_HALF_WIDTH};
+use crate::{DeltaKernel, HeunReads, MAX_HALF_WIDTH};
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -312,6 +312,87 @@ impl UniformGrid {
                         for (o, p) in o.iter_mut().zip(p) {
                             let a = self.axes(kernel, *p);
                             *o = DVec3::from_array(a.view().sum(self.dims, field, vector));
+                        }
+                    }
+                },
+            );
+    }
+}
+
+impl UniformGrid {
+    /// Heun's reads of `field` in one pass ([`crate::FluidSolver::interpolate_heun`]):
+    /// for each group of four points, the sums over their kept `stencils` (the points
+    /// `points`) as [`interpolate`] takes them, the predicted points
+    /// `points[k] + dt * velocities[k]`, and the sums over their stencils computed on
+    /// the fly as [`UniformGrid::interpolate_at`] takes them. The same bits as the three
+    /// steps; each group's predicted rows, nearly the same as its first ones, are read
+    /// while those are in cache. Groups in parallel.
+    ///
+    /// # Panics
+    /// If `out`'s slices or `points` are shorter than `stencils`, or the kernel's
+    /// half-width is outside the contract's 1..=[`MAX_HALF_WIDTH`].
+    pub fn interpolate_heun(
+        &self,
+        kernel: &dyn DeltaKernel,
+        stencils: &Stencils,
+        points: &[DVec3],
+        dt: f64,
+        field: &[[f64; 3]],
+        out: HeunReads<'_>,
+    ) {
+        self.interpolate_heun_with(kernel, stencils, points, dt, field, out, Vector::detected());
+    }
+
+    /// [`UniformGrid::interpolate_heun`] on the paths `vector` picks.
+    #[allow(clippy::too_many_arguments)]
+    fn interpolate_heun_with(
+        &self,
+        kernel: &dyn DeltaKernel,
+        stencils: &Stencils,
+        points: &[DVec3],
+        dt: f64,
+        field: &[[f64; 3]],
+        out: HeunReads<'_>,
+        vector: Vector,
+    ) {
+        let n = stencils.len();
+        let HeunReads {
+            velocities,
+            predicted,
+            predicted_velocities,
+        } = out;
+        velocities[..n]
+            .par_chunks_mut(4)
+            .zip(predicted[..n].par_chunks_mut(4))
+            .zip(predicted_velocities[..n].par_chunks_mut(4))
+            .zip(points[..n].par_chunks(4))
+            .enumerate()
+            .with_min_len(64)
+            // four stencils' slots a task, reused (every slot read is written first)
+            .for_each_init(
+                || [Axes::EMPTY; 4],
+                |a, (g, (((u, p), v), x))| {
+                    let k = 4 * g;
+                    if u.len() == 4 {
+                        let views = std::array::from_fn(|j| stencils.view(k + j));
+                        let s = sum4(&views, stencils.dims, field, vector);
+                        for j in 0..4 {
+                            u[j] = DVec3::from_array(s[j]);
+                            p[j] = x[j] + dt * u[j];
+                            self.axes_into(kernel, p[j], &mut a[j]);
+                        }
+                        let views = std::array::from_fn(|j| a[j].view());
+                        let s = sum4(&views, self.dims, field, vector);
+                        for (v, s) in v.iter_mut().zip(s) {
+                            *v = DVec3::from_array(s);
+                        }
+                    } else {
+                        for j in 0..u.len() {
+                            let s = stencils.view(k + j).sum(stencils.dims, field, vector);
+                            u[j] = DVec3::from_array(s);
+                            p[j] = x[j] + dt * u[j];
+                            let s = self.axes(kernel, p[j]).view().sum(self.dims, field, vector);
+                            v[j] = DVec3::from_array(s);
                         }
                     }
                 },
@@ -1078,6 +1159,81 @@ mod tests {
                         bits(&want),
                         "spread, h {h} {threads} threads {periodic:?}"
                     );
+                }
+            }
+        }
+    }
+
+    /// Heun's reads in one pass give the three steps' bits (the kept stencils' sums,
+    /// the predicted points, the sums over their stencils on the fly) on the portable
+    /// and the AVX2 paths, for any thread count, in groups of four and in the tail
+    /// group (203 points), with a step long enough to move the predicted stencils.
+    #[test]
+    fn heun_in_one_pass_gives_the_three_steps_bits() {
+        let dims = [17, 15, 16];
+        let field: Vec<[f64; 3]> = (0..dims.iter().product::<usize>())
+            .map(|s| {
+                let v = s as f64;
+                [(0.37 * v).sin(), (0.11 * v).cos(), 1e-3 * v - 0.5]
+            })
+            .collect();
+        let points: Vec<DVec3> = (0..203)
+            .map(|k| {
+                let t = k as f64;
+                DVec3::new(
+                    8.5 + 4.0 * (0.71 * t).sin(),
+                    7.0 + 4.0 * (1.37 * t).cos(),
+                    7.5 + 4.0 * (0.23 * t + 1.0).sin(),
+                )
+            })
+            .collect();
+        let vector = Vector::detected();
+        if !vector.0 {
+            eprintln!("notice: no AVX2 on this CPU; its transfer paths not tested here");
+        }
+        let vbits = |v: &[DVec3]| -> Vec<[u64; 3]> {
+            v.iter().map(|u| u.to_array().map(f64::to_bits)).collect()
+        };
+        let (dt, n) = (0.7, points.len());
+        for periodic in [[false; 3], [true; 3]] {
+            let grid = UniformGrid {
+                origin: DVec3::new(0.125, -0.5, 0.25),
+                spacing: 1.0,
+                dims,
+                periodic,
+            };
+            for h in 1..=MAX_HALF_WIDTH {
+                let k = Wide(h);
+                let mut st = Stencils::default();
+                grid.stencils(&k, &points, &mut st);
+                let mut u = vec![DVec3::ZERO; n];
+                interpolate_with(&st, &field, &mut u, Vector(false));
+                let p: Vec<DVec3> = points.iter().zip(&u).map(|(x, u)| *x + dt * *u).collect();
+                let mut v = vec![DVec3::ZERO; n];
+                grid.interpolate_at_with(&k, &p, &field, &mut v, Vector(false));
+                for (threads, vector) in [(1, Vector(false)), (1, vector), (3, vector)] {
+                    let mut got = [
+                        vec![DVec3::ZERO; n],
+                        vec![DVec3::ZERO; n],
+                        vec![DVec3::ZERO; n],
+                    ];
+                    let [gu, gp, gv] = &mut got;
+                    let out = HeunReads {
+                        velocities: gu,
+                        predicted: gp,
+                        predicted_velocities: gv,
+                    };
+                    rayon::ThreadPoolBuilder::new()
+                        .num_threads(threads)
+                        .build()
+                        .unwrap()
+                        .install(|| {
+                            grid.interpolate_heun_with(&k, &st, &points, dt, &field, out, vector)
+                        });
+                    let what = format!("h {h} {periodic:?} {threads} threads {vector:?}");
+                    assert_eq!(vbits(&got[0]), vbits(&u), "U(X), {what}");
+                    assert_eq!(vbits(&got[1]), vbits(&p), "X*, {what}");
+                    assert_eq!(vbits(&got[2]), vbits(&v), "U(X*), {what}");
                 }
             }
         }

@@ -30,7 +30,7 @@ pub use capsule::Capsule;
 pub use observe::{Observer, Sample};
 
 use capflow_core::glam::DVec3;
-use capflow_core::{Advection, CoreError, DeltaKernel, FluidSolver};
+use capflow_core::{Advection, CoreError, DeltaKernel, FluidSolver, HeunReads};
 use capflow_membrane::Parallelism;
 
 /// Errors of a coupled run.
@@ -155,15 +155,9 @@ impl Simulation {
         mark(&mut times, |t| &mut t.spread);
         self.fluid.step()?;
         mark(&mut times, |t| &mut t.fluid);
-        self.fluid.interpolate_coupled(&mut c.velocities);
         let dt = self.fluid.dt();
         let g = self.fluid.geometry();
-        let hi = g.origin
-            + DVec3::new(
-                g.dims[0] as f64 - 1.0,
-                g.dims[1] as f64 - 1.0,
-                g.dims[2] as f64 - 1.0,
-            ) * g.spacing;
+        let hi = g.far_corner();
         self.steps += 1;
         let step = self.steps;
         let check = |k: usize, x: DVec3| -> Result<(), EngineError> {
@@ -185,26 +179,31 @@ impl Simulation {
         };
         match self.advection {
             Advection::Euler => {
+                self.fluid.interpolate_coupled(&mut c.velocities);
                 for (k, (x, u)) in c.positions.iter_mut().zip(&c.velocities).enumerate() {
                     *x += dt * *u;
                     check(k, *x)?;
                 }
             }
             Advection::Heun => {
-                self.predicted.clear();
-                for (k, (x, u)) in c.positions.iter().zip(&c.velocities).enumerate() {
-                    let p = *x + dt * *u;
-                    check(k, p)?;
-                    self.predicted.push(p);
-                }
-                // the predictor's stencils are used once: interpolated on the fly
-                self.predicted_velocities
-                    .resize(self.predicted.len(), DVec3::ZERO);
-                self.fluid.interpolate(
+                // U(X), X* and U(X*) in one call (a grid solver's one pass); the
+                // predictor's stencils are used once, computed on the fly
+                let n = c.positions.len();
+                self.predicted.resize(n, DVec3::ZERO);
+                self.predicted_velocities.resize(n, DVec3::ZERO);
+                self.fluid.interpolate_heun(
                     &*self.kernel,
-                    &self.predicted,
-                    &mut self.predicted_velocities,
+                    &c.positions,
+                    dt,
+                    HeunReads {
+                        velocities: &mut c.velocities,
+                        predicted: &mut self.predicted,
+                        predicted_velocities: &mut self.predicted_velocities,
+                    },
                 );
+                for (k, p) in self.predicted.iter().enumerate() {
+                    check(k, *p)?;
+                }
                 let half = 0.5 * dt;
                 for (k, (x, (u, v))) in c
                     .positions

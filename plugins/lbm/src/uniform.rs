@@ -25,8 +25,8 @@ use crate::storage::Storage;
 use capflow_core::glam::DVec3;
 use capflow_core::{
     BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics, FluidLayout,
-    FluidSolver, FluidSpec, GridGeometry, GridSetup, PluginDescriptor, Stencils, UniformGrid,
-    VelocityDemand,
+    FluidSolver, FluidSpec, GridGeometry, GridSetup, HeunReads, PluginDescriptor, Stencils,
+    UniformGrid, VelocityDemand,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -520,6 +520,43 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
         } else {
             self.grid()
                 .interpolate_at(kernel, points, &self.recomputed_velocity(), out);
+        }
+    }
+
+    fn interpolate_heun(
+        &self,
+        kernel: &dyn DeltaKernel,
+        points: &[DVec3],
+        dt: f64,
+        out: HeunReads<'_>,
+    ) {
+        let stencils = &self.coupled;
+        if self.stored_covers(stencils) {
+            // one pass over the stored velocities
+            self.grid().interpolate_heun(
+                kernel,
+                stencils,
+                points,
+                dt,
+                self.block.fields().velocity(),
+                HeunReads {
+                    velocities: &mut *out.velocities,
+                    predicted: &mut *out.predicted,
+                    predicted_velocities: &mut *out.predicted_velocities,
+                },
+            );
+            if !self.stored_covers_points(kernel.half_width(), out.predicted) {
+                // a predicted stencil reaches beyond the stored rows: its reads again,
+                // as `interpolate` takes them
+                self.interpolate(kernel, out.predicted, out.predicted_velocities);
+            }
+        } else {
+            // the stencils reach beyond the stored rows: the three steps
+            self.interpolate_coupled(out.velocities);
+            for ((p, x), u) in out.predicted.iter_mut().zip(points).zip(&*out.velocities) {
+                *p = *x + dt * *u;
+            }
+            self.interpolate(kernel, out.predicted, out.predicted_velocities);
         }
     }
 

@@ -3,7 +3,10 @@
 //! stored, for both lattice Boltzmann plugins.
 
 use capflow_core::glam::DVec3;
-use capflow_core::{BuildContext, FlowSpec, FluidSpec, GridSetup, KernelSpec, VelocityDemand};
+use capflow_core::{
+    BuildContext, FlowSpec, FluidSolver, FluidSpec, GridSetup, HeunReads, KernelSpec,
+    VelocityDemand,
+};
 use capflow_lbm::{CollisionChoice, Faces, Precision, TwoLevelLbmSpec, UniformLbmSpec};
 
 const RATE: f64 = 0.001;
@@ -97,6 +100,51 @@ fn the_stencils_demand_changes_no_bit() {
                 s.interpolate_coupled(u);
             }
             assert_eq!(bits(&ua), bits(&ub), "{name}, step {step}: stencils");
+            // Heun's reads in one call: the three steps' bits, with the predicted
+            // stencils in the stored rows (dt 1) and beyond them (dt 1000: moved by
+            // about three spacings, the stencils-only solver's fallback)
+            for dt in [1.0, 1000.0] {
+                let three = |s: &dyn FluidSolver| {
+                    let mut u = vec![DVec3::ZERO; 24];
+                    s.interpolate_coupled(&mut u);
+                    let p: Vec<DVec3> = points.iter().zip(&u).map(|(x, u)| *x + dt * *u).collect();
+                    let mut v = vec![DVec3::ZERO; 24];
+                    s.interpolate(&*k, &p, &mut v);
+                    [u, p, v]
+                };
+                let one = |s: &dyn FluidSolver| {
+                    let mut r = [
+                        vec![DVec3::ZERO; 24],
+                        vec![DVec3::ZERO; 24],
+                        vec![DVec3::ZERO; 24],
+                    ];
+                    let [u, p, v] = &mut r;
+                    let out = HeunReads {
+                        velocities: u,
+                        predicted: p,
+                        predicted_velocities: v,
+                    };
+                    s.interpolate_heun(&*k, &points, dt, out);
+                    r
+                };
+                for (s, which) in [(&*a, "every velocity"), (&*b, "stencils")] {
+                    let (want, got) = (three(s), one(s));
+                    for (w, g) in want.iter().zip(&got) {
+                        assert_eq!(
+                            bits(g),
+                            bits(w),
+                            "{name}, step {step}, dt {dt}, {which}: Heun"
+                        );
+                    }
+                }
+                if dt == 1.0 {
+                    assert_eq!(
+                        bits(&one(&*a)[2]),
+                        bits(&one(&*b)[2]),
+                        "{name}, step {step}: Heun"
+                    );
+                }
+            }
             // a predictor's positions: moved, by more than a node moves in a step,
             // across rows (within the one row stored around the stencils' rows)
             let shift = DVec3::new(0.3, 0.6, -0.6);

@@ -92,7 +92,8 @@ use crate::uniform::{Lattice, UniformSolver};
 use capflow_core::glam::{DMat3, DVec3};
 use capflow_core::{
     BlockLayout, BuildContext, CoreError, DeltaKernel, Family, FlowField, FluidDiagnostics,
-    FluidLayout, FluidSolver, FluidSpec, GridGeometry, GridSetup, PluginDescriptor, VelocityDemand,
+    FluidLayout, FluidSolver, FluidSpec, GridGeometry, GridSetup, HeunReads, PluginDescriptor,
+    VelocityDemand,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -404,6 +405,16 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> FluidSolver for TwoLevelSolve
 
     fn interpolate(&self, kernel: &dyn DeltaKernel, points: &[DVec3], out: &mut [DVec3]) {
         self.fine.interpolate(kernel, points, out);
+    }
+
+    fn interpolate_heun(
+        &self,
+        kernel: &dyn DeltaKernel,
+        points: &[DVec3],
+        dt: f64,
+        out: HeunReads<'_>,
+    ) {
+        self.fine.interpolate_heun(kernel, points, dt, out);
     }
 
     fn set_velocity_demand(&mut self, demand: VelocityDemand) {
