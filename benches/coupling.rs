@@ -1,14 +1,15 @@
 //! The immersed-boundary transfers at the seed's resolution: the stencils of the 4098
 //! nodes of an 8192-element capsule (R0 = 12, seed Eq. 23), spreading their forces
 //! (Eq. 22), interpolating a velocity field at them from the stored stencils and on the
-//! fly (Eq. 25, the latter as Heun's predictor does), on the 54^3 grid of the seed's
-//! fine block (4.5 R0), for each built-in kernel (the seed's cosine, Eq. 24, first).
+//! fly (Eq. 25, the latter as Heun's predictor does) and both in Heun's one pass, on
+//! the 54^3 grid of the seed's fine block (4.5 R0), for each built-in kernel (the
+//! seed's cosine, Eq. 24, first).
 //! One thread: `RAYON_NUM_THREADS=1 cargo bench --bench coupling`.
 #![allow(missing_docs)]
 
 use capflow::core::glam::DVec3;
 use capflow::core::DeltaKernel;
-use capflow::core::{Stencils, UniformGrid};
+use capflow::core::{HeunReads, Stencils, UniformGrid};
 use capflow::kernels::{cosine::Cosine, linear2::Linear2, peskin4::Peskin4, roma3::Roma3};
 use capflow::membrane::Mesh;
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -56,6 +57,19 @@ fn transfers(c: &mut Criterion) {
         });
         g.bench_function(format!("{name}/interpolate_on_the_fly"), |b| {
             b.iter(|| grid.interpolate_at(kernel, &points, &field, &mut out))
+        });
+        // Heun's reads in one pass: the kept stencils' sums, the predicted points and
+        // the sums at them on the fly
+        let (mut predicted, mut predicted_out) = (out.clone(), out.clone());
+        g.bench_function(format!("{name}/interpolate_heun"), |b| {
+            b.iter(|| {
+                let reads = HeunReads {
+                    velocities: &mut out,
+                    predicted: &mut predicted,
+                    predicted_velocities: &mut predicted_out,
+                };
+                grid.interpolate_heun(kernel, &st, &points, 1.0, &field, reads)
+            })
         });
     }
     g.finish();

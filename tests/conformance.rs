@@ -534,7 +534,7 @@ fn dihedral_bending_against_helfrich() {
 /// Kernels: over 1001 positions within a cell, the weights at the 2 * half_width nodes
 /// sum to one; the even and odd sums, the first moment and the sum of squares hold when
 /// the kernel claims them (1e-14, round-off); phi is even and vanishes outside its
-/// support.
+/// support; the weights of many points at once are those of one at a time, bit for bit.
 #[test]
 fn kernel_conformance() {
     use capflow::core::KernelSpec;
@@ -601,6 +601,24 @@ fn kernel_conformance() {
         }
         for r in [h as f64, h as f64 + 0.3, -(h as f64) - 1.0] {
             assert_eq!(k.weight(r), 0.0, "{}: support", d.tag);
+        }
+        // many points at once: the bits of one at a time, for counts of a group of
+        // four and the ones beside it (the transfers take either)
+        for count in [1, 3, 4, 5, 12, 13] {
+            let fracs: Vec<f64> = (0..count)
+                .map(|j| [0.0, 0.5, 1.0 - 1e-12, 0.25, 0.8][j % 5] * (1.0 - 1e-3 * j as f64))
+                .collect();
+            let mut many = vec![f64::NAN; count * 2 * h];
+            k.weights_many(&fracs, &mut many);
+            for (j, f) in fracs.iter().enumerate() {
+                k.weights(*f, &mut w);
+                let got = &many[j * 2 * h..][..2 * h];
+                assert!(
+                    got.iter().zip(&w).all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "{}: weights_many of {count} at {f}: {got:?} against {w:?}",
+                    d.tag
+                );
+            }
         }
     }
 }

@@ -39,9 +39,10 @@ pub const MAX_HALF_WIDTH: usize = 4;
 /// Contract, checked for every registered kernel by the conformance tests:
 /// `half_width()` is in 1..=[`MAX_HALF_WIDTH`], the weights at all grid offsets of any
 /// point sum to one (partition of unity), and any further moment condition the kernel
-/// claims holds. The machinery calls
-/// [`DeltaKernel::weights`] once per Lagrangian node and axis and forms the 3-D
-/// tensor product itself, so a virtual call costs nothing measurable.
+/// claims holds. The machinery calls [`DeltaKernel::weights_many`] for four
+/// Lagrangian nodes' three axes at a time ([`DeltaKernel::weights`] for one node's
+/// axis) and forms the 3-D tensor product itself, so a virtual call costs nothing
+/// measurable.
 pub trait DeltaKernel: std::fmt::Debug + Send + Sync {
     /// Support half-width in grid spacings (2 for a 4-point kernel).
     fn half_width(&self) -> usize;
@@ -59,6 +60,18 @@ pub trait DeltaKernel: std::fmt::Debug + Send + Sync {
         let h = self.half_width() as f64;
         for (k, w) in out.iter_mut().enumerate() {
             *w = self.weight(h - 1.0 + frac - k as f64);
+        }
+    }
+
+    /// [`DeltaKernel::weights`] of several points at once (the stencils of four
+    /// points, three axes each, in one call): `out[j * 2 h..][..2 h]` the weights of
+    /// `frac[j]`, bit for bit those of `weights` (the transfers take either and must
+    /// agree; the conformance tests check it). A kernel may evaluate them side by side
+    /// in vector registers. Default: one call of `weights` each.
+    fn weights_many(&self, frac: &[f64], out: &mut [f64]) {
+        let n = 2 * self.half_width();
+        for (f, o) in frac.iter().zip(out.chunks_exact_mut(n)) {
+            self.weights(*f, o);
         }
     }
 }

@@ -174,33 +174,63 @@ impl UniformGrid {
     /// [`UniformGrid::axes`] written into `a` (every slot of its lengths).
     #[inline]
     fn axes_into(&self, kernel: &dyn DeltaKernel, p: DVec3, a: &mut Axes) {
-        let h = kernel.half_width();
-        assert!(
-            (1..=MAX_HALF_WIDTH).contains(&h),
-            "kernel half-width {h} outside the contract's 1..={MAX_HALF_WIDTH}"
-        );
-        let mut w = [0.0; 2 * MAX_HALF_WIDTH];
+        let h = checked_half_width(kernel);
+        let (base, frac) = self.cell(p);
+        let mut w = [0.0; 3 * 2 * MAX_HALF_WIDTH];
+        kernel.weights_many(&frac, &mut w[..3 * 2 * h]);
+        self.place(h, base, &w[..3 * 2 * h], a);
+    }
+
+    /// [`UniformGrid::axes_into`] for four points, their twelve axes' weights in one
+    /// [`DeltaKernel::weights_many`] call (the same bits as one point at a time).
+    #[inline]
+    fn axes4_into(&self, kernel: &dyn DeltaKernel, p: &[DVec3; 4], a: &mut [Axes; 4]) {
+        let h = checked_half_width(kernel);
+        let cells = p.map(|p| self.cell(p));
+        let mut frac = [0.0; 12];
+        for (j, (_, f)) in cells.iter().enumerate() {
+            frac[3 * j..3 * j + 3].copy_from_slice(f);
+        }
+        let mut w = [0.0; 12 * 2 * MAX_HALF_WIDTH];
+        kernel.weights_many(&frac, &mut w[..12 * 2 * h]);
+        for (j, (a, (base, _))) in a.iter_mut().zip(&cells).enumerate() {
+            self.place(h, *base, &w[3 * j * 2 * h..][..3 * 2 * h], a);
+        }
+    }
+
+    /// The lowest-but-(h - 1) node below `p` along each axis (as a float, floor of the
+    /// grid coordinate) and the offset from it in [0, 1).
+    #[inline]
+    fn cell(&self, p: DVec3) -> ([f64; 3], [f64; 3]) {
         let rel = (p - self.origin) / self.spacing;
+        let base = [floor(rel.x), floor(rel.y), floor(rel.z)];
+        (base, [rel.x - base[0], rel.y - base[1], rel.z - base[2]])
+    }
+
+    /// A point's axes into `a` from the cell `base` it lies in and its kernel's
+    /// weights `w` (`2 h` an axis): each axis's nodes inside the grid (wrapped on a
+    /// periodic axis) with a nonzero weight.
+    #[inline]
+    fn place(&self, h: usize, base: [f64; 3], w: &[f64], a: &mut Axes) {
         a.len = [0; 3];
         for ax in 0..3 {
-            let base = floor(rel[ax]);
-            kernel.weights(rel[ax] - base, &mut w[..2 * h]);
+            let w = &w[ax * 2 * h..][..2 * h];
             // saturating: a point far outside (or not finite) gets no nodes on a
             // bounded axis instead of an overflow
-            let lo = (base as i64).saturating_sub(h as i64 - 1);
+            let lo = (base[ax] as i64).saturating_sub(h as i64 - 1);
             let m = self.dims[ax] as i64;
             let inside = lo >= 0 && lo.saturating_add(2 * h as i64) <= m;
-            if inside && w[..2 * h].iter().all(|&wk| wk != 0.0) {
+            if inside && w.iter().all(|&wk| wk != 0.0) {
                 // inside the grid with no zero weight: every node, no wrap (the common
                 // case; the loop below gives the same)
                 for k in 0..2 * h {
                     a.node[ax][k] = (lo + k as i64) as u32;
                 }
-                a.weight[ax][..2 * h].copy_from_slice(&w[..2 * h]);
+                a.weight[ax][..2 * h].copy_from_slice(w);
                 a.len[ax] = 2 * h;
                 continue;
             }
-            for (k, &wk) in w[..2 * h].iter().enumerate() {
+            for (k, &wk) in w.iter().enumerate() {
                 let c = lo.saturating_add(k as i64);
                 let at = if self.periodic[ax] {
                     Some(c.rem_euclid(m) as u32)
@@ -253,17 +283,27 @@ impl UniformGrid {
                         *w = a.weight[ax][..W].try_into().unwrap();
                     }
                 }
-                let mut a = Axes::EMPTY;
-                for (j, p) in chunk.iter().enumerate() {
-                    self.axes_into(kernel, *p, &mut a);
-                    let (node, weight) = (&mut node[j * per..], &mut weight[j * per..]);
-                    match width {
-                        2 => put::<2>(&a, node, weight),
-                        4 => put::<4>(&a, node, weight),
-                        6 => put::<6>(&a, node, weight),
-                        _ => put::<8>(&a, node, weight),
+                // four points' axes at a time
+                let mut a4 = [Axes::EMPTY; 4];
+                for (g, p) in chunk.chunks(4).enumerate() {
+                    if let Ok(p4) = <&[DVec3; 4]>::try_from(p) {
+                        self.axes4_into(kernel, p4, &mut a4);
+                    } else {
+                        for (a, p) in a4.iter_mut().zip(p) {
+                            self.axes_into(kernel, *p, a);
+                        }
                     }
-                    len[j] = a.len.map(|l| l as u8);
+                    for (i, a) in a4[..p.len()].iter().enumerate() {
+                        let j = 4 * g + i;
+                        let (node, weight) = (&mut node[j * per..], &mut weight[j * per..]);
+                        match width {
+                            2 => put::<2>(a, node, weight),
+                            4 => put::<4>(a, node, weight),
+                            6 => put::<6>(a, node, weight),
+                            _ => put::<8>(a, node, weight),
+                        }
+                        len[j] = a.len.map(|l| l as u8);
+                    }
                 }
             });
     }
@@ -300,9 +340,7 @@ impl UniformGrid {
                 || [Axes::EMPTY; 4],
                 |a, (o, p)| {
                     if let Ok(p4) = <&[DVec3; 4]>::try_from(p) {
-                        for (a, p) in a.iter_mut().zip(p4) {
-                            self.axes_into(kernel, *p, a);
-                        }
+                        self.axes4_into(kernel, p4, a);
                         let views = std::array::from_fn(|j| a[j].view());
                         let u = sum4(&views, self.dims, field, vector);
                         for (o, u) in o.iter_mut().zip(u) {
@@ -379,8 +417,8 @@ impl UniformGrid {
                         for j in 0..4 {
                             u[j] = DVec3::from_array(s[j]);
                             p[j] = x[j] + dt * u[j];
-                            self.axes_into(kernel, p[j], &mut a[j]);
                         }
+                        self.axes4_into(kernel, (&*p).try_into().unwrap(), a);
                         let views = std::array::from_fn(|j| a[j].view());
                         let s = sum4(&views, self.dims, field, vector);
                         for (v, s) in v.iter_mut().zip(s) {
@@ -398,6 +436,20 @@ impl UniformGrid {
                 },
             );
     }
+}
+
+/// The kernel's half-width, checked against the contract.
+///
+/// # Panics
+/// If it is outside 1..=[`MAX_HALF_WIDTH`].
+#[inline]
+fn checked_half_width(kernel: &dyn DeltaKernel) -> usize {
+    let h = kernel.half_width();
+    assert!(
+        (1..=MAX_HALF_WIDTH).contains(&h),
+        "kernel half-width {h} outside the contract's 1..={MAX_HALF_WIDTH}"
+    );
+    h
 }
 
 /// One point's stencil axis by axis ([`UniformGrid::axes`]): `len[a]` nodes along axis

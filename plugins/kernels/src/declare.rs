@@ -2,7 +2,8 @@
 //! spec type, its registration and its compute object from a weight function.
 
 /// Declares a parameterless kernel: its spec type (tag pinned), its registration, and
-/// its compute object from a weight function.
+/// its compute object from a weight function (optionally a fast form of the weights
+/// at a cell's nodes, and one for many points at once, which must give the same bits).
 macro_rules! kernel_plugin {
     ($spec:ident, $compute:ident, $tag:literal, $summary:literal, $docs:literal, $half:expr, $props:expr, $phi:expr) => {
         crate::declare::kernel_plugin!(
@@ -23,6 +24,25 @@ macro_rules! kernel_plugin {
         );
     };
     ($spec:ident, $compute:ident, $tag:literal, $summary:literal, $docs:literal, $half:expr, $props:expr, $phi:expr, $weights:expr) => {
+        crate::declare::kernel_plugin!(
+            $spec,
+            $compute,
+            $tag,
+            $summary,
+            $docs,
+            $half,
+            $props,
+            $phi,
+            $weights,
+            |k: &$compute, frac: &[f64], out: &mut [f64]| {
+                let n = 2 * capflow_core::DeltaKernel::half_width(k);
+                for (f, o) in frac.iter().zip(out.chunks_exact_mut(n)) {
+                    capflow_core::DeltaKernel::weights(k, *f, o);
+                }
+            }
+        );
+    };
+    ($spec:ident, $compute:ident, $tag:literal, $summary:literal, $docs:literal, $half:expr, $props:expr, $phi:expr, $weights:expr, $many:expr) => {
         /// Scenario spec (no parameters).
         #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
         #[serde(deny_unknown_fields)]
@@ -68,6 +88,11 @@ macro_rules! kernel_plugin {
             fn weights(&self, frac: f64, out: &mut [f64]) {
                 let weights: fn(&$compute, f64, &mut [f64]) = $weights;
                 weights(self, frac, out)
+            }
+            #[inline]
+            fn weights_many(&self, frac: &[f64], out: &mut [f64]) {
+                let many: fn(&$compute, &[f64], &mut [f64]) = $many;
+                many(self, frac, out)
             }
         }
     };
