@@ -257,3 +257,118 @@ pub trait FluidSolver: Send {
     /// Restore a state written by [`FluidSolver::checkpoint`].
     fn restore(&mut self, input: &mut dyn Read) -> std::io::Result<()>;
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::KernelProperties;
+
+    /// A solver of a frozen linear velocity field u = A x on a 9^3 grid, without a
+    /// lattice: what the default `interpolate_heun` sees of any solver.
+    struct Linear {
+        coupled: Vec<DVec3>,
+    }
+
+    const A: [[f64; 3]; 3] = [[0.0, 0.3, 0.0], [0.1, 0.0, 0.0], [0.0, 0.0, -0.05]];
+
+    fn u(x: DVec3) -> DVec3 {
+        DVec3::from_array(A.map(|r| r[0] * x.x + r[1] * x.y + r[2] * x.z))
+    }
+
+    impl FluidSolver for Linear {
+        fn geometry(&self) -> GridGeometry {
+            GridGeometry {
+                origin: DVec3::splat(-4.0),
+                spacing: 1.0,
+                dims: [9; 3],
+            }
+        }
+        fn time(&self) -> f64 {
+            0.0
+        }
+        fn dt(&self) -> f64 {
+            1.0
+        }
+        fn clear_forces(&mut self) {}
+        fn couple(&mut self, _: &dyn DeltaKernel, points: &[DVec3]) {
+            self.coupled = points.to_vec();
+        }
+        fn spread_coupled(&mut self, _: &[DVec3]) {}
+        fn interpolate_coupled(&self, out: &mut [DVec3]) {
+            for (o, x) in out.iter_mut().zip(&self.coupled) {
+                *o = u(*x);
+            }
+        }
+        fn interpolate(&self, _: &dyn DeltaKernel, points: &[DVec3], out: &mut [DVec3]) {
+            for (o, x) in out.iter_mut().zip(points) {
+                *o = u(*x);
+            }
+        }
+        fn step(&mut self) -> Result<(), CoreError> {
+            Ok(())
+        }
+        fn diagnostics(&self) -> FluidDiagnostics {
+            FluidDiagnostics::default()
+        }
+        fn checkpoint(&self, _: &mut dyn Write) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn restore(&mut self, _: &mut dyn Read) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[derive(Debug)]
+    struct Hat;
+    impl DeltaKernel for Hat {
+        fn half_width(&self) -> usize {
+            1
+        }
+        fn weight(&self, r: f64) -> f64 {
+            (1.0 - r.abs()).max(0.0)
+        }
+        fn properties(&self) -> KernelProperties {
+            KernelProperties {
+                even_odd: false,
+                first_moment: true,
+                sum_of_squares: None,
+                membrane_number_limit: 1.0,
+            }
+        }
+    }
+
+    /// The default Heun reads are the three calls' values; a predicted point outside
+    /// the grid (or not finite) leaves the predicted velocities at zero and is reported
+    /// by `GridGeometry::contains`, whose faces are inside.
+    #[test]
+    fn default_heun_reads_are_the_three_calls() {
+        let points = [DVec3::new(1.0, -2.0, 0.5), DVec3::new(-3.0, 3.5, 2.0)];
+        let mut s = Linear { coupled: vec![] };
+        s.couple(&Hat, &points);
+        let run = |dt: f64| {
+            let (mut v, mut p, mut w) = ([DVec3::ZERO; 2], [DVec3::ZERO; 2], [DVec3::ONE; 2]);
+            let out = HeunReads {
+                velocities: &mut v,
+                predicted: &mut p,
+                predicted_velocities: &mut w,
+            };
+            s.interpolate_heun(&Hat, &points, dt, out);
+            (v, p, w)
+        };
+        let (v, p, w) = run(0.5);
+        for k in 0..2 {
+            assert_eq!(v[k], u(points[k]));
+            assert_eq!(p[k], points[k] + 0.5 * u(points[k]));
+            assert_eq!(w[k], u(p[k]));
+        }
+        // dt 20 takes the second point (u_x = 1.05) out of the grid along x
+        let (_, p, w) = run(20.0);
+        assert!(!s.geometry().contains(p[1]));
+        assert_eq!(w, [DVec3::ZERO; 2]);
+        let g = s.geometry();
+        assert!(g.contains(DVec3::splat(4.0)) && g.contains(DVec3::splat(-4.0)));
+        assert!(!g.contains(DVec3::new(0.0, 4.0 + 1e-12, 0.0)));
+        assert!(!g.contains(DVec3::new(f64::NAN, 0.0, 0.0)));
+        assert_eq!(g.far_corner(), DVec3::splat(4.0));
+    }
+}

@@ -198,8 +198,8 @@ impl UniformGrid {
         }
     }
 
-    /// The lowest-but-(h - 1) node below `p` along each axis (as a float, floor of the
-    /// grid coordinate) and the offset from it in [0, 1).
+    /// The grid coordinates of `p` split along each axis into the node at or below it
+    /// (the floor, as a float) and the offset from that node, in [0, 1).
     #[inline]
     fn cell(&self, p: DVec3) -> ([f64; 3], [f64; 3]) {
         let rel = (p - self.origin) / self.spacing;
