@@ -261,7 +261,7 @@ pub trait FluidSolver: Send {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::KernelProperties;
+    use crate::stencil::tests::Hat;
 
     /// A solver of a frozen linear velocity field u = A x on a 9^3 grid, without a
     /// lattice: what the default `interpolate_heun` sees of any solver.
@@ -315,25 +315,6 @@ mod tests {
         }
         fn restore(&mut self, _: &mut dyn Read) -> std::io::Result<()> {
             Ok(())
-        }
-    }
-
-    #[derive(Debug)]
-    struct Hat;
-    impl DeltaKernel for Hat {
-        fn half_width(&self) -> usize {
-            1
-        }
-        fn weight(&self, r: f64) -> f64 {
-            (1.0 - r.abs()).max(0.0)
-        }
-        fn properties(&self) -> KernelProperties {
-            KernelProperties {
-                even_odd: false,
-                first_moment: true,
-                sum_of_squares: None,
-                membrane_number_limit: 1.0,
-            }
         }
     }
 

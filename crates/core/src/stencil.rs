@@ -936,7 +936,7 @@ mod avx2 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::KernelProperties;
 
@@ -953,7 +953,7 @@ mod tests {
 
     /// The 2-point hat phi(r) = 1 - |r|: partition of unity, exact first moment.
     #[derive(Debug)]
-    struct Hat;
+    pub(crate) struct Hat;
     impl DeltaKernel for Hat {
         fn half_width(&self) -> usize {
             1
@@ -1133,6 +1133,53 @@ mod tests {
         }
     }
 
+    /// A velocity field on `dims` that varies from site to site in every component.
+    fn wavy_field(dims: [usize; 3]) -> Vec<[f64; 3]> {
+        (0..dims.iter().product::<usize>())
+            .map(|s| {
+                let v = s as f64;
+                [(0.37 * v).sin(), (0.11 * v).cos(), 1e-3 * v - 0.5]
+            })
+            .collect()
+    }
+
+    /// 203 points (50 groups of four and three) about (8.5, 7, 7.5), point k at a
+    /// distance of about `radius(k)` along a pseudo-random direction.
+    fn blob(radius: impl Fn(usize) -> f64) -> Vec<DVec3> {
+        (0..203)
+            .map(|k| {
+                let (t, r) = (k as f64, radius(k));
+                DVec3::new(
+                    8.5 + r * (0.71 * t).sin(),
+                    7.0 + r * (1.37 * t).cos(),
+                    7.5 + r * (0.23 * t + 1.0).sin(),
+                )
+            })
+            .collect()
+    }
+
+    /// `check` for a grid of `dims` (bounded, then periodic), a `Wide` kernel of every
+    /// half-width and the stencils of `points` on them.
+    fn each_grid_and_width(
+        dims: [usize; 3],
+        points: &[DVec3],
+        mut check: impl FnMut(UniformGrid, Wide, Stencils),
+    ) {
+        for periodic in [[false; 3], [true; 3]] {
+            let grid = UniformGrid {
+                origin: DVec3::new(0.125, -0.5, 0.25),
+                spacing: 1.0,
+                dims,
+                periodic,
+            };
+            for h in 1..=MAX_HALF_WIDTH {
+                let mut st = Stencils::default();
+                grid.stencils(&Wide(h), points, &mut st);
+                check(grid, Wide(h), st);
+            }
+        }
+    }
+
     /// The AVX2 paths (a cell's components in one register, four stencils in step,
     /// rows of four spread as three registers) give the portable paths' bits, and
     /// spreading by slabs of planes gives the same bits on 1, 2 and 3 threads: the
@@ -1142,23 +1189,9 @@ mod tests {
     #[test]
     fn vector_paths_and_slabs_give_the_portable_bits() {
         let dims = [17, 15, 16];
-        let field: Vec<[f64; 3]> = (0..dims.iter().product::<usize>())
-            .map(|s| {
-                let v = s as f64;
-                [(0.37 * v).sin(), (0.11 * v).cos(), 1e-3 * v - 0.5]
-            })
-            .collect();
+        let field = wavy_field(dims);
         // a blob of points (whole stencils, in groups of four) and some by the faces
-        let points: Vec<DVec3> = (0..203)
-            .map(|k| {
-                let (t, r) = (k as f64, if k % 9 == 0 { 8.2 } else { 4.0 });
-                DVec3::new(
-                    8.5 + r * (0.71 * t).sin(),
-                    7.0 + r * (1.37 * t).cos(),
-                    7.5 + r * (0.23 * t + 1.0).sin(),
-                )
-            })
-            .collect();
+        let points = blob(|k| if k % 9 == 0 { 8.2 } else { 4.0 });
         let forces: Vec<DVec3> = (0..points.len())
             .map(|j| DVec3::new(1.0 + 0.1 * j as f64, -0.3, (0.7 * j as f64).sin()))
             .collect();
@@ -1177,43 +1210,33 @@ mod tests {
                 .build()
                 .unwrap()
         };
-        for periodic in [[false; 3], [true; 3]] {
-            let grid = UniformGrid {
-                origin: DVec3::new(0.125, -0.5, 0.25),
-                spacing: 1.0,
-                dims,
-                periodic,
-            };
-            for h in 1..=MAX_HALF_WIDTH {
-                let k = Wide(h);
-                let mut st = Stencils::default();
-                grid.stencils(&k, &points, &mut st);
-                let n = points.len();
-                let (mut a, mut b) = (vec![DVec3::ZERO; n], vec![DVec3::ZERO; n]);
-                interpolate_with(&st, &field, &mut a, Vector(false));
-                interpolate_with(&st, &field, &mut b, vector);
-                assert_eq!(vbits(&a), vbits(&b), "kept, h {h} {periodic:?}");
-                grid.interpolate_at_with(&k, &points, &field, &mut b, vector);
-                assert_eq!(vbits(&a), vbits(&b), "on the fly, h {h} {periodic:?}");
-                grid.interpolate_at_with(&k, &points, &field, &mut b, Vector(false));
+        each_grid_and_width(dims, &points, |grid, k, st| {
+            let (h, periodic) = (k.0, grid.periodic);
+            let n = points.len();
+            let (mut a, mut b) = (vec![DVec3::ZERO; n], vec![DVec3::ZERO; n]);
+            interpolate_with(&st, &field, &mut a, Vector(false));
+            interpolate_with(&st, &field, &mut b, vector);
+            assert_eq!(vbits(&a), vbits(&b), "kept, h {h} {periodic:?}");
+            grid.interpolate_at_with(&k, &points, &field, &mut b, vector);
+            assert_eq!(vbits(&a), vbits(&b), "on the fly, h {h} {periodic:?}");
+            grid.interpolate_at_with(&k, &points, &field, &mut b, Vector(false));
+            assert_eq!(
+                vbits(&a),
+                vbits(&b),
+                "portable on the fly, h {h} {periodic:?}"
+            );
+            let mut want = vec![[0.0; 3]; field.len()];
+            pool(1).install(|| spread_with(&st, &forces, &mut want, Vector(false)));
+            for threads in 1..=3 {
+                let mut got = vec![[0.0; 3]; field.len()];
+                pool(threads).install(|| spread_with(&st, &forces, &mut got, vector));
                 assert_eq!(
-                    vbits(&a),
-                    vbits(&b),
-                    "portable on the fly, h {h} {periodic:?}"
+                    bits(&got),
+                    bits(&want),
+                    "spread, h {h} {threads} threads {periodic:?}"
                 );
-                let mut want = vec![[0.0; 3]; field.len()];
-                pool(1).install(|| spread_with(&st, &forces, &mut want, Vector(false)));
-                for threads in 1..=3 {
-                    let mut got = vec![[0.0; 3]; field.len()];
-                    pool(threads).install(|| spread_with(&st, &forces, &mut got, vector));
-                    assert_eq!(
-                        bits(&got),
-                        bits(&want),
-                        "spread, h {h} {threads} threads {periodic:?}"
-                    );
-                }
             }
-        }
+        });
     }
 
     /// Heun's reads in one pass give the three steps' bits (the kept stencils' sums,
@@ -1223,22 +1246,8 @@ mod tests {
     #[test]
     fn heun_in_one_pass_gives_the_three_steps_bits() {
         let dims = [17, 15, 16];
-        let field: Vec<[f64; 3]> = (0..dims.iter().product::<usize>())
-            .map(|s| {
-                let v = s as f64;
-                [(0.37 * v).sin(), (0.11 * v).cos(), 1e-3 * v - 0.5]
-            })
-            .collect();
-        let points: Vec<DVec3> = (0..203)
-            .map(|k| {
-                let t = k as f64;
-                DVec3::new(
-                    8.5 + 4.0 * (0.71 * t).sin(),
-                    7.0 + 4.0 * (1.37 * t).cos(),
-                    7.5 + 4.0 * (0.23 * t + 1.0).sin(),
-                )
-            })
-            .collect();
+        let field = wavy_field(dims);
+        let points = blob(|_| 4.0);
         let vector = Vector::detected();
         if !vector.0 {
             eprintln!("notice: no AVX2 on this CPU; its transfer paths not tested here");
@@ -1247,48 +1256,38 @@ mod tests {
             v.iter().map(|u| u.to_array().map(f64::to_bits)).collect()
         };
         let (dt, n) = (0.7, points.len());
-        for periodic in [[false; 3], [true; 3]] {
-            let grid = UniformGrid {
-                origin: DVec3::new(0.125, -0.5, 0.25),
-                spacing: 1.0,
-                dims,
-                periodic,
-            };
-            for h in 1..=MAX_HALF_WIDTH {
-                let k = Wide(h);
-                let mut st = Stencils::default();
-                grid.stencils(&k, &points, &mut st);
-                let mut u = vec![DVec3::ZERO; n];
-                interpolate_with(&st, &field, &mut u, Vector(false));
-                let p: Vec<DVec3> = points.iter().zip(&u).map(|(x, u)| *x + dt * *u).collect();
-                let mut v = vec![DVec3::ZERO; n];
-                grid.interpolate_at_with(&k, &p, &field, &mut v, Vector(false));
-                for (threads, vector) in [(1, Vector(false)), (1, vector), (3, vector)] {
-                    let mut got = [
-                        vec![DVec3::ZERO; n],
-                        vec![DVec3::ZERO; n],
-                        vec![DVec3::ZERO; n],
-                    ];
-                    let [gu, gp, gv] = &mut got;
-                    let out = HeunReads {
-                        velocities: gu,
-                        predicted: gp,
-                        predicted_velocities: gv,
-                    };
-                    rayon::ThreadPoolBuilder::new()
-                        .num_threads(threads)
-                        .build()
-                        .unwrap()
-                        .install(|| {
-                            grid.interpolate_heun_with(&k, &st, &points, dt, &field, out, vector)
-                        });
-                    let what = format!("h {h} {periodic:?} {threads} threads {vector:?}");
-                    assert_eq!(vbits(&got[0]), vbits(&u), "U(X), {what}");
-                    assert_eq!(vbits(&got[1]), vbits(&p), "X*, {what}");
-                    assert_eq!(vbits(&got[2]), vbits(&v), "U(X*), {what}");
-                }
+        each_grid_and_width(dims, &points, |grid, k, st| {
+            let (h, periodic) = (k.0, grid.periodic);
+            let mut u = vec![DVec3::ZERO; n];
+            interpolate_with(&st, &field, &mut u, Vector(false));
+            let p: Vec<DVec3> = points.iter().zip(&u).map(|(x, u)| *x + dt * *u).collect();
+            let mut v = vec![DVec3::ZERO; n];
+            grid.interpolate_at_with(&k, &p, &field, &mut v, Vector(false));
+            for (threads, vector) in [(1, Vector(false)), (1, vector), (3, vector)] {
+                let mut got = [
+                    vec![DVec3::ZERO; n],
+                    vec![DVec3::ZERO; n],
+                    vec![DVec3::ZERO; n],
+                ];
+                let [gu, gp, gv] = &mut got;
+                let out = HeunReads {
+                    velocities: gu,
+                    predicted: gp,
+                    predicted_velocities: gv,
+                };
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap()
+                    .install(|| {
+                        grid.interpolate_heun_with(&k, &st, &points, dt, &field, out, vector)
+                    });
+                let what = format!("h {h} {periodic:?} {threads} threads {vector:?}");
+                assert_eq!(vbits(&got[0]), vbits(&u), "U(X), {what}");
+                assert_eq!(vbits(&got[1]), vbits(&p), "X*, {what}");
+                assert_eq!(vbits(&got[2]), vbits(&v), "U(X*), {what}");
             }
-        }
+        });
     }
 
     /// Points far outside the grid, or not finite, do not overflow the node
