@@ -217,8 +217,7 @@ pub trait FluidSolver: Send {
     /// solver reads the predictor's stencil rows while the first sums' are still in
     /// cache). Where a predicted point is not [`GridGeometry::contains`]ed, the
     /// predicted velocities are unspecified (the engine stops the run on that point).
-    /// Default: the three steps, the last one left out (zeros) when a predicted point
-    /// is outside.
+    /// Default: [`heun_reads_in_turn`], the three calls.
     fn interpolate_heun(
         &self,
         kernel: &dyn DeltaKernel,
@@ -226,16 +225,7 @@ pub trait FluidSolver: Send {
         dt: f64,
         out: HeunReads<'_>,
     ) {
-        self.interpolate_coupled(out.velocities);
-        for ((p, x), u) in out.predicted.iter_mut().zip(points).zip(&*out.velocities) {
-            *p = *x + dt * *u;
-        }
-        let g = self.geometry();
-        if out.predicted.iter().all(|p| g.contains(*p)) {
-            self.interpolate(kernel, out.predicted, out.predicted_velocities);
-        } else {
-            out.predicted_velocities.fill(DVec3::ZERO);
-        }
+        heun_reads_in_turn(self, kernel, points, dt, out);
     }
     /// Advance one time step.
     fn step(&mut self) -> Result<(), CoreError>;
@@ -256,6 +246,30 @@ pub trait FluidSolver: Send {
     fn checkpoint(&self, out: &mut dyn Write) -> std::io::Result<()>;
     /// Restore a state written by [`FluidSolver::checkpoint`].
     fn restore(&mut self, input: &mut dyn Read) -> std::io::Result<()>;
+}
+
+/// [`FluidSolver::interpolate_heun`] as its three calls in turn (the trait's default,
+/// and a solver's fallback where its one pass cannot serve): U(X) by
+/// [`FluidSolver::interpolate_coupled`], X* = X + dt U(X), U(X*) by
+/// [`FluidSolver::interpolate`], left at zero when a predicted point is not
+/// [`GridGeometry::contains`]ed (the engine stops the run on that point).
+pub fn heun_reads_in_turn<S: FluidSolver + ?Sized>(
+    solver: &S,
+    kernel: &dyn DeltaKernel,
+    points: &[DVec3],
+    dt: f64,
+    out: HeunReads<'_>,
+) {
+    solver.interpolate_coupled(out.velocities);
+    for ((p, x), u) in out.predicted.iter_mut().zip(points).zip(&*out.velocities) {
+        *p = *x + dt * *u;
+    }
+    let g = solver.geometry();
+    if out.predicted.iter().all(|p| g.contains(*p)) {
+        solver.interpolate(kernel, out.predicted, out.predicted_velocities);
+    } else {
+        out.predicted_velocities.fill(DVec3::ZERO);
+    }
 }
 
 #[cfg(test)]

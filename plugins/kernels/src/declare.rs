@@ -35,10 +35,7 @@ macro_rules! kernel_plugin {
             $phi,
             $weights,
             |k: &$compute, frac: &[f64], out: &mut [f64]| {
-                let n = 2 * capflow_core::DeltaKernel::half_width(k);
-                for (f, o) in frac.iter().zip(out.chunks_exact_mut(n)) {
-                    capflow_core::DeltaKernel::weights(k, *f, o);
-                }
+                capflow_core::kernel::weights_one_at_a_time(k, frac, out)
             }
         );
     };

@@ -551,12 +551,8 @@ impl<S: Storage, B: Lattice> FluidSolver for UniformSolver<S, B> {
                 self.interpolate(kernel, out.predicted, out.predicted_velocities);
             }
         } else {
-            // the stencils reach beyond the stored rows: the three steps
-            self.interpolate_coupled(out.velocities);
-            for ((p, x), u) in out.predicted.iter_mut().zip(points).zip(&*out.velocities) {
-                *p = *x + dt * *u;
-            }
-            self.interpolate(kernel, out.predicted, out.predicted_velocities);
+            // the stencils reach beyond the stored rows: the three calls
+            capflow_core::fluid::heun_reads_in_turn(self, kernel, points, dt, out);
         }
     }
 
