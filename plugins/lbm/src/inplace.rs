@@ -398,8 +398,9 @@ impl<S: Storage> InPlaceBlock<S> {
                 let k0 = g * group;
                 let rows_here = chunk.len();
                 buf.resize(Q * rows_here * len, 0.0);
-                // the rows asked for AHEAD rows before they are read
-                const AHEAD: usize = 4;
+                // the rows asked for AHEAD rows before they are read (as far ahead as the
+                // restriction's fine rows, twolevel/interface.rs)
+                const AHEAD: usize = 8;
                 let prefetch = |m: usize| {
                     if m < Q * rows_here {
                         let (start, x0, _) = slots(m / rows_here, k0 + m % rows_here);

@@ -430,8 +430,9 @@ impl Interface {
             |(fnodes, halves, work), g, cplane, force_c| {
                 let runs = &runs[g * rows..(g + 1) * rows];
                 // the rows come from memory (the fine sweep has moved on): each one asked
-                // for AHEAD rows before it is read
-                const AHEAD: usize = 4;
+                // for AHEAD rows before it is read (8 rows, about 60 lines in flight: 4
+                // left the restriction about 15 % slower on the Zen 5, docs/lbm.md)
+                const AHEAD: usize = 8;
                 let prefetch = |k: usize| {
                     if k < Q * rows {
                         let (fx0, fy, fz) = fine_row(&runs[k % rows]);
