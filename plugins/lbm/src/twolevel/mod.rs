@@ -582,10 +582,13 @@ impl<S: Storage, B: FineLattice, C: CoarseLattice> FluidSolver for TwoLevelSolve
     }
 }
 
-/// The densities of a block's sites, plane by plane (planes in parallel), each read
-/// population row by population row and summed in the order of the populations from
-/// +0, as [`crate::d3q19::density_momentum`] sums them: the same bits as the density
-/// of [`Lattice::moments`].
+/// The densities of a block's sites, plane by plane (planes in parallel), each site's
+/// populations summed in their order from +0, as [`crate::d3q19::density_momentum`]
+/// sums them: the same bits as the density of [`Lattice::moments`]. A plane is read
+/// population by population, each population's rows one after the other (where they
+/// lie one after the other in memory: one long stream a population, not 19 short ones
+/// a row: the whole mass of the seed's two blocks in 9 - 14 ms instead of 15 - 21 on one
+/// Zen 5 core, docs/lbm.md).
 fn densities<L: Lattice>(b: &L) -> Vec<f64> {
     let [nx, ny, nz] = b.dims();
     let mut rho = vec![0.0; nx * ny * nz];
@@ -593,8 +596,8 @@ fn densities<L: Lattice>(b: &L) -> Vec<f64> {
         .enumerate()
         .for_each(|(z, plane)| {
             let mut row = vec![0.0; nx];
-            for (y, acc) in plane.chunks_exact_mut(nx).enumerate() {
-                for i in 0..Q {
+            for i in 0..Q {
+                for (y, acc) in plane.chunks_exact_mut(nx).enumerate() {
                     b.population_row(i, y, z, 0, &mut row);
                     for (a, v) in acc.iter_mut().zip(&row) {
                         *a += v;
