@@ -4,7 +4,7 @@
 //! taps, blended in time and set as populations; and the restriction of the fine
 //! solution onto the coarse nodes inside the block.
 
-use crate::d3q19::{density_momentum, equilibria, OPP, Q};
+use crate::d3q19::{density_momentum, equilibria, E, OPP, Q};
 use crate::init::smooth_state;
 use crate::twolevel::fine::{CoarseLattice, FineLattice};
 use crate::twolevel::nest::Nest;
@@ -230,20 +230,64 @@ impl Interface {
             InterfaceState::from_populations(&pre)
         };
         let is_face = &self.is_face;
-        // the pulls are scattered (19 lines a node, of a block swept long before): each
-        // face node's lines asked for a row of the cube ahead
-        let ahead = nest.side()[0];
-        out.par_iter_mut()
+        let side = nest.side()[0];
+        // a cube row all on the faces (on a z face plane or a y face row): its pulls
+        // read population by population, each one run of the row, as
+        // [`Lattice::population_row`] gives them (population i of c - e_i: `source`
+        // below; the same values as `pulled_site`, one stream a population instead of 19
+        // lines a node: the capture a fifth to a quarter faster on the Zen 5, docs/lbm.md)
+        let whole = |r: usize| is_face[r * side..(r + 1) * side].iter().all(|&f| f);
+        // where population i of cube row r's pulls starts: site x0 - e_ix of row
+        // (y - e_iy, z - e_iz), (x0, y, z) the row's first node
+        let source = |r: usize, e: &[i32; 3]| -> [usize; 3] {
+            let c = nest.cube_node(r * side);
+            [0, 1, 2].map(|a| (c[a] as i64 - e[a] as i64) as usize)
+        };
+        // the pulls come from a block swept long before: the next cube row's asked for
+        // while this one is read (a whole row's runs, or each face node's 19 lines)
+        let ask_row = |r: usize| {
+            for (i, e) in E.iter().enumerate() {
+                let [x, y, z] = source(r, e);
+                coarse.prefetch_row(i, y, z, x, side);
+            }
+        };
+        out.par_chunks_mut(side)
             .enumerate()
-            .with_min_len(256)
-            .for_each(|(j, m)| {
-                if !initial && is_face.get(j + ahead) == Some(&true) {
-                    coarse.prefetch_pulled(nest.cube_node(j + ahead));
-                }
-                if is_face[j] {
-                    *m = one(nest.cube_node(j));
-                }
-            });
+            .with_min_len(8)
+            .for_each_init(
+                || vec![0.0; Q * side],
+                |pulls, (r, row)| {
+                    let next = r + 1;
+                    if !initial && next * side < is_face.len() {
+                        if whole(next) {
+                            ask_row(next);
+                        } else {
+                            for j in next * side..(next + 1) * side {
+                                if is_face[j] {
+                                    coarse.prefetch_pulled(nest.cube_node(j));
+                                }
+                            }
+                        }
+                    }
+                    if !initial && whole(r) {
+                        for (i, (e, to)) in E.iter().zip(pulls.chunks_exact_mut(side)).enumerate() {
+                            let [x, y, z] = source(r, e);
+                            coarse.population_row(i, y, z, x, to);
+                        }
+                        for (q, m) in row.iter_mut().enumerate() {
+                            let pre: [f64; Q] = std::array::from_fn(|i| pulls[i * side + q]);
+                            *m = InterfaceState::from_populations(&pre);
+                        }
+                    } else {
+                        for (q, m) in row.iter_mut().enumerate() {
+                            let j = r * side + q;
+                            if is_face[j] {
+                                *m = one(nest.cube_node(j));
+                            }
+                        }
+                    }
+                },
+            );
     }
 
     /// The fixed parts of the interface work, found once: each surface node's taps and
