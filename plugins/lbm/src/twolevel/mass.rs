@@ -13,9 +13,9 @@ use crate::twolevel::nest::Nest;
 use rayon::prelude::*;
 
 /// How many items ahead [`chunked_sum`] asks for the lines the items read: far enough
-/// for the reads of a hundred links (two lines each) to be in flight at once (16 left
-/// the mass book about 25 % slower on the Zen 5 of docs/lbm.md; more than 96 gained
-/// nothing there).
+/// for the reads of a hundred links (two lines each) to be in flight at once (with 16
+/// the mass book took about a third longer on one Zen 5 core and 15 % longer on two,
+/// docs/lbm.md; more than 96 gained nothing there).
 const AHEAD: usize = 96;
 
 /// The sum of `term` over `items`, in chunks of fixed size summed in parallel and then in
