@@ -69,16 +69,10 @@ pub trait DeltaKernel: std::fmt::Debug + Send + Sync {
     /// agree; the conformance tests check it). A kernel may evaluate them side by side
     /// in vector registers. Default: one call of `weights` each.
     fn weights_many(&self, frac: &[f64], out: &mut [f64]) {
-        weights_one_at_a_time(self, frac, out);
-    }
-}
-
-/// [`DeltaKernel::weights_many`] as one [`DeltaKernel::weights`] call a point: the
-/// trait's default, for a kernel that overrides it in part.
-pub fn weights_one_at_a_time<K: DeltaKernel + ?Sized>(kernel: &K, frac: &[f64], out: &mut [f64]) {
-    let n = 2 * kernel.half_width();
-    for (f, o) in frac.iter().zip(out.chunks_exact_mut(n)) {
-        kernel.weights(*f, o);
+        let n = 2 * self.half_width();
+        for (f, o) in frac.iter().zip(out.chunks_exact_mut(n)) {
+            self.weights(*f, o);
+        }
     }
 }
 

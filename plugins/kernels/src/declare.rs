@@ -5,41 +5,7 @@
 /// its compute object from a weight function (optionally a fast form of the weights
 /// at a cell's nodes, and one for many points at once, which must give the same bits).
 macro_rules! kernel_plugin {
-    ($spec:ident, $compute:ident, $tag:literal, $summary:literal, $docs:literal, $half:expr, $props:expr, $phi:expr) => {
-        crate::declare::kernel_plugin!(
-            $spec,
-            $compute,
-            $tag,
-            $summary,
-            $docs,
-            $half,
-            $props,
-            $phi,
-            |k: &$compute, frac: f64, out: &mut [f64]| {
-                let h = capflow_core::DeltaKernel::half_width(k) as f64;
-                for (i, w) in out.iter_mut().enumerate() {
-                    *w = capflow_core::DeltaKernel::weight(k, h - 1.0 + frac - i as f64);
-                }
-            }
-        );
-    };
-    ($spec:ident, $compute:ident, $tag:literal, $summary:literal, $docs:literal, $half:expr, $props:expr, $phi:expr, $weights:expr) => {
-        crate::declare::kernel_plugin!(
-            $spec,
-            $compute,
-            $tag,
-            $summary,
-            $docs,
-            $half,
-            $props,
-            $phi,
-            $weights,
-            |k: &$compute, frac: &[f64], out: &mut [f64]| {
-                capflow_core::kernel::weights_one_at_a_time(k, frac, out)
-            }
-        );
-    };
-    ($spec:ident, $compute:ident, $tag:literal, $summary:literal, $docs:literal, $half:expr, $props:expr, $phi:expr, $weights:expr, $many:expr) => {
+    ($spec:ident, $compute:ident, $tag:literal, $summary:literal, $docs:literal, $half:expr, $props:expr, $phi:expr $(, $weights:expr $(, $many:expr)?)?) => {
         /// Scenario spec (no parameters).
         #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
         #[serde(deny_unknown_fields)]
@@ -81,16 +47,21 @@ macro_rules! kernel_plugin {
             fn properties(&self) -> capflow_core::KernelProperties {
                 $props
             }
-            #[inline]
-            fn weights(&self, frac: f64, out: &mut [f64]) {
-                let weights: fn(&$compute, f64, &mut [f64]) = $weights;
-                weights(self, frac, out)
-            }
-            #[inline]
-            fn weights_many(&self, frac: &[f64], out: &mut [f64]) {
-                let many: fn(&$compute, &[f64], &mut [f64]) = $many;
-                many(self, frac, out)
-            }
+            // the fast forms where given; the trait's defaults (from `weight`) otherwise
+            $(
+                #[inline]
+                fn weights(&self, frac: f64, out: &mut [f64]) {
+                    let weights: fn(&$compute, f64, &mut [f64]) = $weights;
+                    weights(self, frac, out)
+                }
+                $(
+                    #[inline]
+                    fn weights_many(&self, frac: &[f64], out: &mut [f64]) {
+                        let many: fn(&$compute, &[f64], &mut [f64]) = $many;
+                        many(self, frac, out)
+                    }
+                )?
+            )?
         }
     };
 }
